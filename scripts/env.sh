@@ -1,0 +1,15 @@
+# Sourced by the other scripts: create .venv (once) and install bedarmor with the extras named in $EXTRAS.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="${BEDARMOR_VENV:-$root/.venv}"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --upgrade pip
+fi
+stamp="$venv/.bedarmor-installed-${EXTRAS:-base}"
+if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
+  "$venv/bin/python" -m pip install -q -e "$root${EXTRAS:+[$EXTRAS]}"
+  touch "$stamp"
+fi
+export PATH="$venv/bin:$PATH"
+cd "$root"

@@ -1,0 +1,14 @@
+"""Continuum model: the modified Gray–Thornton advection–diffusion equation (paper Eqs. 1–4)."""
+
+from bedarmor.continuum.profiles import diffusivity, normalized_velocity, segregation_velocity
+from bedarmor.continuum.solver import solve
+from bedarmor.continuum.exact import exact_cell_averages, exact_profile
+
+__all__ = [
+    "diffusivity",
+    "normalized_velocity",
+    "segregation_velocity",
+    "solve",
+    "exact_cell_averages",
+    "exact_profile",
+]

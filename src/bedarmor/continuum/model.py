@@ -1,0 +1,74 @@
+"""One continuum run: a RunConfig in, a ConcentrationField (xarray Dataset) out."""
+
+import numpy as np
+import xarray as xr
+
+from bedarmor import __version__
+from bedarmor.config import RunConfig, read_initial_profile
+from bedarmor.continuum.profiles import diffusivity, segregation_velocity
+from bedarmor.continuum.solver import cell_centres, cell_faces, solve
+
+
+def initial_cells(phi0, n_cells):
+    """Cell averages of the initial profile: a number, or a z_hat,phi CSV averaged over each cell.
+
+    The CSV samples are joined linearly (held constant beyond the first and last sample) and the
+    interpolant is integrated exactly over each cell.
+    """
+    if not isinstance(phi0, str):
+        return np.full(n_cells, float(phi0))
+    z_hat, phi = read_initial_profile(phi0)
+    nodes = np.concatenate([[0.0], z_hat, [1.0]])
+    values = np.concatenate([[phi[0]], phi, [phi[-1]]])
+    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(nodes))])
+    faces = cell_faces(n_cells)
+    position = np.clip(np.searchsorted(nodes, faces, side="right") - 1, 0, len(nodes) - 2)
+    step = faces - nodes[position]
+    slope = np.diff(values)[position] / np.where(np.diff(nodes)[position] > 0, np.diff(nodes)[position], 1.0)
+    integral = cumulative[position] + values[position] * step + 0.5 * slope * step**2
+    return np.diff(integral) * n_cells
+
+
+def run(config: RunConfig):
+    """Solve Eq. 1 for one config; return phi_l(t, z) with dimensionless and (if scaled) SI coords."""
+    m, s = config.model, config.solver
+    faces = cell_faces(s.n_cells)
+    S_faces = segregation_velocity(faces, m.beta, m.S_r, m.z_c)
+    D_faces = diffusivity(faces, m.beta, m.D_r, m.z_c, m.D_creep)
+    phi0 = initial_cells(m.phi0, s.n_cells)
+    t_hat = s.output_times()
+    phi = solve(phi0, S_faces, D_faces, t_hat, rtol=s.rtol, atol=s.atol)
+    return concentration_field(phi, t_hat, config, S_faces, D_faces)
+
+
+def concentration_field(phi, t_hat, config, S_faces, D_faces):
+    """Wrap a solution in the ConcentrationField layout (dims t, z; units in attrs)."""
+    n_cells = phi.shape[1]
+    z_hat = cell_centres(n_cells)
+    scales = config.scales
+    t = t_hat * scales.T if scales else t_hat
+    z = z_hat * scales.H if scales else z_hat
+    z_face = cell_faces(n_cells) * (scales.H if scales else 1.0)
+    field = xr.Dataset(
+        {
+            "phi_l": (("t", "z"), phi, {"long_name": "large-grain concentration", "units": "1"}),
+            "S_rn": ("z_face", S_faces, {"long_name": "dimensionless segregation velocity on faces", "units": "1"}),
+            "D_rn": ("z_face", D_faces, {"long_name": "dimensionless diffusivity on faces", "units": "1"}),
+        },
+        coords={
+            "t": ("t", t, {"units": "s" if scales else "1", "long_name": "time"}),
+            "z": ("z", z, {"units": "m" if scales else "1", "long_name": "elevation above the channel bottom"}),
+            "t_hat": ("t", t_hat, {"units": "1", "long_name": "t <u_x> / L"}),
+            "z_hat": ("z", z_hat, {"units": "1", "long_name": "z / H"}),
+            "z_face": ("z_face", z_face, {"units": "m" if scales else "1"}),
+        },
+    )
+    field.attrs.update(
+        source="continuum model",
+        bedarmor_version=__version__,
+        scheme="finite volume, MUSCL/van Leer + Godunov flux, central diffusion, LSODA banded",
+        run_name=config.name,
+        z_s=float(z_face[-1]),
+        **{f"{section}.{key}": value for section, table in config.to_dict().items() for key, value in table.items()},
+    )
+    return field

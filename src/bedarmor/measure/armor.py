@@ -1,0 +1,115 @@
+"""Armor metrics of a ConcentrationField phi_l(t, z) (paper SI section 5, Eq. 0, Fig. 3).
+
+- z_sa: top of the armor, the first elevation below the surface z_s where phi_l reaches 0.9
+  (z_s itself when phi_l >= 0.9 already at the top sample); NaN while no armor exists.
+- z_i: the armor's interface with the bed, the steepest decline of phi_l with depth below z_sa
+  (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values).
+- thickness = z_sa - z_i (0 while no armor exists), optionally smoothed by a running mean.
+- J/A = d/dt of the large-grain content between z_i and z_s (units of z per unit of t).
+- t/t_adv and J/J(0), with J(0) the first finite flux of the record.
+"""
+
+import numpy as np
+import pandas as pd
+
+ARMOR_LEVEL = 0.9
+
+
+def armor_top(phi, z, z_s, level=ARMOR_LEVEL):
+    """z_sa per profile: phi (n_t, n_z) on increasing z; returns (n_t,) with NaN where no armor."""
+    phi = np.atleast_2d(np.asarray(phi, dtype=float))
+    z = np.asarray(z, dtype=float)
+    keep = z <= z_s
+    phi, z = phi[:, keep], z[keep]
+    above = phi >= level
+    has_armor = above.any(axis=1)
+    highest = z.size - 1 - np.argmax(above[:, ::-1], axis=1)  # highest sample at or above level
+    upper = np.minimum(highest + 1, z.size - 1)
+    rows = np.arange(phi.shape[0])
+    lo, hi = phi[rows, highest], phi[rows, upper]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = np.where(hi != lo, (level - lo) / (hi - lo), 0.0)
+    crossing = z[highest] + fraction * (z[upper] - z[highest])
+    top = np.where(highest == z.size - 1, z_s, crossing)
+    return np.where(has_armor, top, np.nan)
+
+
+def armor_interface(phi, z, z_top):
+    """z_i per profile: the steepest decline of phi with depth below z_top (NaN where z_top is NaN)."""
+    phi = np.atleast_2d(np.asarray(phi, dtype=float))
+    z = np.asarray(z, dtype=float)
+    gradient = np.diff(phi, axis=1) / np.diff(z)
+    z_mid = 0.5 * (z[1:] + z[:-1])
+    z_top = np.broadcast_to(np.asarray(z_top, dtype=float), (phi.shape[0],))
+    below = z_mid[None, :] < z_top[:, None]
+    masked = np.where(below, gradient, -np.inf)
+    k = np.argmax(masked, axis=1)
+    rows = np.arange(phi.shape[0])
+    left = np.clip(k - 1, 0, z_mid.size - 1)
+    right = np.clip(k + 1, 0, z_mid.size - 1)
+    g0, g1, g2 = masked[rows, left], masked[rows, k], masked[rows, right]
+    curvature = g0 - 2 * g1 + g2
+    interior = (left < k) & (right > k) & np.isfinite(g0) & np.isfinite(g2) & (curvature < 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.where(interior, 0.5 * (g0 - g2) / curvature, 0.0)
+    spacing = np.gradient(z_mid)[k]
+    z_i = z_mid[k] + shift * spacing
+    return np.where(np.isfinite(z_top) & below.any(axis=1), z_i, np.nan)
+
+
+def running_mean(values, t, window):
+    """Centred running mean over a time window (same units as t); NaNs are skipped."""
+    if not window:
+        return np.asarray(values, dtype=float)
+    series = pd.Series(np.asarray(values, dtype=float), index=pd.to_timedelta(np.asarray(t, dtype=float), unit="s"))
+    return series.rolling(pd.to_timedelta(window, unit="s"), center=True, min_periods=1).mean().to_numpy()
+
+
+def content_above(phi, z, z_low, z_s):
+    """Integral of phi dz from z_low to z_s per profile, on the piecewise-linear interpolant.
+
+    The top sample's value is held from the top sample up to z_s.
+    """
+    phi = np.atleast_2d(np.asarray(phi, dtype=float))
+    z = np.asarray(z, dtype=float)
+    nodes = np.append(z[z < z_s], z_s)
+    out = np.full(phi.shape[0], np.nan)
+    for row, (profile, low) in enumerate(zip(phi[:, z < z_s], z_low)):
+        if not np.isfinite(low):
+            continue
+        values = np.append(profile, profile[-1])
+        inside = nodes > low
+        xs = np.concatenate([[low], nodes[inside]])
+        ys = np.concatenate([[np.interp(low, nodes, values)], values[inside]])
+        out[row] = np.trapezoid(ys, xs)
+    return out
+
+
+def armor_metrics(field, z_s=None, smooth=None, t_adv=None, level=ARMOR_LEVEL):
+    """ArmorMetrics of a ConcentrationField: a DataFrame indexed by t.
+
+    field: xarray Dataset with phi_l(t, z); z_s defaults to field.attrs['z_s'] or the top of z.
+    smooth: running-mean window on z_sa and z_i, in the units of t (the paper: 8.33 s for video,
+    833 s for the slow captures). t_adv: advection time h_bl / (a U_sf), same units as t.
+    Columns: z_sa, z_i, thickness, content, J_per_A, J_over_J0 and (with t_adv) t_over_t_adv.
+    """
+    phi = field["phi_l"].transpose("t", "z").values
+    z = field["z"].values
+    t = field["t"].values
+    if z_s is None:
+        z_s = float(field.attrs.get("z_s", z.max()))
+    z_sa = running_mean(armor_top(phi, z, z_s, level), t, smooth)
+    z_i = running_mean(armor_interface(phi, z, z_sa), t, smooth)
+    thickness = np.where(np.isfinite(z_sa), z_sa - z_i, 0.0)
+    content = content_above(phi, z, z_i, z_s)
+    J = np.full_like(content, np.nan)
+    finite = np.isfinite(content)
+    if finite.sum() >= 2:
+        J[finite] = np.gradient(content[finite], t[finite])
+    metrics = pd.DataFrame({"z_sa": z_sa, "z_i": z_i, "thickness": thickness, "content": content, "J_per_A": J}, index=pd.Index(t, name="t"))
+    first = np.flatnonzero(np.isfinite(J))
+    metrics["J_over_J0"] = J / J[first[0]] if first.size else np.nan
+    if t_adv is not None:
+        metrics["t_over_t_adv"] = t / t_adv
+    metrics.attrs.update(z_s=z_s, level=level, smooth=smooth or 0.0, t_adv=t_adv if t_adv is not None else np.nan)
+    return metrics
