@@ -223,3 +223,17 @@ def read_initial_profile(path):
     if np.any((phi < 0) | (phi > 1)):
         raise InputError(f"initial profile {str(path)!r}: phi must lie in [0, 1].")
     return z_hat, phi
+
+
+def to_toml(values, prefix=""):
+    """A nested dict of numbers, strings and booleans as TOML text (tables for nested dicts)."""
+    scalars = {k: v for k, v in values.items() if not isinstance(v, dict)}
+    lines = [f"[{prefix}]"] if prefix and scalars else []
+    for key, value in scalars.items():
+        text = ("true" if value else "false") if isinstance(value, bool) else repr(value) if isinstance(value, (int, float)) else f'"{value}"'
+        lines.append(f"{key} = {text}")
+    for key, value in values.items():
+        if isinstance(value, dict):
+            lines.append("")
+            lines.append(to_toml(value, f"{prefix}.{key}" if prefix else key))
+    return "\n".join(lines) + "\n"

@@ -60,3 +60,11 @@ def rayleigh_time(d, rho=RHO_GRAIN, E=5e6, nu=0.45):
 def advection_time(h_bl, U_sf, a=A_RATIO):
     """Bed-load armoring time t_adv = h_bl / (a U_sf) [s] (h_bl [m], U_sf [m/s])."""
     return h_bl / (a * U_sf)
+
+
+def field_advection_times(d=0.01, U_sf=0.01, a=A_RATIO, h_bl_grains=(3.0, 5.0)):
+    """Field-scale t_adv [s] for a bed-load layer of h_bl_grains grain diameters (paper, Discussion).
+
+    The paper's defaults: d ~ 1 cm, U_sf ~ 1 cm/s, a ~ 1e-3, h_bl = 3-5 d; it quotes 1-2 h.
+    """
+    return tuple(advection_time(n * d, U_sf, a) for n in h_bl_grains)

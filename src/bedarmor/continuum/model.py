@@ -29,14 +29,17 @@ def initial_cells(phi0, n_cells):
     return np.diff(integral) * n_cells
 
 
-def run(config: RunConfig):
-    """Solve Eq. 1 for one config; return phi_l(t, z) with dimensionless and (if scaled) SI coords."""
+def run(config: RunConfig, t_hat=None):
+    """Solve Eq. 1 for one config; return phi_l(t, z) with dimensionless and (if scaled) SI coords.
+
+    t_hat: output times (dimensionless, starting at 0) instead of the config's own.
+    """
     m, s = config.model, config.solver
     faces = cell_faces(s.n_cells)
     S_faces = segregation_velocity(faces, m.beta, m.S_r, m.z_c)
     D_faces = diffusivity(faces, m.beta, m.D_r, m.z_c, m.D_creep)
     phi0 = initial_cells(m.phi0, s.n_cells)
-    t_hat = s.output_times()
+    t_hat = s.output_times() if t_hat is None else np.asarray(t_hat, dtype=float)
     phi = solve(phi0, S_faces, D_faces, t_hat, rtol=s.rtol, atol=s.atol)
     return concentration_field(phi, t_hat, config, S_faces, D_faces)
 

@@ -78,6 +78,8 @@ def paper_run(row, est, n_cells=None, duration=None, frame_interval=None):
         t_end=duration / scales.T,
         n_cells=n_cells or est["n_cells"],
         n_out=int(round(duration / frame_interval)) + 1,
+        rtol=est["rtol"],
+        atol=est["atol"],
     )
     model = ModelParams(beta=beta, S_r=S_r, D_r=S_r * beta / ratio, z_c=z_c, phi0=est["phi0"])
     name = f"shields_{row.shields_over_critical:.1f}"

@@ -7,6 +7,7 @@ round-off. Time: LSODA (scipy ``odeint``) with a banded (5-diagonal) Jacobian.
 """
 
 import numpy as np
+from numba import njit
 from scipy.integrate import odeint
 
 JACOBIAN_HALF_BANDWIDTH = 2  # a cell's rate depends on two neighbours each side
@@ -23,44 +24,47 @@ def cell_centres(n_cells):
     return 0.5 * (faces[1:] + faces[:-1])
 
 
-def van_leer_slopes(phi):
-    """Limited slopes per cell (one cell width of change); zero in the two boundary cells."""
-    left = np.diff(phi)[:-1]
-    right = np.diff(phi)[1:]
+@njit(cache=True)
+def van_leer_slope(left, right):
+    """Van Leer-limited slope (change per cell) from the differences to the left and right neighbours."""
     product = left * right
-    slopes = np.zeros_like(phi)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inner = np.where(product > 0, 2.0 * product / (left + right), 0.0)
-    slopes[1:-1] = inner
-    return slopes
+    return 2.0 * product / (left + right) if product > 0.0 else 0.0
 
 
+@njit(cache=True)
 def godunov_flux(left, right, S):
     """Exact Riemann (Godunov) flux of f(phi) = S phi (1 - phi), S >= 0, concave with peak at 1/2."""
     f_left = S * left * (1.0 - left)
     f_right = S * right * (1.0 - right)
-    rarefaction = np.minimum(f_left, f_right)
-    spans_peak = (right < 0.5) & (left > 0.5)
-    shock = np.where(spans_peak, 0.25 * S, np.maximum(f_left, f_right))
-    return np.where(left <= right, rarefaction, shock)
+    if left <= right:
+        return min(f_left, f_right)
+    if right < 0.5 < left:
+        return 0.25 * S
+    return max(f_left, f_right)
 
 
-def interior_flux(phi, S_inner, D_inner, dz):
-    """Net upward flux of large grains through each interior face (advective minus diffusive)."""
-    slopes = van_leer_slopes(phi)
-    left = phi[:-1] + 0.5 * slopes[:-1]
-    right = phi[1:] - 0.5 * slopes[1:]
-    return godunov_flux(left, right, S_inner) - D_inner * np.diff(phi) / dz
-
-
+@njit(cache=True)
 def rate_of_change(phi, S_inner, D_inner, dz):
-    """d phi / d t_hat for every cell, with no flux through the bottom and top faces."""
-    flux = np.zeros(phi.size + 1)
-    flux[1:-1] = interior_flux(phi, S_inner, D_inner, dz)
-    return -np.diff(flux) / dz
+    """d phi / d t_hat for every cell, with no flux through the bottom and top faces.
+
+    Interior face k (between cells k and k+1) carries the Godunov flux of the MUSCL states
+    minus the central diffusive flux; boundary cells use zero slope.
+    """
+    n = phi.size
+    slopes = np.zeros(n)
+    for i in range(1, n - 1):
+        slopes[i] = van_leer_slope(phi[i] - phi[i - 1], phi[i + 1] - phi[i])
+    rate = np.zeros(n)
+    for k in range(n - 1):
+        left = phi[k] + 0.5 * slopes[k]
+        right = phi[k + 1] - 0.5 * slopes[k + 1]
+        flux = godunov_flux(left, right, S_inner[k]) - D_inner[k] * (phi[k + 1] - phi[k]) / dz
+        rate[k] -= flux / dz
+        rate[k + 1] += flux / dz
+    return rate
 
 
-def solve(phi0, S_faces, D_faces, t_out, rtol=1e-9, atol=1e-11):
+def solve(phi0, S_faces, D_faces, t_out, rtol=1e-8, atol=1e-10):
     """Integrate the cell averages phi0 (n cells) to the dimensionless times t_out.
 
     S_faces, D_faces: S_rn and D_rn on the n + 1 faces (the two boundary values are unused).

@@ -48,9 +48,9 @@ def armor_interface(phi, z, z_top):
     left = np.clip(k - 1, 0, z_mid.size - 1)
     right = np.clip(k + 1, 0, z_mid.size - 1)
     g0, g1, g2 = masked[rows, left], masked[rows, k], masked[rows, right]
-    curvature = g0 - 2 * g1 + g2
-    interior = (left < k) & (right > k) & np.isfinite(g0) & np.isfinite(g2) & (curvature < 0)
     with np.errstate(invalid="ignore", divide="ignore"):
+        curvature = g0 - 2 * g1 + g2
+        interior = (left < k) & (right > k) & np.isfinite(g0) & np.isfinite(g2) & (curvature < 0)
         shift = np.where(interior, 0.5 * (g0 - g2) / curvature, 0.0)
     spacing = np.gradient(z_mid)[k]
     z_i = z_mid[k] + shift * spacing
@@ -62,7 +62,7 @@ def running_mean(values, t, window):
     if not window:
         return np.asarray(values, dtype=float)
     series = pd.Series(np.asarray(values, dtype=float), index=pd.to_timedelta(np.asarray(t, dtype=float), unit="s"))
-    return series.rolling(pd.to_timedelta(window, unit="s"), center=True, min_periods=1).mean().to_numpy()
+    return series.rolling(pd.to_timedelta(window, unit="s"), center=True, closed="both", min_periods=1).mean().to_numpy()
 
 
 def content_above(phi, z, z_low, z_s):

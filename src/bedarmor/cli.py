@@ -1,0 +1,156 @@
+"""The `bedarmor` command: model, analyze, reproduce, scale.
+
+Any wrong input is reported as one sentence on stderr with exit status 2, never a traceback.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bedarmor.config import SECTIONS
+from bedarmor.errors import InputError
+
+
+def _keys_help():
+    """The config keys of `model run`, for --help."""
+    lines = ["config keys (TOML):"]
+    for section, keys in SECTIONS.items():
+        lines.append(f"  [{section}]" + ("  (optional: gives t in s and z in m)" if section == "scales" else ""))
+        for name, key in keys.items():
+            default = "" if key.default is None else f" (default {key.default})"
+            lines.append(f"    {name}: {key.help}{default}{' [required]' if key.required else ''}")
+    return "\n".join(lines)
+
+
+def cmd_model_run(args):
+    from bedarmor.config import load_config
+    from bedarmor.continuum.model import run
+
+    field = run(load_config(args.config))
+    field.to_netcdf(args.output)
+    print(f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} cells")
+
+
+def read_series(path, quantity):
+    """(t, value) from a CSV file with columns t and the quantity."""
+    try:
+        table = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise InputError(f"series file {str(path)!r} could not be read ({err}).") from None
+    if "t" not in table or quantity not in table:
+        raise InputError(f"series file {str(path)!r} needs columns 't' and {quantity!r}.")
+    return table["t"].to_numpy(float), table[quantity].to_numpy(float)
+
+
+def cmd_model_fit(args):
+    from bedarmor.config import load_config
+    from bedarmor.continuum.fit import fit_diffusivity
+
+    config = load_config(args.config)
+    t, values = read_series(args.series, args.quantity)
+    result = fit_diffusivity(config, t, values, args.quantity)
+    print(f"D_r = {result.D_r:.6g} +- {result.D_r_stderr:.2g}   S_rn/D_rn = {result.ratio:.6g} +- {result.ratio_stderr:.2g}   "
+          f"(rms residual {result.rms_residual:.3g}, {result.n_points} points)")
+    if args.output:
+        pd.DataFrame([result.as_dict()]).to_csv(args.output, index=False)
+
+
+def open_field(path):
+    import xarray as xr
+
+    try:
+        field = xr.load_dataset(path)
+    except (OSError, ValueError) as err:
+        raise InputError(f"concentration field {str(path)!r} could not be read ({err}).") from None
+    if "phi_l" not in field or set(field["phi_l"].dims) != {"t", "z"}:
+        raise InputError(f"concentration field {str(path)!r} needs a variable phi_l(t, z).")
+    return field
+
+
+def cmd_analyze_armor(args):
+    from bedarmor.measure.armor import armor_metrics
+
+    field = open_field(args.field)
+    t_adv = args.t_adv if args.t_adv is not None else field.attrs.get("t_adv")
+    metrics = armor_metrics(field, z_s=args.z_s, smooth=args.smooth, t_adv=t_adv)
+    metrics.to_csv(args.output)
+    print(f"wrote {args.output}: {len(metrics)} times; final thickness {metrics['thickness'].iloc[-1]:.4g}")
+
+
+def cmd_reproduce(args):
+    from bedarmor.report.reproduce import markdown_table, reproduce
+
+    table = reproduce(args.out, args.scale)
+    print(markdown_table(table))
+    print(f"report: {Path(args.out) / 'report.md'}")
+
+
+def cmd_scale(args):
+    from bedarmor import physics
+
+    for n in args.h_bl:
+        t = physics.advection_time(n * args.d, args.u_sf, args.a)
+        print(f"h_bl = {n:g} d = {n * args.d:.3g} m: t_adv = {t:.4g} s = {t / 3600:.3g} h")
+
+
+def positive(text):
+    value = float(text)
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="bedarmor", description="River-bed armoring as granular segregation.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    model = sub.add_parser("model", help="the continuum segregation model").add_subparsers(dest="action", required=True)
+    p = model.add_parser("run", help="solve Eq. 1 for a TOML config", epilog=_keys_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("config", type=Path)
+    p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF file for phi_l(t, z)")
+    p.set_defaults(func=cmd_model_run)
+    p = model.add_parser("fit", help="fit D_r (and S_rn/D_rn) to a measured armor series")
+    p.add_argument("config", type=Path, help="TOML config; its D_r (or ratio) is the starting guess")
+    p.add_argument("series", type=Path, help="CSV with columns t and the quantity (s and m with [scales])")
+    p.add_argument("--quantity", choices=("z_i", "thickness"), default="z_i")
+    p.add_argument("-o", "--output", type=Path, help="CSV for the estimate")
+    p.set_defaults(func=cmd_model_fit)
+
+    analyze = sub.add_parser("analyze", help="measurements on fields").add_subparsers(dest="action", required=True)
+    p = analyze.add_parser("armor", help="armor top, interface, thickness, J/A and J/J(0) of a field")
+    p.add_argument("field", type=Path, help="NetCDF ConcentrationField with phi_l(t, z)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="CSV of the metrics")
+    p.add_argument("--z-s", type=positive, help="surface elevation (units of z); default: the field's z_s")
+    p.add_argument("--smooth", type=positive, help="running-mean window on z_sa and z_i (units of t)")
+    p.add_argument("--t-adv", type=positive, help="advection time h_bl/(a U_sf) for t/t_adv (units of t)")
+    p.set_defaults(func=cmd_analyze_armor)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
+    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--scale", choices=("small", "paper"), default="small")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("scale", help="field-scale armoring time t_adv = h_bl / (a U_sf)")
+    p.add_argument("--d", type=positive, default=0.01, help="grain diameter [m] (default 0.01)")
+    p.add_argument("--u-sf", type=positive, default=0.01, help="surface grain velocity [m/s] (default 0.01)")
+    p.add_argument("--a", type=positive, default=1e-3, help="<u_z,l>/U_sf (default 1e-3)")
+    p.add_argument("--h-bl", type=positive, nargs="+", default=[3.0, 5.0], help="bed-load thickness in grain diameters")
+    p.set_defaults(func=cmd_scale)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except InputError as err:
+        print(f"bedarmor: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

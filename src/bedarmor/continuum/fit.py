@@ -1,0 +1,72 @@
+"""Fit D_r (equivalently S_rn/D_rn) to a measured armor time series by least squares.
+
+The paper tuned S_r / D_r by hand against the armor interface; here the same comparison is a
+least-squares problem in log D_r, and the standard error comes from the Gauss–Newton covariance
+s^2 (J^T J)^-1 of the residuals.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from bedarmor.continuum.model import run
+from bedarmor.errors import InputError
+from bedarmor.measure.armor import armor_metrics
+
+QUANTITIES = ("z_i", "thickness")
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Estimated D_r with its standard error; ratio = S_r beta / D_r with its own error."""
+
+    D_r: float
+    D_r_stderr: float
+    ratio: float
+    ratio_stderr: float
+    rms_residual: float
+    n_points: int
+
+    def as_dict(self):
+        return dict(self.__dict__)
+
+
+def model_series(config, D_r, t_obs, quantity):
+    """The model's armor quantity at the observed times (units of the config's scales)."""
+    config = replace(config, model=replace(config.model, D_r=float(D_r)))
+    T = config.scales.T if config.scales else 1.0
+    t_hat = np.concatenate([[0.0], np.asarray(t_obs, dtype=float) / T])
+    metrics = armor_metrics(run(config, t_hat=t_hat))
+    values = metrics[quantity].to_numpy()[1:]
+    return np.where(np.isfinite(values), values, 0.0)
+
+
+def fit_diffusivity(config, t_obs, observed, quantity="z_i", D_r_guess=None):
+    """Least-squares D_r from observed armor interface z_i (or thickness) at times t_obs.
+
+    t_obs in seconds and observed in metres when the config has [scales], else dimensionless.
+    """
+    if quantity not in QUANTITIES:
+        raise InputError(f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}.")
+    t_obs = np.asarray(t_obs, dtype=float)
+    observed = np.asarray(observed, dtype=float)
+    if t_obs.size < 3 or t_obs.shape != observed.shape or np.any(np.diff(t_obs) <= 0) or t_obs[0] <= 0:
+        raise InputError("the observed series needs at least three points at strictly increasing times t > 0.")
+    guess = D_r_guess or config.model.D_r
+    residuals = lambda log_D: model_series(config, np.exp(log_D[0]), t_obs, quantity) - observed
+    solution = least_squares(residuals, [np.log(guess)], diff_step=0.03, x_scale=[1.0])
+    D_r = float(np.exp(solution.x[0]))
+    dof = max(t_obs.size - 1, 1)
+    s2 = float(np.sum(solution.fun**2) / dof)
+    jtj = float(solution.jac[:, 0] @ solution.jac[:, 0])
+    log_stderr = np.sqrt(s2 / jtj) if jtj > 0 else np.inf
+    scale = config.model.S_r * (config.model.beta if config.model.beta > 0 else 1.0)
+    return FitResult(
+        D_r=D_r,
+        D_r_stderr=D_r * log_stderr,
+        ratio=scale / D_r,
+        ratio_stderr=scale / D_r * log_stderr,
+        rms_residual=float(np.sqrt(np.mean(solution.fun**2))),
+        n_points=int(t_obs.size),
+    )

@@ -1,0 +1,48 @@
+"""Armor metrics on fields whose answers are known by construction."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from bedarmor.measure.armor import armor_interface, armor_metrics, armor_top, running_mean
+
+
+def field(phi, t, z, z_s):
+    return xr.Dataset({"phi_l": (("t", "z"), phi)}, coords={"t": t, "z": z}, attrs={"z_s": z_s})
+
+
+def test_translating_front_gives_its_position_thickness_and_speed():
+    """phi = (1 + tanh((z - z_f)/w))/2 with z_f = z0 - v t: z_i = z_f, thickness = z_s - z_f, J = v."""
+    z = np.linspace(0.0025, 0.9975, 200)  # cell centres, dz = 0.005
+    t = np.linspace(0, 10, 51)
+    v, w, z0 = 0.02, 0.03, 0.85
+    z_f = z0 - v * t
+    phi = 0.5 * (1 + np.tanh((z[None, :] - z_f[:, None]) / w))
+    metrics = armor_metrics(field(phi, t, z, 1.0), t_adv=5.0)
+    np.testing.assert_allclose(metrics["z_i"], z_f, atol=2e-4)
+    np.testing.assert_allclose(metrics["z_sa"], 1.0)
+    np.testing.assert_allclose(metrics["thickness"], 1.0 - z_f, atol=2e-4)
+    np.testing.assert_allclose(metrics["J_per_A"], v, rtol=0.02)
+    np.testing.assert_allclose(metrics["J_over_J0"], 1.0, rtol=0.03)
+    np.testing.assert_allclose(metrics["t_over_t_adv"], t / 5.0)
+
+
+def test_armor_top_is_the_first_crossing_of_0_9_below_the_surface():
+    z = np.linspace(0, 1, 101)
+    decline = 0.3 + 0.35 * (1 + np.tanh((z - 0.6) / 0.03))  # steepest at z = 0.6
+    profile = np.where(z <= 0.8, decline, 1.0 - 2.5 * (z - 0.8))  # dilute top: 1 -> 0.5 over [0.8, 1]
+    expected = 0.8 + 0.1 / 2.5
+    assert armor_top(profile[None], z, 1.0)[0] == pytest.approx(expected, abs=1e-12)
+    assert armor_interface(profile[None], z, [expected])[0] == pytest.approx(0.6, abs=1e-3)
+
+
+def test_no_armor_means_zero_thickness_and_undefined_top():
+    z = np.linspace(0, 1, 50)
+    metrics = armor_metrics(field(np.full((3, 50), 1 / 3), np.arange(3.0), z, 1.0))
+    assert metrics["z_sa"].isna().all() and (metrics["thickness"] == 0).all()
+
+
+def test_running_mean_keeps_linear_trends_in_the_interior():
+    t = np.arange(0.0, 100.0, 1.0)
+    smoothed = running_mean(3 * t + 1, t, 10.0)
+    np.testing.assert_allclose(smoothed[10:-10], (3 * t + 1)[10:-10])

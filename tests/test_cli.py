@@ -1,0 +1,60 @@
+"""The bedarmor command, end to end."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import xarray as xr
+
+from bedarmor.cli import main
+
+CONFIG = """[model]
+beta = 13.0
+S_r = 0.35
+ratio = 318
+z_c = 0.58
+phi0 = 0.3333
+[solver]
+n_cells = 60
+t_end = 100
+n_out = 101
+[scales]
+H = 0.02325
+L = 1.068
+u_mean = 3.3e-3
+"""
+
+
+def test_model_run_then_analyze_armor(tmp_path):
+    (tmp_path / "run.toml").write_text(CONFIG)
+    assert main(["model", "run", str(tmp_path / "run.toml"), "-o", str(tmp_path / "phi.nc")]) == 0
+    field = xr.load_dataset(tmp_path / "phi.nc")
+    assert field["phi_l"].shape == (101, 60) and field["t"].attrs["units"] == "s"
+    assert abs(float(field["t"][-1]) - 100 * 1.068 / 3.3e-3) < 1e-6
+    assert main(["analyze", "armor", str(tmp_path / "phi.nc"), "-o", str(tmp_path / "m.csv")]) == 0
+    metrics = pd.read_csv(tmp_path / "m.csv")
+    assert metrics["thickness"].iloc[-1] > metrics["thickness"].iloc[5] > 0
+
+
+def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
+    (tmp_path / "bad.toml").write_text(CONFIG.replace("z_c = 0.58", "z_c = 1.5"))
+    done = subprocess.run(
+        [sys.executable, "-m", "bedarmor.cli", "model", "run", str(tmp_path / "bad.toml"), "-o", str(tmp_path / "x.nc")],
+        capture_output=True, text=True,
+    )
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert "z_c" in done.stderr and "[0, 1]" in done.stderr
+
+
+def test_scale_prints_the_field_estimate(capsys):
+    assert main(["scale"]) == 0
+    assert "t_adv = 3000 s" in capsys.readouterr().out
+
+
+def test_reproduce_writes_the_report_and_every_claim_holds(tmp_path):
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    claims = pd.read_csv(tmp_path / "claims.csv")
+    assert claims["holds"].all(), claims
+    assert (tmp_path / "report.md").exists() and (tmp_path / "fig3_armor_thickness_flux_collapse.png").exists()
+    assert len(list((tmp_path / "continuum").glob("*.nc"))) == 5

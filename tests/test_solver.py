@@ -1,0 +1,65 @@
+"""The finite-volume solver: order of convergence against the exact solution, conservation,
+bounds, and the steady state, over random parameters (hypothesis)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from bedarmor.continuum.exact import exact_cell_averages
+from bedarmor.continuum.profiles import diffusivity, segregation_velocity
+from bedarmor.continuum.solver import cell_faces, godunov_flux, solve
+
+
+def l1_error(S, D, n, t, phi0=1 / 3):
+    faces = cell_faces(n)
+    numeric = solve(np.full(n, phi0), np.full(n + 1, S), np.full(n + 1, D), [0, t], rtol=1e-10, atol=1e-12)[-1]
+    return np.mean(np.abs(numeric - exact_cell_averages(S, D, phi0, t, faces)))
+
+
+@pytest.mark.parametrize("Pe, t, sizes", [(50.0, 0.4714743, (50, 100, 200)), (318.0, 0.3, (100, 200))])
+def test_second_order_convergence_to_the_exact_solution(Pe, t, sizes):
+    errors = [l1_error(1.0, 1 / Pe, n, t) for n in sizes]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.7), orders
+    assert errors[-1] < (5e-5 if Pe == 50 else 5e-4)
+
+
+@given(left=st.floats(0, 1), right=st.floats(0, 1), S=st.floats(0, 10))
+def test_godunov_flux_is_the_min_or_max_of_the_flux_over_the_riemann_fan(left, right, S):
+    states = np.linspace(min(left, right), max(left, right), 2001)
+    states = np.append(states, 0.5) if min(left, right) <= 0.5 <= max(left, right) else states
+    f = S * states * (1 - states)
+    expected = f.min() if left <= right else f.max()
+    assert godunov_flux(left, right, S) == pytest.approx(expected, abs=1e-6 * max(S, 1))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    beta=st.floats(0, 25),
+    S_r=st.floats(0.05, 2),
+    ratio=st.floats(5, 400),
+    z_c=st.floats(0, 0.9),
+    phi0=st.floats(0.05, 0.95),
+)
+def test_conservation_and_bounds_over_random_parameters(beta, S_r, ratio, z_c, phi0):
+    n = 80
+    faces = cell_faces(n)
+    D_r = S_r * (beta if beta > 0 else 1) / ratio
+    S = segregation_velocity(faces, beta, S_r, z_c)
+    D = diffusivity(faces, beta, D_r, z_c)
+    phi = solve(np.full(n, phi0), S, D, np.linspace(0, 2.0, 5))
+    assert np.max(np.abs(phi.mean(axis=1) - phi0)) < 1e-12
+    assert phi.min() > -1e-7 and phi.max() < 1 + 1e-7
+
+
+def test_long_runs_reach_the_closed_form_steady_state():
+    """At steady state S phi (1 - phi) = D phi_z: a logistic profile holding the initial content."""
+    from test_exact import logistic_steady_state
+
+    n, S, D = 100, 1.0, 0.05
+    phi = solve(np.full(n, 0.4), np.full(n + 1, S), np.full(n + 1, D), [0, 40.0], rtol=1e-11, atol=1e-13)[-1]
+    faces = cell_faces(n)
+    fine = np.linspace(0, 1, 100 * n + 1)
+    steady = logistic_steady_state(S / D, 0.4, fine)
+    cell_means = np.add.reduceat(steady[:-1], np.arange(0, 100 * n, 100)) / 100
+    np.testing.assert_allclose(phi, cell_means, atol=5e-4)
