@@ -23,6 +23,7 @@ def with_value(section, key, value):
         ("model", "phi0", 1.5, ["phi0", "[0, 1]"]),
         ("model", "z_c", 1.2, ["z_c", "[0, 1]"]),
         ("model", "beta", "abc", ["beta", "not a number"]),
+        ("model", "beta", 1e-300, ["beta", "at least 1e-06"]),
         ("model", "colour", 1.0, ["unknown key 'colour'", "beta"]),
         ("solver", "n_cells", 2, ["n_cells", "[4,"]),
         ("solver", "n_cells", 10.5, ["n_cells", "whole number"]),

@@ -35,7 +35,7 @@ def test_godunov_flux_is_the_min_or_max_of_the_flux_over_the_riemann_fan(left, r
 
 @settings(max_examples=25, deadline=None)
 @given(
-    beta=st.floats(0, 25),
+    beta=st.one_of(st.just(0.0), st.floats(1e-6, 25)),
     S_r=st.floats(0.05, 2),
     ratio=st.floats(5, 400),
     z_c=st.floats(0, 0.9),

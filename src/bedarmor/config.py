@@ -167,6 +167,8 @@ def model_from_dict(values, base_dir=None):
     checked = check_section("model", values)
     if (checked["D_r"] is None) == (checked["ratio"] is None):
         raise InputError("[model] needs exactly one of 'D_r' or 'ratio' (S_rn/D_rn = S_r beta / D_r).")
+    if 0 < checked["beta"] < 1e-6:
+        raise InputError(f"[model] beta = {checked['beta']!r} must be 0 (uniform coefficients) or at least 1e-06.")
     D_r = checked["D_r"]
     if D_r is None:
         D_r = checked["S_r"] * (checked["beta"] if checked["beta"] > 0 else 1.0) / checked["ratio"]

@@ -6,6 +6,16 @@ All functions take the dimensionless elevation z_hat = z / H in [0, 1] (0 = chan
 
 import numpy as np
 
+from bedarmor.errors import InputError
+
+BETA_MIN = 1e-6  # below this (but above 0) D_rn = D_r exp(beta z)/(exp(beta) - 1) is numerically meaningless
+
+
+def check_beta(beta):
+    """beta must be 0 (uniform coefficients) or at least BETA_MIN."""
+    if beta < 0 or 0 < beta < BETA_MIN:
+        raise InputError(f"beta = {beta!r} must be 0 (uniform coefficients) or at least {BETA_MIN:g}.")
+
 
 def normalized_velocity(z_hat, beta):
     """u_x(z_hat) / <u_x> = beta exp(beta z_hat) / (exp(beta) - 1) (Eq. 4); 1 when beta = 0.
@@ -13,6 +23,7 @@ def normalized_velocity(z_hat, beta):
     Written as beta exp(beta (z_hat - 1)) / (1 - exp(-beta)) so that large beta does not overflow.
     """
     z_hat = np.asarray(z_hat, dtype=float)
+    check_beta(beta)
     if beta == 0:
         return np.ones_like(z_hat)
     return beta * np.exp(beta * (z_hat - 1.0)) / -np.expm1(-beta)
