@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from bedarmor.continuum.exact import exact_cell_averages
-from bedarmor.continuum.profiles import diffusivity, segregation_velocity
+from bedarmor.continuum.profiles import diffusivity, diffusivity_from_ratio, segregation_velocity
 from bedarmor.continuum.solver import cell_faces, godunov_flux, solve
 
 
@@ -44,7 +44,7 @@ def test_godunov_flux_is_the_min_or_max_of_the_flux_over_the_riemann_fan(left, r
 def test_conservation_and_bounds_over_random_parameters(beta, S_r, ratio, z_c, phi0):
     n = 80
     faces = cell_faces(n)
-    D_r = S_r * (beta if beta > 0 else 1) / ratio
+    D_r = diffusivity_from_ratio(S_r, beta, ratio)
     S = segregation_velocity(faces, beta, S_r, z_c)
     D = diffusivity(faces, beta, D_r, z_c)
     phi = solve(np.full(n, phi0), S, D, np.linspace(0, 2.0, 5))

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bedarmor.continuum.profiles import BETA_MIN, bedload_scale, diffusivity_from_ratio
 from bedarmor.errors import InputError
 
 
@@ -107,7 +108,7 @@ class ModelParams:
     @property
     def ratio(self):
         """Bed-load ratio S_rn / D_rn = S_r beta / D_r (S_r / D_r when beta = 0)."""
-        return self.S_r * (self.beta if self.beta > 0 else 1.0) / self.D_r
+        return bedload_scale(self.S_r, self.beta) / self.D_r
 
 
 @dataclass(frozen=True)
@@ -167,11 +168,11 @@ def model_from_dict(values, base_dir=None):
     checked = check_section("model", values)
     if (checked["D_r"] is None) == (checked["ratio"] is None):
         raise InputError("[model] needs exactly one of 'D_r' or 'ratio' (S_rn/D_rn = S_r beta / D_r).")
-    if 0 < checked["beta"] < 1e-6:
-        raise InputError(f"[model] beta = {checked['beta']!r} must be 0 (uniform coefficients) or at least 1e-06.")
+    if 0 < checked["beta"] < BETA_MIN:
+        raise InputError(f"[model] beta = {checked['beta']!r} must be 0 (uniform coefficients) or at least {BETA_MIN:g}.")
     D_r = checked["D_r"]
     if D_r is None:
-        D_r = checked["S_r"] * (checked["beta"] if checked["beta"] > 0 else 1.0) / checked["ratio"]
+        D_r = diffusivity_from_ratio(checked["S_r"], checked["beta"], checked["ratio"])
     phi0 = checked["phi0"]
     if isinstance(phi0, str):
         path = Path(phi0)

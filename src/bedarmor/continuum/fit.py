@@ -11,6 +11,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bedarmor.continuum.model import run
+from bedarmor.continuum.profiles import bedload_scale
 from bedarmor.errors import InputError
 from bedarmor.measure.armor import armor_metrics
 
@@ -61,7 +62,7 @@ def fit_diffusivity(config, t_obs, observed, quantity="z_i", D_r_guess=None):
     s2 = float(np.sum(solution.fun**2) / dof)
     jtj = float(solution.jac[:, 0] @ solution.jac[:, 0])
     log_stderr = np.sqrt(s2 / jtj) if jtj > 0 else np.inf
-    scale = config.model.S_r * (config.model.beta if config.model.beta > 0 else 1.0)
+    scale = bedload_scale(config.model.S_r, config.model.beta)
     return FitResult(
         D_r=D_r,
         D_r_stderr=D_r * log_stderr,

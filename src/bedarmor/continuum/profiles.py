@@ -60,6 +60,11 @@ def diffusivity(z_hat, beta, D_r, z_c, D_creep=None):
     return np.where(z_hat >= z_c, bedload, D_creep)
 
 
+def bedload_scale(S_r, beta):
+    """S_r beta (S_r when beta = 0): the numerator of the bed-load ratio S_rn/D_rn = S_r beta / D_r."""
+    return S_r * (beta if beta > 0 else 1.0)
+
+
 def diffusivity_from_ratio(S_r, beta, ratio):
     """D_r from the bed-load ratio S_rn/D_rn = S_r beta / D_r (S_r / D_r when beta = 0)."""
-    return S_r * (beta if beta > 0 else 1.0) / ratio
+    return bedload_scale(S_r, beta) / ratio
