@@ -80,6 +80,33 @@ def cmd_analyze_armor(args):
     print(f"wrote {args.output}: {len(metrics)} times; final thickness {metrics['thickness'].iloc[-1]:.4g}")
 
 
+def cmd_analyze_concentration(args):
+    from bedarmor.measure.concentration import concentration_field
+    from bedarmor.measure.particles import read_particles
+
+    table = read_particles(args.particles, threshold=args.threshold)
+    z_range = tuple(args.z_range) if args.z_range else None
+    field = concentration_field(table, args.dz, z_range=z_range, width=args.width, volumetric=args.volumetric, slice_y=args.slice_y)
+    if args.time_bin:
+        from bedarmor.measure.concentration import bin_time
+
+        field = bin_time(field, args.time_bin).assign_attrs(field.attrs)
+    field.to_netcdf(args.output)
+    z_s = field.attrs.get("z_s", float("nan"))
+    print(f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} bins ({field.attrs['mode']}); z_s = {z_s:.4g} m")
+
+
+def cmd_analyze_kinematics(args):
+    from bedarmor.measure.particles import read_particles
+    from bedarmor.report.kinematics import analyze_kinematics
+
+    tracks = read_particles(args.tracks, threshold=args.threshold)
+    summary = analyze_kinematics(tracks, args.output, dz=args.dz, depth_step=args.depth_step, max_lag=args.max_lag,
+                                 q_window=tuple(args.q_window) if args.q_window else None, z_s=args.z_s)
+    print(f"wrote {args.output}: z_s = {summary['z_s']:.4g} m, q = {summary['q']:.3g} +- {summary['q_stderr']:.2g} m/s, "
+          f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} depths")
+
+
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
@@ -127,6 +154,28 @@ def build_parser():
     p.add_argument("--smooth", type=positive, help="running-mean window on z_sa and z_i (units of t)")
     p.add_argument("--t-adv", type=positive, help="advection time h_bl/(a U_sf) for t/t_adv (units of t)")
     p.set_defaults(func=cmd_analyze_armor)
+
+    p = analyze.add_parser("concentration", help="phi_l(t, z) and packing C(t, z) of a ParticleTable")
+    p.add_argument("particles", type=Path, help="ParticleTable (Parquet or CSV)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF ConcentrationField")
+    p.add_argument("--dz", type=positive, default=2.5e-4, help="bin height [m] (default 2.5e-4)")
+    p.add_argument("--slice-y", type=float, help="cut 3-D particles by a virtual laser sheet at y [m]")
+    p.add_argument("--volumetric", action="store_true", help="3-D sphere volumes per slab instead of disk areas")
+    p.add_argument("--width", type=positive, help="streamwise width averaged over [m] (default: the particles' extent)")
+    p.add_argument("--z-range", type=float, nargs=2, metavar=("Z_MIN", "Z_MAX"), help="binned span [m]")
+    p.add_argument("--time-bin", type=positive, help="average over consecutive time bins of this width [s]")
+    p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m] (paper: 1.38e-3)")
+    p.set_defaults(func=cmd_analyze_concentration)
+    p = analyze.add_parser("kinematics", help="velocity profiles, Z_CM separation and q, MSD by depth, beta and z_c")
+    p.add_argument("tracks", type=Path, help="ParticleTable with 'particle' track ids (Parquet or CSV)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("--dz", type=positive, default=7.5e-4, help="profile bin height [m] (default d_s/2)")
+    p.add_argument("--depth-step", type=positive, default=1.5e-3, help="MSD depth-bin height [m] (default d_s)")
+    p.add_argument("--max-lag", type=int, default=100, help="largest MSD lag in frames (default 100)")
+    p.add_argument("--q-window", type=float, nargs=2, metavar=("T0", "T1"), help="time window of the q fit [s] (default: first quarter)")
+    p.add_argument("--z-s", type=positive, help="bed surface [m] (default: packing 0.35 crossing)")
+    p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
+    p.set_defaults(func=cmd_analyze_kinematics)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))

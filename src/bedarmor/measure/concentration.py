@@ -1,0 +1,155 @@
+"""ConcentrationField from a ParticleTable: phi_l(t, z) and the packing C(z) (Methods; SI 2 and 5).
+
+- 2-D (image detections, or a virtual laser sheet through 3-D particles): each disk adds to a z bin
+  the exact area of the disk inside the bin (the integral of its chord), so
+  phi_l = <A_l>_x / <A_l + A_s>_x and C = occupied area / (bin height x width).
+- 3-D (DEM): each sphere adds the exact volume of the sphere inside the slab;
+  phi_l = V_l / (V_l + V_s) and C = solid volume / (slab height x width x depth).
+The surface z_s is where C crosses 0.35 (SI 2), after averaging C over the first 100 s.
+"""
+
+import numba
+import numpy as np
+import xarray as xr
+
+from bedarmor.errors import InputError
+from bedarmor.measure.particles import particle_table
+
+SURFACE_PACKING = 0.35
+SURFACE_WINDOW = 100.0
+
+
+@numba.njit(cache=True)
+def _part_below(h, r, solid):
+    """Area of a disk (or volume of a sphere, solid=True) of radius r below height h from its centre."""
+    h = min(max(h, -r), r)
+    if solid:
+        return np.pi * (r * r * h - h ** 3 / 3.0) + 2.0 * np.pi * r ** 3 / 3.0
+    return h * np.sqrt(r * r - h * h) + r * r * np.arcsin(h / r) + 0.5 * np.pi * r * r
+
+
+@numba.njit(cache=True)
+def _bin_amounts(frame_index, z, r, large, z0, dz, n_bins, n_frames, solid):
+    """Area (or volume) per frame, species (0 small, 1 large) and z bin: (n_frames, 2, n_bins)."""
+    out = np.zeros((n_frames, 2, n_bins))
+    for i in range(z.size):
+        first = max(int(np.floor((z[i] - r[i] - z0) / dz)), 0)
+        last = min(int(np.floor((z[i] + r[i] - z0) / dz)), n_bins - 1)
+        below = _part_below(z0 + first * dz - z[i], r[i], solid)
+        for k in range(first, last + 1):
+            upper = _part_below(z0 + (k + 1) * dz - z[i], r[i], solid)
+            out[frame_index[i], large[i], k] += upper - below
+            below = upper
+    return out
+
+
+def laser_sheet(table, y0, thickness=0.0):
+    """The 2-D section of 3-D particles cut by the sheet |y - y0| <= thickness/2 [m].
+
+    Each sphere that reaches the sheet becomes a disk of the largest radius it shows inside it,
+    sqrt(R^2 - dy^2) with dy its centre's distance to the sheet (0 inside); species stay the true ones.
+    """
+    if "y" not in table:
+        raise InputError("a laser-sheet slice needs 3-D particles with a 'y' column.")
+    dy = np.maximum(np.abs(table["y"].to_numpy() - y0) - 0.5 * thickness, 0.0)
+    radius = 0.5 * table["d"].to_numpy()
+    cut = dy < radius
+    if not cut.any():
+        raise InputError(f"the laser sheet at y = {y0} m cuts no particle.")
+    section = table.loc[cut].drop(columns="y").copy()
+    section["d"] = 2.0 * np.sqrt(radius[cut] ** 2 - dy[cut] ** 2)
+    return section.reset_index(drop=True)
+
+
+def _extent(low, high):
+    return float(np.max(high) - np.min(low))
+
+
+def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None):
+    """ConcentrationField (xarray Dataset) phi_l(t, z) and packing(t, z) of a ParticleTable.
+
+    dz [m]: bin height. z_range (z_min, z_max) [m]: binned span (default: the particles' extent).
+    width [m]: streamwise span averaged over (default: the particles' x extent); depth [m]: the
+    cross-stream span for volumetric packing (default: the y extent). volumetric: 3-D sphere
+    volumes instead of 2-D disk areas. slice_y [m]: first cut by a laser sheet at y = slice_y.
+    """
+    if not dz > 0:
+        raise InputError(f"bin height dz must be positive (got {dz}).")
+    table = particle_table(table)
+    mode = "2-D disk areas"
+    if slice_y is not None:
+        if volumetric:
+            raise InputError("choose either a laser-sheet slice or volumetric concentration, not both.")
+        table = laser_sheet(table, slice_y)
+        mode = f"laser sheet at y = {slice_y} m"
+    elif volumetric:
+        if "y" not in table:
+            raise InputError("volumetric concentration needs 3-D particles with a 'y' column.")
+        mode = "3-D sphere volumes"
+    r = 0.5 * table["d"].to_numpy()
+    z = table["z"].to_numpy()
+    x = table["x"].to_numpy()
+    z_min, z_max = z_range if z_range is not None else (float(np.min(z - r)), float(np.max(z + r)))
+    if not z_max > z_min:
+        raise InputError(f"z_range must have z_max > z_min (got {z_min}, {z_max}).")
+    n_bins = max(int(np.ceil((z_max - z_min) / dz - 1e-9)), 1)
+    frames, frame_index = np.unique(table["frame"].to_numpy(), return_inverse=True)
+    amounts = _bin_amounts(frame_index, z, r, (table["species"] == "large").to_numpy().astype(np.int64),
+                           z_min, dz, n_bins, frames.size, volumetric)
+    width = width if width is not None else _extent(x - r, x + r)
+    cross_section = width * dz
+    if volumetric:
+        y = table["y"].to_numpy()
+        depth = depth if depth is not None else _extent(y - r, y + r)
+        cross_section *= depth
+    total = amounts.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        phi = np.where(total > 0, amounts[:, 1] / total, np.nan)
+    t = table.groupby("frame", sort=True)["t"].first().to_numpy()
+    z_centres = z_min + dz * (np.arange(n_bins) + 0.5)
+    field = xr.Dataset(
+        {"phi_l": (("t", "z"), phi, {"long_name": "large-grain concentration", "units": "1"}),
+         "packing": (("t", "z"), total / cross_section, {"long_name": "packing fraction C", "units": "1"})},
+        coords={"t": ("t", t, {"units": "s"}), "z": ("z", z_centres, {"units": "m"}), "frame": ("t", frames)},
+        attrs={"source": "particles", "mode": mode, "dz": dz, "width": width, **({"depth": depth} if volumetric else {})},
+    )
+    z_s = surface(field)
+    if np.isfinite(z_s):
+        field.attrs["z_s"] = z_s
+    return field
+
+
+def surface_elevation(packing, z, threshold=SURFACE_PACKING):
+    """z_s per profile: the highest z where the packing falls through threshold going up (NaN if never)."""
+    packing = np.atleast_2d(np.asarray(packing, dtype=float))
+    z = np.asarray(z, dtype=float)
+    packed = np.nan_to_num(packing) >= threshold
+    crossing = packed[:, :-1] & ~packed[:, 1:]
+    has = crossing.any(axis=1)
+    k = z.size - 2 - np.argmax(crossing[:, ::-1], axis=1)
+    rows = np.arange(packing.shape[0])
+    lo, hi = packing[rows, k], packing[rows, k + 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z_s = z[k] + (lo - threshold) / (lo - hi) * (z[k + 1] - z[k])
+    return np.where(has, z_s, np.nan)
+
+
+def surface(field, threshold=SURFACE_PACKING, window=SURFACE_WINDOW):
+    """Bed surface z_s [m]: where the packing averaged over the first `window` seconds crosses threshold."""
+    t = field["t"].values
+    early = field["packing"].sel(t=t[t <= t[0] + window]).mean("t")
+    return float(surface_elevation(early.values, field["z"].values, threshold)[0])
+
+
+def bin_time(field, width):
+    """Average a ConcentrationField over consecutive time bins of `width` seconds (t = bin centres)."""
+    if not width > 0:
+        raise InputError(f"time-bin width must be positive (got {width}).")
+    t = field["t"].values
+    edges = np.arange(t[0], t[-1] + width, width)
+    if edges.size < 2:
+        edges = np.array([t[0], t[0] + width])
+    binned = field.drop_vars("frame", errors="ignore").groupby_bins("t", edges, right=False).mean()
+    centres = np.array([interval.mid for interval in binned["t_bins"].values])
+    return binned.rename({"t_bins": "t"}).assign_coords(t=("t", centres, {"units": "s"})).transpose("t", "z")
+

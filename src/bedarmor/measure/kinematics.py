@@ -1,0 +1,323 @@
+"""Kinematics from particles and tracks (paper Fig. 2A-B, SI section 6, Fig. S3).
+
+- Z_CM,l - Z_CM,s relative to t = 0, and its initial rate q.
+- Depth-binned u_x(z) (all grains), u_z,l(z), u_z,s(z) from tracks, with standard errors that treat
+  each track as one independent cluster (samples along one track are correlated).
+- Vertical MSD(dt) of large grains per depth bin (FFT estimator, gaps allowed), its local exponent,
+  D_z and u_z from MSD = 2 D_z dt + u_z^2 dt^2, and Pe = u_z d_l / D_z.
+- The two-exponential velocity-profile fit: bed load (decay beta) above z_c, creep below.
+"""
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from scipy import optimize, stats
+
+from bedarmor.errors import InputError
+from bedarmor.physics import D_LARGE
+
+
+def center_of_mass(table):
+    """Z_CM of each species per time, and separation = (Z_CM,l - Z_CM,s)(t) - (Z_CM,l - Z_CM,s)(t0) [m].
+
+    Grains of one species have one mass, so Z_CM is the mean z of that species' grains.
+    """
+    means = table.groupby(["t", "species"], observed=False)["z"].mean().unstack("species")
+    if means[["large", "small"]].isna().all().any():
+        raise InputError("the centre-of-mass separation needs both small and large grains.")
+    com = pd.DataFrame({"z_cm_large": means["large"], "z_cm_small": means["small"]})
+    gap = com["z_cm_large"] - com["z_cm_small"]
+    com["separation"] = gap - gap.iloc[0]
+    return com
+
+
+@dataclass
+class Rate:
+    """A fitted rate [m/s] with its standard error, over the window [t_start, t_end] s."""
+    value: float
+    stderr: float
+    t_start: float
+    t_end: float
+
+
+def segregation_velocity(com, window=None):
+    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s; default the first quarter of the record."""
+    t = com.index.to_numpy(float)
+    t0, t1 = window if window is not None else (t[0], t[0] + 0.25 * (t[-1] - t[0]))
+    inside = (t >= t0) & (t <= t1)
+    if inside.sum() < 3:
+        raise InputError(f"the q window [{t0}, {t1}] s holds {inside.sum()} times; it needs at least 3.")
+    fit = stats.linregress(t[inside], com["separation"].to_numpy(float)[inside])
+    return Rate(fit.slope, fit.stderr, float(t0), float(t1))
+
+
+def track_velocities(tracks):
+    """Velocity samples from tracks: the table's vx, vz where given, else finite differences.
+
+    Finite differences between successive detections of one `particle` are placed at the midpoint.
+    Returns a DataFrame with particle, species, t, z, vx, vz.
+    """
+    columns = ["particle", "species", "t", "z", "vx", "vz"]
+    if {"vx", "vz"} <= set(tracks):
+        samples = tracks.copy()
+        if "particle" not in samples:
+            samples["particle"] = np.arange(len(samples))
+        return samples[columns]
+    if "particle" not in tracks:
+        raise InputError("velocities need tracks (a 'particle' column) or the columns vx and vz.")
+    ordered = tracks.sort_values(["particle", "frame"])
+    same = ordered["particle"].to_numpy()[1:] == ordered["particle"].to_numpy()[:-1]
+    step = {c: np.diff(ordered[c].to_numpy(float))[same] for c in ("t", "x", "z")}
+    middle = {c: 0.5 * (ordered[c].to_numpy(float)[1:] + ordered[c].to_numpy(float)[:-1])[same] for c in ("t", "z")}
+    return pd.DataFrame({"particle": ordered["particle"].to_numpy()[1:][same],
+                         "species": ordered["species"].to_numpy()[1:][same],
+                         "t": middle["t"], "z": middle["z"],
+                         "vx": step["x"] / step["t"], "vz": step["z"] / step["t"]})
+
+
+def clustered_mean(bins, values, clusters, n_bins):
+    """Mean, standard error and sample count of values per bin, each cluster (track) one independent unit.
+
+    SE^2 = G/(G-1) sum_g (S_g - n_g mean)^2 / N^2 over the G clusters in the bin (NaN where G < 2).
+    """
+    frame = pd.DataFrame({"bin": bins, "cluster": clusters, "v": values})
+    per_cluster = frame.groupby(["bin", "cluster"])["v"].agg(["sum", "count"])
+    totals = per_cluster.groupby(level="bin").sum()
+    mean = totals["sum"] / totals["count"]
+    residual = per_cluster["sum"] - per_cluster["count"] * mean.reindex(per_cluster.index, level="bin")
+    groups = per_cluster.groupby(level="bin").size()
+    variance = (residual ** 2).groupby(level="bin").sum() / totals["count"] ** 2 * groups / (groups - 1)
+    index = pd.RangeIndex(n_bins)
+    se = np.sqrt(variance.where(groups > 1))
+    return mean.reindex(index).to_numpy(), se.reindex(index).to_numpy(), totals["count"].reindex(index, fill_value=0).to_numpy()
+
+
+def z_bins(z, dz, z_range=None):
+    """Bin edges of height dz [m] over z_range (default: the data's extent)."""
+    if not dz > 0:
+        raise InputError(f"bin height dz must be positive (got {dz}).")
+    low, high = z_range if z_range is not None else (float(np.min(z)), float(np.max(z)))
+    n = max(int(np.ceil((high - low) / dz - 1e-9)), 1)
+    return low + dz * np.arange(n + 1)
+
+
+def velocity_profiles(tracks, dz, z_range=None):
+    """Depth-binned u_x (all grains), u_z,l and u_z,s [m/s] with standard errors: a DataFrame indexed by z [m]."""
+    samples = track_velocities(tracks)
+    edges = z_bins(samples["z"], dz, z_range)
+    n_bins = edges.size - 1
+    index = np.clip(np.searchsorted(edges, samples["z"].to_numpy(), side="right") - 1, 0, n_bins - 1)
+    inside = (samples["z"].to_numpy() >= edges[0]) & (samples["z"].to_numpy() <= edges[-1])
+    out = pd.DataFrame(index=pd.Index(0.5 * (edges[1:] + edges[:-1]), name="z"))
+    selections = {"u_x": (inside, "vx"), "u_z_l": (inside & (samples["species"] == "large").to_numpy(), "vz"),
+                  "u_z_s": (inside & (samples["species"] == "small").to_numpy(), "vz")}
+    for name, (keep, column) in selections.items():
+        mean, se, n = clustered_mean(index[keep], samples[column].to_numpy()[keep], samples["particle"].to_numpy()[keep], n_bins)
+        out[name], out[f"{name}_se"], out[f"n_{name}"] = mean, se, n
+    return out
+
+
+def _track_rows(tracks, column):
+    """Positions as (n_tracks, width) with NaN in gaps (column 0 = each track's first frame), and track ids."""
+    ordered = tracks.sort_values(["particle", "frame"])
+    ids, row = np.unique(ordered["particle"].to_numpy(), return_inverse=True)
+    frame = ordered["frame"].to_numpy()
+    first = np.full(ids.size, np.iinfo(np.int64).max)
+    np.minimum.at(first, row, frame)
+    offset = frame - first[row]
+    positions = np.full((ids.size, int(offset.max()) + 1), np.nan)
+    positions[row, offset] = ordered[column].to_numpy(float)
+    return positions, ids
+
+
+def _correlate(a, b, n_fft, max_lag):
+    """sum_i a_i b_(i+m) for m = 1..max_lag, row by row, by FFT."""
+    spectrum = np.conj(np.fft.rfft(a, n_fft, axis=1)) * np.fft.rfft(b, n_fft, axis=1)
+    return np.fft.irfft(spectrum, n_fft, axis=1)[:, 1:max_lag + 1]
+
+
+def squared_displacement_sums(positions, max_lag, chunk=2048):
+    """Per track: sum over pairs of (z(i+m) - z(i))^2 and the pair count, m = 1..max_lag (NaN = gap).
+
+    Uses sum w_i w_(i+m) (z_(i+m) - z_i)^2 = C(w, wz^2) + C(wz^2, w) - 2 C(wz, wz), each C by FFT;
+    positions are centred per track first to keep round-off small.
+    """
+    n_tracks, width = positions.shape
+    max_lag = min(max_lag, width - 1)
+    n_fft = 1 << int(np.ceil(np.log2(2 * width)))
+    sums = np.empty((n_tracks, max_lag))
+    counts = np.empty((n_tracks, max_lag))
+    for start in range(0, n_tracks, chunk):
+        block = positions[start:start + chunk]
+        present = np.isfinite(block).astype(float)
+        centred = np.where(present > 0, block - np.nanmean(block, axis=1, keepdims=True), 0.0)
+        squares = centred ** 2
+        pairs = np.rint(_correlate(present, present, n_fft, max_lag))
+        total = _correlate(present, squares, n_fft, max_lag) + _correlate(squares, present, n_fft, max_lag) \
+            - 2 * _correlate(centred, centred, n_fft, max_lag)
+        sums[start:start + chunk] = np.where(pairs > 0, np.maximum(total, 0.0), 0.0)
+        counts[start:start + chunk] = pairs
+    return sums, counts
+
+
+def frame_interval(tracks):
+    """Time between successive frames [s] (the median over the record)."""
+    per_frame = tracks.groupby("frame")["t"].first()
+    steps = np.diff(per_frame.to_numpy()) / np.diff(per_frame.index.to_numpy())
+    if steps.size == 0:
+        raise InputError("an MSD needs tracks over at least two frames.")
+    return float(np.median(steps))
+
+
+def individual_msd(tracks, max_lag=100, column="z"):
+    """MSD of each track [m^2] (NaN where no pair): DataFrame indexed by lag time [s], one column per particle.
+
+    The same quantity as trackpy's imsd (vertical component with pos_columns=[column]).
+    """
+    positions, ids = _track_rows(tracks, column)
+    sums, counts = squared_displacement_sums(positions, max_lag)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        msd = np.where(counts > 0, sums / counts, np.nan)
+    lags = np.arange(1, msd.shape[1] + 1) * frame_interval(tracks)
+    return pd.DataFrame(msd.T, index=pd.Index(lags, name="lagt"), columns=ids)
+
+
+def msd_by_depth(tracks, depth_edges, max_lag=100, species="large", z_s=None, column="z"):
+    """Vertical MSD per depth bin, averaged over grains and reference times (pooled over all pairs).
+
+    depth_edges [m]: bin edges of each track's mean depth z_s - <z> (or of <z> itself without z_s).
+    Returns an xarray Dataset msd(depth, lag) [m^2], pairs(depth, lag), n_tracks(depth),
+    local_exponent(depth, lag) = d log MSD / d log lag; lag in s.
+    """
+    if "particle" not in tracks:
+        raise InputError("an MSD needs tracks: a 'particle' column.")
+    chosen = tracks[tracks["species"] == species] if species else tracks
+    if chosen.empty:
+        raise InputError(f"there are no {species} grains in the tracks.")
+    positions, ids = _track_rows(chosen, column)
+    sums, counts = squared_displacement_sums(positions, max_lag)
+    level = np.nanmean(positions, axis=1)
+    depth = z_s - level if z_s is not None else level
+    edges = np.asarray(depth_edges, dtype=float)
+    which = np.searchsorted(edges, depth, side="right") - 1
+    inside = (which >= 0) & (which < edges.size - 1)
+    n_bins, n_lags = edges.size - 1, sums.shape[1]
+    pooled = np.zeros((n_bins, n_lags))
+    pairs = np.zeros((n_bins, n_lags))
+    np.add.at(pooled, which[inside], sums[inside])
+    np.add.at(pairs, which[inside], counts[inside])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        msd = np.where(pairs > 0, pooled / pairs, np.nan)
+    lags = np.arange(1, n_lags + 1) * frame_interval(chosen)
+    result = xr.Dataset(
+        {"msd": (("depth", "lag"), msd, {"units": "m2"}), "pairs": (("depth", "lag"), pairs),
+         "n_tracks": ("depth", np.bincount(which[inside], minlength=n_bins))},
+        coords={"depth": ("depth", 0.5 * (edges[1:] + edges[:-1]), {"units": "m", "reference": "z_s - z" if z_s is not None else "z"}),
+                "lag": ("lag", lags, {"units": "s"})},
+        attrs={"species": species or "all", "depth_edges": edges})
+    result["local_exponent"] = (("depth", "lag"), local_exponent(lags, msd))
+    return result
+
+
+def local_exponent(lag, msd):
+    """d log MSD / d log lag along the last axis."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.gradient(np.log(msd), np.log(lag), axis=-1)
+
+
+@dataclass
+class MsdFit:
+    """MSD = 2 D_z dt + u_z^2 dt^2 fitted over [lag_min, lag_max] s: D_z [m^2/s], u_z [m/s] (magnitude)."""
+    D_z: float
+    u_z: float
+    lag_min: float
+    lag_max: float
+
+
+def fit_msd(lag, msd, lag_range=None):
+    """D_z and |u_z| from an MSD curve over lag_range (default: the last decade of lags), least squares."""
+    lag, msd = np.asarray(lag, float), np.asarray(msd, float)
+    low, high = lag_range if lag_range is not None else (lag[-1] / 10, lag[-1])
+    keep = (lag >= low) & (lag <= high) & np.isfinite(msd)
+    if keep.sum() < 2:
+        raise InputError(f"the MSD fit range [{low}, {high}] s holds {keep.sum()} lags; it needs at least 2.")
+    basis = np.column_stack([2 * lag[keep], lag[keep] ** 2])
+    weights = 1.0 / msd[keep]  # relative residuals: every lag counts alike
+    (D, u_squared), *_ = np.linalg.lstsq(basis * weights[:, None], msd[keep] * weights, rcond=None)
+    return MsdFit(float(D), float(np.sqrt(max(u_squared, 0.0))), float(low), float(high))
+
+
+def peclet(u_z, D_z, d=D_LARGE):
+    """Pe = u_z d / D_z (d defaults to the large-grain diameter, as in the paper)."""
+    return u_z * d / D_z
+
+
+def bedload_ratio(pe, beta_hat, H, d=D_LARGE):
+    """S_rn/D_rn = Pe (H/d) beta (the paper's particle-to-bulk link; beta_hat dimensionless, H [m])."""
+    return pe * H / d * beta_hat
+
+
+@dataclass
+class VelocityFit:
+    """Two-exponential fit of u_x(z): u = U_c exp(beta (z - z_c)) above z_c, U_c exp(gamma (z - z_c)) below.
+
+    beta, gamma [1/m]; z_c [m]; beta_hat = beta H and z_c_hat = z_c / H, the model's dimensionless
+    forms with H the bed height z_s (z from the bottom); U_s = u at z_s [m/s]; rms of log residuals.
+    """
+    beta: float
+    beta_stderr: float
+    gamma: float
+    z_c: float
+    U_c: float
+    U_s: float
+    H: float
+    beta_hat: float
+    z_c_hat: float
+    rms_log_residual: float
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def _broken_line(params, z):
+    log_u_c, beta, gamma, z_c = params
+    return log_u_c + np.where(z >= z_c, beta, gamma) * (z - z_c)
+
+
+def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
+    """Fit log u_x(z) [m/s] by two lines joined at z_c (bed load above, creep below), for z <= z_s [m].
+
+    sigma: standard errors of u (weights); H [m]: the model's bed height (default z_s).
+    """
+    z, u = np.asarray(z, float), np.asarray(u, float)
+    sigma = np.ones_like(u) * np.nan if sigma is None else np.asarray(sigma, float)
+    keep = (u > 0) & (z <= z_s) & np.isfinite(u)
+    if keep.sum() < 5:
+        raise InputError(f"the velocity fit needs at least 5 positive samples below z_s (got {keep.sum()}).")
+    z, log_u = z[keep], np.log(u[keep])
+    log_sigma = np.where(np.isfinite(sigma[keep]) & (sigma[keep] > 0), sigma[keep] / u[keep], 1.0)
+    order = np.argsort(z)
+    z, log_u, log_sigma = z[order], log_u[order], log_sigma[order]
+
+    def residual(params):
+        return (_broken_line(params, z) - log_u) / log_sigma
+
+    best = None
+    for k in range(2, z.size - 2):  # grid over breakpoints, then a joint refinement
+        guess = [log_u[k], *(np.polyfit(z[k:], log_u[k:], 1)[:1]), *(np.polyfit(z[:k + 1], log_u[:k + 1], 1)[:1]), z[k]]
+        cost = np.sum(residual(guess) ** 2)
+        if best is None or cost < best[0]:
+            best = (cost, guess)
+    solution = optimize.least_squares(residual, best[1], bounds=([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]]))
+    log_u_c, beta, gamma, z_c = solution.x
+    jacobian = solution.jac
+    dof = max(z.size - 4, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        covariance = np.linalg.pinv(jacobian.T @ jacobian) * np.sum(solution.fun ** 2) / dof
+    H = z_s if H is None else H
+    rms = float(np.sqrt(np.mean((_broken_line(solution.x, z) - log_u) ** 2)))
+    return VelocityFit(beta=float(beta), beta_stderr=float(np.sqrt(covariance[1, 1])), gamma=float(gamma), z_c=float(z_c),
+                       U_c=float(np.exp(log_u_c)), U_s=float(np.exp(log_u_c + beta * (z_s - z_c))), H=float(H),
+                       beta_hat=float(beta * H), z_c_hat=float(z_c / H), rms_log_residual=rms)

@@ -1,0 +1,102 @@
+"""ParticleTable: one row per particle per frame, SI units (ARCHITECTURE.md).
+
+Columns: frame (int), t [s], x, z [m] (z up from the channel bottom), d [m] (true diameter for
+DEM, apparent cross-section diameter for images), species (categorical small/large); optional
+y [m] (3-D sources), particle (track id, the trackpy convention), vx, vz [m/s].
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bedarmor.errors import InputError
+
+REQUIRED = ("frame", "t", "x", "z", "d", "species")
+OPTIONAL = ("y", "particle", "vx", "vz")
+SPECIES = pd.CategoricalDtype(["small", "large"])
+#: The paper's fixed apparent-diameter threshold between small and large grains (SI section 3) [m].
+PAPER_THRESHOLD = 1.38e-3
+
+
+def assign_species(d, threshold=PAPER_THRESHOLD):
+    """Species from diameter d [m]: 'large' where d > threshold [m], else 'small'."""
+    d = np.asarray(d, dtype=float)
+    return pd.Categorical(np.where(d > threshold, "large", "small"), dtype=SPECIES)
+
+
+def _check_finite(table, column, name):
+    values = pd.to_numeric(table[column], errors="coerce").to_numpy(float)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{name}: column {column!r} has {bad.sum()} NaN, infinite or non-numeric values (first at row {row}).")
+    return values
+
+
+def particle_table(data, threshold=None, name="particle table"):
+    """A validated ParticleTable (a new DataFrame) from any DataFrame-like with the schema's columns.
+
+    threshold [m]: assign species from d (ignoring any species column); without it a species
+    column is required. Raises InputError, one sentence, on the first problem found.
+    """
+    table = pd.DataFrame(data).reset_index(drop=True)
+    needed = [c for c in REQUIRED if c != "species" or threshold is None]
+    missing = [c for c in needed if c not in table]
+    if missing:
+        raise InputError(f"{name}: missing column(s) {', '.join(missing)}; a ParticleTable needs {', '.join(REQUIRED)}.")
+    if table.empty:
+        raise InputError(f"{name}: it has no rows.")
+    out = pd.DataFrame({"frame": _integers(table, "frame", name)})
+    for column in ("t", "x", "z", "d") + tuple(c for c in ("y", "vx", "vz") if c in table):
+        out[column] = _check_finite(table, column, name)
+    if (out["d"] <= 0).any():
+        raise InputError(f"{name}: diameters must be positive; {(out['d'] <= 0).sum()} rows have d <= 0.")
+    out["species"] = assign_species(out["d"], threshold) if threshold is not None else _species(table["species"], name)
+    if "particle" in table:
+        out["particle"] = _integers(table, "particle", name)
+    _check_time_order(out, name)
+    return out[[c for c in REQUIRED + OPTIONAL if c in out]]
+
+
+def _integers(table, column, name):
+    values = _check_finite(table, column, name)
+    if np.any(values != np.round(values)):
+        raise InputError(f"{name}: column {column!r} must hold whole numbers.")
+    return values.astype(np.int64)
+
+
+def _species(column, name):
+    values = pd.Categorical(column)
+    if (values.codes < 0).any():
+        raise InputError(f"{name}: column 'species' has {(values.codes < 0).sum()} missing values.")
+    names = [str(c).lower() for c in values.categories]
+    unknown = sorted(set(names) - set(SPECIES.categories))
+    if unknown:
+        raise InputError(f"{name}: unknown species {', '.join(map(repr, unknown[:3]))}; allowed are 'small' and 'large'.")
+    mapping = np.array([SPECIES.categories.get_loc(n) for n in names])
+    return pd.Categorical.from_codes(mapping[values.codes], dtype=SPECIES)
+
+
+def _check_time_order(table, name):
+    times = table.groupby("frame", sort=True)["t"].agg(["min", "max"])
+    if (times["max"] - times["min"]).abs().max() > 0:
+        frame = times.index[(times["max"] > times["min"]).to_numpy()][0]
+        raise InputError(f"{name}: frame {frame} has more than one time t.")
+    if np.any(np.diff(times["min"].to_numpy()) <= 0):
+        raise InputError(f"{name}: frames are out of time order (t must increase with frame).")
+
+
+def write_particles(table, path):
+    """Write a ParticleTable to Parquet (validated first)."""
+    particle_table(table).to_parquet(path, index=False)
+
+
+def read_particles(path, threshold=None):
+    """Read a ParticleTable from Parquet or CSV (by suffix) and validate it."""
+    path = Path(path)
+    try:
+        data = pd.read_csv(path) if path.suffix.lower() == ".csv" else pd.read_parquet(path)
+    except (OSError, ValueError) as err:
+        raise InputError(f"particle file {str(path)!r} could not be read ({err}).") from None
+    return particle_table(data, threshold=threshold, name=f"particle file {str(path)!r}")

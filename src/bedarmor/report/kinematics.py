@@ -1,0 +1,111 @@
+"""`analyze kinematics`: profiles, Z_CM separation and q, MSD by depth (Fig. 2B), the velocity fit."""
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from bedarmor.errors import InputError
+from bedarmor.measure import kinematics as kin
+from bedarmor.measure.concentration import concentration_field
+from bedarmor.physics import D_SMALL
+
+
+def figure_msd(msd, path, z_c_depth=None):
+    """Fig. 2B analogue: MSD(dt) per depth (colour), with ballistic (dt^2) and diffusive (dt) guides."""
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    depth_mm = msd["depth"].values * 1e3
+    colours = plt.cm.viridis((depth_mm - depth_mm.min()) / max(np.ptp(depth_mm), 1e-12))
+    lag = msd["lag"].values
+    for colour, curve in zip(colours, msd["msd"].values * 1e6):
+        ax.loglog(lag, curve, color=colour, lw=1.2)
+    finite = msd["msd"].values[np.isfinite(msd["msd"].values)] * 1e6
+    if finite.size:
+        anchor = np.nanmax(finite)
+        ax.loglog(lag, anchor * (lag / lag[-1]) ** 2, "r--", lw=1, label=r"advective $\propto \Delta t^2$")
+        ax.loglog(lag, np.nanmin(finite) * (lag / lag[0]), "r:", lw=1, label=r"diffusive $\propto \Delta t$")
+        ax.set_ylim(np.nanmin(finite) / 3, anchor * 3)
+    mappable = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(depth_mm.min(), depth_mm.max()))
+    fig.colorbar(mappable, ax=ax, label="depth below surface [mm]" if msd["depth"].attrs.get("reference") == "z_s - z" else "z [mm]")
+    if z_c_depth is not None:
+        ax.set_title(f"bed load / creep boundary at depth {z_c_depth * 1e3:.1f} mm", fontsize=9)
+    ax.set_xlabel(r"$\Delta t$ [s]")
+    ax.set_ylabel(r"MSD$_z$ [mm$^2$]")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def figure_profiles(profiles, fit, z_s, path):
+    """Fig. 2A analogue: u_z,l and u_z,s against z, and (inset panel) u_x on a log scale with the fit."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8, 4.2), sharey=True)
+    z_mm = profiles.index.to_numpy() * 1e3
+    for name, colour, label in (("u_z_l", "C3", "large"), ("u_z_s", "C0", "small")):
+        left.errorbar(profiles[name] * 1e3, z_mm, xerr=profiles[f"{name}_se"] * 1e3, fmt="o-", ms=3, color=colour, label=label)
+    left.axvline(0, color="k", lw=0.5)
+    left.set_xlabel(r"$u_z$ [mm/s]")
+    left.set_ylabel("z [mm]")
+    left.legend(fontsize=8)
+    positive = profiles["u_x"] > 0
+    right.semilogx(profiles["u_x"][positive] * 1e3, z_mm[positive], "ko", ms=3, label=r"$u_x$ (all grains)")
+    if fit is not None:
+        z = np.linspace(z_mm.min(), z_s * 1e3, 200) / 1e3
+        u = fit.U_c * np.exp(np.where(z >= fit.z_c, fit.beta, fit.gamma) * (z - fit.z_c))
+        right.semilogx(u * 1e3, z * 1e3, "r-", label=fr"fit: $\beta$ = {fit.beta_hat:.3g} (x H)")
+        for ax in (left, right):
+            ax.axhline(fit.z_c * 1e3, color="grey", ls=":", lw=1)
+    for ax in (left, right):
+        ax.axhline(z_s * 1e3, color="grey", ls="--", lw=1)
+    right.set_xlabel(r"$u_x$ [mm/s]")
+    right.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def bed_surface(tracks, dz):
+    """z_s [m] of a ParticleTable: packing 0.35 crossing (volumetric for 3-D, disk areas for 2-D)."""
+    field = concentration_field(tracks, dz, volumetric="y" in tracks)
+    if "z_s" not in field.attrs:
+        raise InputError("no bed surface found (the packing never crosses 0.35); give --z-s.")
+    return field.attrs["z_s"]
+
+
+def analyze_kinematics(tracks, out_dir, dz=D_SMALL / 2, depth_step=D_SMALL, max_lag=100, q_window=None, z_s=None, lag_range=None):
+    """Write profiles.csv, com.csv, msd.nc, msd_fit.csv, velocity_fit.json and two PNG figures; return a summary dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    z_s = z_s if z_s is not None else bed_surface(tracks, dz)
+    profiles = kin.velocity_profiles(tracks, dz, (float(tracks["z"].min()), z_s))
+    profiles.to_csv(out / "profiles.csv")
+    com = kin.center_of_mass(tracks)
+    com.to_csv(out / "com.csv")
+    q = kin.segregation_velocity(com, q_window)
+    try:
+        fit = kin.fit_velocity_profile(profiles.index.to_numpy(), profiles["u_x"].to_numpy(), z_s, profiles["u_x_se"].to_numpy())
+    except InputError:
+        fit = None
+    (out / "velocity_fit.json").write_text(json.dumps(fit.as_dict() if fit else None, indent=2))
+    edges = np.arange(0.0, z_s - float(tracks["z"].min()) + depth_step, depth_step)
+    msd = kin.msd_by_depth(tracks, edges, max_lag=max_lag, z_s=z_s)
+    msd.attrs["depth_edges"] = list(edges)
+    msd.to_netcdf(out / "msd.nc")
+    fits = []
+    for depth in msd["depth"].values:
+        curve = msd["msd"].sel(depth=depth)
+        if np.isfinite(curve.values).sum() >= 2:
+            f = kin.fit_msd(msd["lag"].values, curve.values, lag_range)
+            mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
+            fits.append({"depth": depth, "D_z": f.D_z, "u_z_fit": f.u_z, "u_z_mean": mean_uz,
+                         "Pe": kin.peclet(abs(mean_uz), f.D_z), "n_tracks": int(msd["n_tracks"].sel(depth=depth))})
+    pd.DataFrame(fits).to_csv(out / "msd_fit.csv", index=False)
+    figure_msd(msd, out / "msd.png", z_s - fit.z_c if fit else None)
+    figure_profiles(profiles, fit, z_s, out / "profiles.png")
+    return {"z_s": z_s, "q": q.value, "q_stderr": q.stderr, "beta_hat": fit.beta_hat if fit else np.nan,
+            "z_c": fit.z_c if fit else np.nan, "n_depths": len(fits)}

@@ -1,0 +1,125 @@
+"""Kinematics against simulated tracks with known drift and diffusivity, trackpy, and published numbers."""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+import trackpy
+
+from bedarmor.cli import main
+from bedarmor.measure import kinematics as kin
+from bedarmor.synthetic import random_walk_tracks
+
+DT = 1 / 24  # s, the paper's video rate
+
+
+def test_msd_equals_trackpy_with_gaps():
+    tracks = random_walk_tracks(60, 300, DT, D=3e-6, u_z=1e-3, seed=1)
+    tracks = tracks.drop(tracks.sample(frac=0.15, random_state=2).index)  # gaps in every track
+    ours = kin.individual_msd(tracks, max_lag=50)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # trackpy 0.7's own pandas deprecation warnings
+        theirs = trackpy.imsd(tracks, mpp=1.0, fps=1 / DT, max_lagtime=50, pos_columns=["z"])
+    np.testing.assert_allclose(ours.to_numpy(), theirs.to_numpy(), rtol=1e-10)
+    np.testing.assert_allclose(ours.index, theirs.index, rtol=1e-12)
+
+
+def test_msd_recovers_drift_and_diffusivity():
+    D, u = 3.38e-6, 1.51e-3  # the paper's measured D_z and u_z (mm^2/s and mm/s in SI)
+    tracks = random_walk_tracks(400, 1200, DT, D=D, u_z=u, seed=3)
+    msd = kin.msd_by_depth(tracks, [-1.0, 1.0], max_lag=240)
+    fit = kin.fit_msd(msd["lag"].values, msd["msd"].values[0], (DT, 10.0))
+    assert fit.D_z == pytest.approx(D, rel=0.03)
+    assert fit.u_z == pytest.approx(u, rel=0.03)
+    assert kin.peclet(fit.u_z, fit.D_z) == pytest.approx(u * 3e-3 / D, rel=0.05)
+
+
+def test_local_exponent_is_one_for_diffusion_and_two_for_advection():
+    diffusive = kin.msd_by_depth(random_walk_tracks(300, 600, DT, D=1e-6, seed=5), [-1, 1], max_lag=100)
+    assert np.nanmean(diffusive["local_exponent"].values[0, 5:]) == pytest.approx(1.0, abs=0.05)
+    ballistic = kin.msd_by_depth(random_walk_tracks(50, 600, DT, D=1e-12, u_z=1e-3, seed=5), [-1, 1], max_lag=100)
+    assert np.nanmean(ballistic["local_exponent"].values[0, 5:]) == pytest.approx(2.0, abs=0.02)
+
+
+def test_depth_bins_separate_populations():
+    shallow = random_walk_tracks(100, 120, DT, D=1e-6, z0=0.021, seed=6)
+    deep = random_walk_tracks(100, 120, DT, D=1e-8, z0=0.005, seed=7).assign(particle=lambda t: t["particle"] + 1000)
+    msd = kin.msd_by_depth(pd.concat([shallow, deep]), [-0.02, 0.009, 0.03], max_lag=30, z_s=0.022)
+    assert list(msd["n_tracks"].values) == [100, 100]
+    for k, D in enumerate([1e-6, 1e-8]):
+        assert kin.fit_msd(msd["lag"].values, msd["msd"].values[k], (DT, 2.0)).D_z == pytest.approx(D, rel=0.06)
+
+
+def test_velocity_profiles_recover_a_known_shear_flow():
+    rng = np.random.default_rng(8)
+    n, frames = 600, 40
+    z0 = rng.uniform(0.0, 0.02, n)
+    u_x = lambda z: 0.05 * np.exp(300 * (z - 0.02))  # m/s
+    large = rng.random(n) < 0.5
+    u_z = np.where(large, 2e-4, -1e-4)
+    t = np.arange(frames) * DT
+    z = z0[:, None] + u_z[:, None] * t + rng.normal(0, 2e-6, (n, frames))
+    x = u_x(z0)[:, None] * t
+    tracks = pd.DataFrame({"frame": np.tile(np.arange(frames), n), "t": np.tile(t, n), "x": x.ravel(), "z": z.ravel(),
+                           "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
+                           "species": np.repeat(np.where(large, "large", "small"), frames), "particle": np.repeat(np.arange(n), frames)})
+    profiles = kin.velocity_profiles(tracks, 2e-3, (0.0, 0.02))
+    inside = profiles["n_u_x"] > 0
+    # the bin mean of u_x over uniformly spread grains is the bin average of the exponential
+    edges = np.arange(0, 0.0201, 2e-3)
+    exact = 0.05 / 300 * (np.exp(300 * (edges[1:] - 0.02)) - np.exp(300 * (edges[:-1] - 0.02))) / 2e-3
+    np.testing.assert_allclose(profiles["u_x"][inside], exact[inside], rtol=0.25)
+    z_scores = (profiles["u_z_l"] - 2e-4) / profiles["u_z_l_se"]
+    assert np.all(np.abs(z_scores) < 4)
+    np.testing.assert_allclose(profiles["u_z_s"], -1e-4, rtol=0.02)
+
+
+def test_center_of_mass_separation_and_q():
+    q_l, q_s = 2e-5, -1e-5
+    large = random_walk_tracks(200, 100, 1.0, D=1e-10, u_z=q_l, z0=0.01, species="large", seed=9)
+    small = random_walk_tracks(400, 100, 1.0, D=1e-10, u_z=q_s, z0=0.01, species="small", seed=10)
+    com = kin.center_of_mass(pd.concat([large, small.assign(particle=small["particle"] + 1000)]))
+    assert com["separation"].iloc[0] == 0.0
+    q = kin.segregation_velocity(com, (0.0, 50.0))
+    assert q.value == pytest.approx(q_l - q_s, rel=0.01)
+
+
+def test_velocity_fit_recovers_beta_within_two_percent():
+    rng = np.random.default_rng(11)
+    z_s, z_c, H = 0.02325, 0.0135, 0.02325
+    beta, gamma = 13.0 / H, 2.0 / H  # the paper's beta for 4.1 tau*_cs, creep decays slower
+    z = np.linspace(0.001, z_s, 60)
+    u = 0.06 * np.exp(np.where(z >= z_c, beta * (z - z_s), beta * (z_c - z_s) + gamma * (z - z_c)))
+    noisy = u * np.exp(rng.normal(0, 0.03, z.size))
+    fit = kin.fit_velocity_profile(z, noisy, z_s)
+    assert fit.beta_hat == pytest.approx(13.0, rel=0.02)
+    assert fit.z_c == pytest.approx(z_c, abs=1.5e-3)
+    assert fit.U_s == pytest.approx(0.06, rel=0.05)
+
+
+def test_paper_peclet_and_bulk_ratio():
+    # paper: u_z = 1.51 mm/s, D_z = 3.38 mm^2/s give Pe = 1.3 and S_rn/D_rn = 140 (with beta = 13, H = 15.5 d_s)
+    pe = kin.peclet(1.51e-3, 3.38e-6)
+    assert pe == pytest.approx(1.3, abs=0.05)
+    assert kin.bedload_ratio(pe, 13.0, 15.5 * 1.5e-3) == pytest.approx(140, rel=0.05)
+
+
+def test_analyze_kinematics_cli_writes_everything(tmp_path):
+    rng = np.random.default_rng(12)
+    n, frames = 300, 120
+    z0 = rng.uniform(0.0015, 0.02, n)
+    large = rng.random(n) < 0.4
+    t = np.arange(frames) * DT
+    z = z0[:, None] + np.where(large, 1e-4, -5e-5)[:, None] * t + np.cumsum(rng.normal(0, 1e-5, (n, frames)), axis=1)
+    x = (0.05 * np.exp(300 * (z0 - 0.02)))[:, None] * t + rng.uniform(0, 0.1, n)[:, None]
+    tracks = pd.DataFrame({"frame": np.tile(np.arange(frames), n), "t": np.tile(t, n), "x": x.ravel(), "z": z.ravel(),
+                           "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
+                           "species": np.repeat(np.where(large, "large", "small"), frames), "particle": np.repeat(np.arange(n), frames)})
+    tracks.to_parquet(tmp_path / "tracks.parquet")
+    assert main(["analyze", "kinematics", str(tmp_path / "tracks.parquet"), "-o", str(tmp_path / "out"), "--z-s", "0.02",
+                 "--max-lag", "40"]) == 0
+    for name in ("profiles.csv", "com.csv", "msd.nc", "msd_fit.csv", "velocity_fit.json", "msd.png", "profiles.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    com = pd.read_csv(tmp_path / "out" / "com.csv")
+    assert com["separation"].iloc[-1] == pytest.approx(1.5e-4 * t[-1], rel=0.1)
