@@ -107,6 +107,37 @@ def cmd_analyze_kinematics(args):
           f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} depths")
 
 
+def dem_settings(args):
+    from bedarmor.dem.settings import load_dem_config
+
+    config = load_dem_config(args.config, args.preset)
+    print(f"Rayleigh time of the small grains {config.rayleigh_time:.3g} s; dt = {config.timestep:.3g} s "
+          f"= {config.timestep / config.rayleigh_time:.3f} of it", file=sys.stderr)
+    return config
+
+
+def cmd_dem_run(args):
+    from bedarmor.dem.run import run_dem
+
+    out = run_dem(dem_settings(args), args.out, resume=args.resume, progress=not args.quiet)
+    print(f"wrote {out}: particles/, thermo.csv, settle.json, restart/")
+
+
+def cmd_dem_deck(args):
+    from bedarmor.dem.deck import write_deck
+
+    path = write_deck(dem_settings(args), args.output)
+    print(f"wrote {path} and {path.parent / 'bed.data'}; run it with: lmp -in {path.name} (from {path.parent})")
+
+
+def cmd_dem_read_dumps(args):
+    from bedarmor.dem.run import read_dumps
+
+    table = read_dumps(args.deck_dir)
+    table.to_parquet(args.output, index=False)
+    print(f"wrote {args.output}: {len(table)} rows, {table['frame'].nunique()} frames")
+
+
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
@@ -176,6 +207,24 @@ def build_parser():
     p.add_argument("--z-s", type=positive, help="bed surface [m] (default: packing 0.35 crossing)")
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     p.set_defaults(func=cmd_analyze_kinematics)
+
+    dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(dest="action", required=True)
+    p = dem.add_parser("run", help="insert, settle and shear a bed in-process (mpirun -np N for N ranks)")
+    p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
+    p.add_argument("--preset", choices=("tiny", "small", "paper"), help="start from a preset (default: small without a config)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--resume", action="store_true", help="continue a killed run from its last restart file")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_dem_run)
+    p = dem.add_parser("deck", help="write a standalone LAMMPS input + data file (lmp -in in.bedarmor)")
+    p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
+    p.add_argument("--preset", choices=("tiny", "small", "paper"))
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.set_defaults(func=cmd_dem_deck)
+    p = dem.add_parser("read-dumps", help="a deck's text dumps as a ParticleTable (Parquet)")
+    p.add_argument("deck_dir", type=Path)
+    p.add_argument("-o", "--output", type=Path, required=True)
+    p.set_defaults(func=cmd_dem_read_dumps)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))

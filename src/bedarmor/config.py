@@ -77,9 +77,9 @@ def _check_value(section, name, key, value):
     return value
 
 
-def check_section(section, values):
-    """Validate one TOML table against its allowed keys; fill defaults; return a plain dict."""
-    keys = SECTIONS[section]
+def check_section(section, values, keys=None):
+    """Validate one TOML table against its allowed keys (default: SECTIONS[section]); fill defaults."""
+    keys = keys if keys is not None else SECTIONS[section]
     unknown = sorted(set(values) - set(keys))
     if unknown:
         raise InputError(f"[{section}] has unknown key {unknown[0]!r}; allowed keys are {', '.join(keys)}.")

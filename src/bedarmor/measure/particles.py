@@ -2,7 +2,8 @@
 
 Columns: frame (int), t [s], x, z [m] (z up from the channel bottom), d [m] (true diameter for
 DEM, apparent cross-section diameter for images), species (categorical small/large); optional
-y [m] (3-D sources), particle (track id, the trackpy convention), vx, vz [m/s].
+y [m] (3-D sources), particle (track id, the trackpy convention), vx, vz [m/s]. Any other column
+(a DEM's `driven` flag, an image's `mass`) is kept, after these.
 """
 
 from pathlib import Path
@@ -56,7 +57,8 @@ def particle_table(data, threshold=None, name="particle table"):
     if "particle" in table:
         out["particle"] = _integers(table, "particle", name)
     _check_time_order(out, name)
-    return out[[c for c in REQUIRED + OPTIONAL if c in out]]
+    extra = [c for c in table.columns if c not in out and c not in REQUIRED + OPTIONAL]
+    return pd.concat([out[[c for c in REQUIRED + OPTIONAL if c in out]], table[extra]], axis=1)
 
 
 def _integers(table, column, name):

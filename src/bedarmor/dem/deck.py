@@ -1,0 +1,211 @@
+"""The LAMMPS deck of the sheared bidisperse bed: insertion, data file and input commands.
+
+One list of LAMMPS commands serves both the in-process run (`bedarmor dem run`) and the
+standalone deck (`bedarmor dem deck`), so the two cannot drift apart.
+
+Atom types: 1 small bed grain, 2 large bed grain, 3 driven top-layer grain (large).
+Contact: pair granular hertz/material + damping coeff_restitution + tangential mindlin with
+x_gamma_t = sqrt(2(1-nu)/(2-nu)), which equals LIGGGHTS's Hertz-Mindlin (docs/dem.md).
+"""
+
+import math
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from bedarmor.errors import InputError
+
+SMALL, LARGE, DRIVEN = 1, 2, 3
+
+
+def tangential_damping_ratio(nu):
+    """gamma_t / gamma_n of LIGGGHTS's Hertz-Mindlin for like materials: sqrt(2(1-nu)/(2-nu))."""
+    return math.sqrt(2 * (1 - nu) / (2 - nu))
+
+
+def grain_counts(config):
+    """(n_small, n_large) with total small:large volume as close to config.volume_ratio as whole grains allow."""
+    per_large = config.volume_ratio * (config.d_large / config.d_small) ** 3  # small grains per large grain
+    n_large = max(int(round(config.n_grains / (1 + per_large))), 1)
+    return config.n_grains - n_large, n_large
+
+
+def insertion_height(config):
+    """Height [m] of the insertion region that holds the grains at config.insert_fraction."""
+    n_small, n_large = grain_counts(config)
+    solid = math.pi / 6 * (n_small * config.d_small ** 3 + n_large * config.d_large ** 3)
+    return solid / (config.insert_fraction * config.length_x * config.width_y) + config.d_large
+
+
+@numba.njit(cache=True)
+def _random_sequential_addition(radii, lx, ly, lz, cell, seed, max_tries):
+    """Place spheres (largest first) at random without overlap; x periodic. Returns (n, 3) or raises."""
+    np.random.seed(seed)
+    n = radii.size
+    nx, ny, nz = max(int(lx / cell), 1), max(int(ly / cell), 1), max(int(lz / cell), 1)
+    head = -np.ones(nx * ny * nz, dtype=np.int64)
+    link = -np.ones(n, dtype=np.int64)
+    pos = np.zeros((n, 3))
+    for i in range(n):
+        r = radii[i]
+        placed = False
+        for _ in range(max_tries):
+            x = np.random.random() * lx
+            y = r + np.random.random() * (ly - 2 * r)
+            z = r + np.random.random() * (lz - 2 * r)
+            cx, cy, cz = min(int(x / lx * nx), nx - 1), min(int(y / ly * ny), ny - 1), min(int(z / lz * nz), nz - 1)
+            clear = True
+            for dx in range(-1, 2):
+                for dy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    for dz in range(max(cz - 1, 0), min(cz + 2, nz)):
+                        j = head[((cx + dx) % nx) * ny * nz + dy * nz + dz]
+                        while j >= 0 and clear:
+                            sx = x - pos[j, 0]
+                            sx -= lx * np.round(sx / lx)
+                            if sx * sx + (y - pos[j, 1]) ** 2 + (z - pos[j, 2]) ** 2 < (r + radii[j]) ** 2:
+                                clear = False
+                            j = link[j]
+            if clear:
+                pos[i, 0], pos[i, 1], pos[i, 2] = x, y, z
+                k = cx * ny * nz + cy * nz + cz
+                link[i] = head[k]
+                head[k] = i
+                placed = True
+                break
+        if not placed:
+            return pos[:i]
+    return pos
+
+
+def random_bed(config):
+    """Random non-overlapping insertion of the bed grains: (positions (n, 3) [m], diameters [m], types).
+
+    Grains are shuffled so both species are uniformly mixed; large ones are placed first.
+    """
+    n_small, n_large = grain_counts(config)
+    diameters = np.concatenate([np.full(n_large, config.d_large), np.full(n_small, config.d_small)])
+    types = np.concatenate([np.full(n_large, LARGE), np.full(n_small, SMALL)])
+    height = insertion_height(config)
+    positions = _random_sequential_addition(diameters / 2, config.length_x, config.width_y, height, config.d_large, config.seed, 10_000)
+    if len(positions) < len(diameters):
+        raise InputError(f"[dem] random insertion placed only {len(positions)} of {len(diameters)} grains; lower insert_fraction.")
+    order = np.random.default_rng(config.seed).permutation(len(diameters))  # ids in random order, species mixed
+    return positions[order], diameters[order], types[order]
+
+
+def write_data_file(path, config):
+    """Write the LAMMPS data file (atom_style sphere) of the random insertion; return the box height [m]."""
+    positions, diameters, types = random_bed(config)
+    height = insertion_height(config)
+    lines = ["bedarmor: random insertion of a bidisperse bed", "", f"{len(diameters)} atoms", "3 atom types", "",
+             f"0.0 {config.length_x!r} xlo xhi", f"0.0 {config.width_y!r} ylo yhi", f"0.0 {height!r} zlo zhi", "", "Atoms # sphere", ""]
+    lines += [f"{i + 1} {t} {d:.17g} {config.density!r} {x:.17g} {y:.17g} {z:.17g}" for i, ((x, y, z), d, t) in enumerate(zip(positions, diameters, types))]
+    Path(path).write_text("\n".join(lines) + "\n")
+    return height
+
+
+def contact_model(config):
+    """The granular contact model arguments shared by pair_coeff and fix wall/gran."""
+    x_gt = tangential_damping_ratio(config.poisson_ratio)
+    return (f"hertz/material {config.youngs_modulus!r} {config.restitution!r} {config.poisson_ratio!r} "
+            f"damping coeff_restitution tangential mindlin NULL {x_gt!r} {config.friction!r}")
+
+
+def setup_commands(config, data_file):
+    """Commands that build the system from the data file: units, box, contacts, walls, gravity, integrators."""
+    model = contact_model(config)
+    return [
+        "units si", "atom_style sphere", "atom_modify map array", "boundary p f fm", "newton off",
+        "comm_modify vel yes", "processors * 1 1",
+        f"read_data {data_file}",
+        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
+        "pair_style granular", f"pair_coeff * * {model}",
+        f"timestep {config.timestep!r}",
+        *system_fixes(config),
+        "thermo_modify lost error",
+    ]
+
+
+def system_fixes(config):
+    """Walls, gravity and the bed integrator (the same after a restart)."""
+    model = contact_model(config)
+    return [
+        f"fix side_walls all wall/gran granular {model} yplane 0.0 {config.width_y!r}",
+        f"fix bottom_wall all wall/gran granular {model} zplane 0.0 NULL",
+        f"fix gravity all gravity {config.gravity!r} vector 0 0 -1",
+        "group bed type 1 2",
+        "fix integrate bed nve/sphere",
+        "variable speed2 atom vx*vx+vy*vy+vz*vz",
+        "compute speed2 bed reduce ave v_speed2",
+        "variable rms_speed equal sqrt(c_speed2)",
+        "compute zmax all reduce max z",
+        "thermo_style custom step time atoms ke v_rms_speed c_zmax",
+    ]
+
+
+def settle_commands(config, check_every=1000):
+    """Settle under gravity until the rms speed falls below settle_speed, or for settle_time at most."""
+    every = max(min(check_every, config.steps(config.settle_time) // 10), 1)
+    return [
+        f"fix settled all halt {every} v_rms_speed < {config.settle_speed!r} error continue",
+        f"run {config.steps(config.settle_time)}",
+        "unfix settled",
+    ]
+
+
+def top_layer_commands(config):
+    """Deposit one square layer of large grains just above the bed and drive it at u_top in x (z free, no spin)."""
+    spacing = 1.02 * config.d_large
+    n_x = max(int(config.length_x / spacing), 1)
+    n_y = max(int((config.width_y - config.d_large) / spacing) + 1, 1)
+    gap_x = config.length_x / n_x
+    gap_y = (config.width_y - config.d_large) / max(n_y - 1, 1) if n_y > 1 else 0.0
+    commands = ["variable z_layer equal c_zmax+" + repr(config.d_large), "run 0 post no"]
+    for i in range(n_x):
+        for j in range(n_y):
+            x = (i + 0.5) * gap_x
+            y = config.d_large / 2 + j * gap_y if n_y > 1 else config.width_y / 2
+            commands.append(f"create_atoms {DRIVEN} single {x!r} {y!r} ${{z_layer}} units box")
+    return commands + [
+        "group top type 3",
+        f"set type 3 diameter {config.d_large!r}", f"set type 3 density {config.density!r}",
+        *drive_commands(config),
+    ]
+
+
+def drive_commands(config):
+    """Driven layer: vx = u_top held by zero x/y force; point-particle integration keeps omega = 0."""
+    return [
+        f"velocity top set {config.u_top!r} 0.0 0.0 units box",
+        "fix drive top setforce 0.0 0.0 NULL",
+        "fix integrate_top top nve",
+    ]
+
+
+def write_deck(config, out_dir, dump_dir="dumps"):
+    """Write in.bedarmor + bed.data: a standalone input any LAMMPS with GRANULAR runs (lmp -in in.bedarmor).
+
+    It settles, adds the driven layer and shears, dumping particles every output_interval as text
+    dumps (id type radius xu y z vx vz) that `bedarmor dem read-dumps` turns into a ParticleTable.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_data_file(out / "bed.data", config)
+    (out / dump_dir).mkdir(exist_ok=True)
+    every = config.steps(config.output_interval)
+    commands = [
+        f"# bedarmor DEM deck: dt = {config.timestep:.4g} s, {config.n_grains} bed grains, u_top = {config.u_top} m/s",
+        *setup_commands(config, "bed.data"),
+        f"thermo {config.steps(config.thermo_interval)}",
+        *settle_commands(config),
+        *top_layer_commands(config),
+        "reset_timestep 0",
+        f"dump frames all custom {every} {dump_dir}/frame.*.dump id type radius xu y z vx vz",
+        "dump_modify frames sort id",
+        f"run {config.steps(config.shear_time)}",
+        "write_restart final.restart",
+    ]
+    (out / "in.bedarmor").write_text("\n".join(commands) + "\n")
+    (out / "config.toml").write_text(config.to_toml())
+    return out / "in.bedarmor"

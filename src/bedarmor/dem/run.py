@@ -1,0 +1,272 @@
+"""Run the DEM in-process through the LAMMPS Python module, on one rank or under mpirun.
+
+Output folder:
+  config.toml          the exact settings used
+  bed.data             the random insertion (LAMMPS data file)
+  settle.json          settling time, rms speed, packing fraction and bed height
+  particles/           the ParticleTable, one Parquet file per frame (frame-000123.parquet)
+  thermo.csv           step, t, atoms, ke, rms speed of the bed, top of the bed
+  restart/             LAMMPS restart files every restart_interval (for --resume)
+  log.lammps           LAMMPS's own log
+t = 0 is the start of shearing. A killed run resumes from its last restart file; frames and thermo
+rows written after it are dropped and written again, so none is lost or duplicated.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from bedarmor.dem import deck
+from bedarmor.dem.engine import new_lammps
+from bedarmor.errors import InputError
+from bedarmor.measure.concentration import concentration_field
+from bedarmor.measure.particles import SPECIES
+
+IMAGE_BITS, IMAGE_MAX = 10, 512  # LAMMPS's default image-flag packing (IMGBITS, IMGMAX)
+
+
+def _as_array(data, columns=1):
+    array = np.ctypeslib.as_array(data)
+    return array.reshape(-1, columns) if columns > 1 else array
+
+
+def snapshot(lmp, config, frame, t):
+    """The current particles as a ParticleTable (collective: every rank must call it)."""
+    x = _as_array(lmp.gather_atoms("x", 1, 3), 3)
+    v = _as_array(lmp.gather_atoms("v", 1, 3), 3)
+    radius = _as_array(lmp.gather_atoms("radius", 1, 1))
+    types = _as_array(lmp.gather_atoms("type", 0, 1))
+    image = _as_array(lmp.gather_atoms("image", 0, 1)).astype(np.int64)
+    image_x = (image & ((1 << IMAGE_BITS) - 1)) - IMAGE_MAX
+    return frame_table(np.arange(1, types.size + 1), types, 2 * radius, x[:, 0] + image_x * config.length_x,
+                       x[:, 1], x[:, 2], v[:, 0], v[:, 2], frame, t)
+
+
+def frame_table(ids, types, d, x, y, z, vx, vz, frame, t):
+    """One frame of DEM particles as ParticleTable rows (types 2 and 3 are large; 3 is the driven layer)."""
+    species = np.where(types == deck.SMALL, "small", "large")
+    return pd.DataFrame({"frame": np.full(ids.size, frame, dtype=np.int64), "t": float(t), "x": x, "y": y, "z": z, "d": d,
+                         "species": pd.Categorical(species, dtype=SPECIES), "particle": ids.astype(np.int64),
+                         "vx": vx, "vz": vz, "driven": types == deck.DRIVEN})
+
+
+def bed_packing(table, config):
+    """(packing fraction in the bed's interior, bed surface z_s [m]) from 3-D sphere volumes."""
+    field = concentration_field(table, config.d_small / 2, z_range=(0.0, float(table["z"].max()) + config.d_large),
+                                width=config.length_x, depth=config.width_y, volumetric=True)
+    z_s = field.attrs.get("z_s", np.nan)
+    interior = (field["z"] > config.d_large) & (field["z"] < z_s - config.d_large)
+    return float(field["packing"].isel(t=0).where(interior).mean()), float(z_s)
+
+
+class Outputs:
+    """Where one run writes; only rank 0 writes files."""
+
+    def __init__(self, out_dir, rank):
+        self.root = Path(out_dir)
+        self.rank = rank
+        self.frames = self.root / "particles"
+        self.restarts = self.root / "restart"
+        self.thermo = self.root / "thermo.csv"
+        if rank == 0:
+            for folder in (self.root, self.frames, self.restarts):
+                folder.mkdir(parents=True, exist_ok=True)
+
+    def write_frame(self, table):
+        if self.rank == 0:
+            frame = int(table["frame"].iloc[0])
+            partial = self.frames / f".frame-{frame:06d}.parquet"
+            table.to_parquet(partial, index=False)
+            partial.rename(self.frames / f"frame-{frame:06d}.parquet")  # a frame appears whole or not at all
+
+    def append_thermo(self, rows):
+        if self.rank == 0 and rows:
+            pd.DataFrame(rows).to_csv(self.thermo, mode="a", header=not self.thermo.exists(), index=False)
+
+    def latest_restart(self):
+        """(step, path) of the newest complete restart file, or None."""
+        state = self.root / "state.json"
+        if not state.exists():
+            return None
+        saved = json.loads(state.read_text())
+        return saved["step"], self.restarts / saved["file"]
+
+    def mark_restart(self, step, name):
+        if self.rank == 0:
+            (self.root / "state.json").write_text(json.dumps({"step": step, "file": name}))
+            for old in self.restarts.glob("*.restart"):
+                if old.name != name:
+                    old.unlink()
+
+    def drop_after(self, step, steps_per_frame):
+        """Remove frames and thermo rows later than `step` (written after the restart we resume from)."""
+        if self.rank != 0:
+            return
+        for path in self.frames.glob("frame-*.parquet"):
+            if int(path.stem.split("-")[1]) * steps_per_frame > step:
+                path.unlink()
+        if self.thermo.exists():
+            thermo = pd.read_csv(self.thermo)
+            thermo[thermo["step"] <= step].to_csv(self.thermo, index=False)
+
+
+def thermo_row(lmp, config):
+    step = int(lmp.get_thermo("step"))
+    return {"step": step, "t": step * config.timestep, "atoms": int(lmp.get_natoms()), "ke": lmp.get_thermo("ke"),
+            "rms_speed": lmp.extract_variable("rms_speed"), "z_max": lmp.extract_compute("zmax", 0, 0)}
+
+
+def settle(lmp, config, outputs, progress):
+    """Settle under gravity in chunks until the rms speed drops below settle_speed (or settle_time ends)."""
+    total = config.steps(config.settle_time)
+    chunk = max(min(1000, total // 20), 1)
+    done, started = 0, time.perf_counter()
+    with tqdm(total=config.settle_time, unit="s", desc="settling", disable=not progress, mininterval=1.0, bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]") as bar:
+        while done < total:
+            n = min(chunk, total - done)
+            lmp.command(f"run {n} post no")
+            done += n
+            rms = lmp.extract_variable("rms_speed")
+            bar.update(n * config.timestep)
+            bar.set_postfix_str(f"rms speed {rms:.2g} m/s")
+            if rms < config.settle_speed:
+                break
+    table = snapshot(lmp, config, 0, 0.0)
+    packing, z_s = bed_packing(table, config)
+    summary = {"settle_time": done * config.timestep, "steps": done, "rms_speed": rms, "packing": packing,
+               "bed_height": z_s, "wall_seconds": time.perf_counter() - started}
+    if outputs.rank == 0:
+        (outputs.root / "settle.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def prepare(lmp, config, outputs, progress):
+    """Insert, settle, add the driven top layer; t = 0 of shearing."""
+    data_file = outputs.root / "bed.data"
+    if outputs.rank == 0:
+        deck.write_data_file(data_file, config)
+    lmp.commands_list(deck.setup_commands(config, data_file))
+    lmp.command(f"thermo {config.steps(config.thermo_interval)}")
+    settle(lmp, config, outputs, progress)
+    lmp.commands_list(deck.top_layer_commands(config))
+    lmp.command("reset_timestep 0")
+    lmp.command("run 0 post no")
+    outputs.write_frame(snapshot(lmp, config, 0, 0.0))
+    outputs.append_thermo([thermo_row(lmp, config)])
+    write_restart(lmp, outputs, 0)
+
+
+def restore(lmp, config, restart_file):
+    """Rebuild the system from a restart file (atoms, groups, pair coefficients, contact history)."""
+    lmp.commands_list([
+        "atom_modify map array", "processors * 1 1", f"read_restart {restart_file}", "comm_modify vel yes",
+        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
+        "pair_style granular", f"pair_coeff * * {deck.contact_model(config)}", f"timestep {config.timestep!r}",
+        *deck.system_fixes(config), "thermo_modify lost error", "group top type 3",
+        "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve",
+        f"thermo {config.steps(config.thermo_interval)}", "run 0 post no",
+    ])
+
+
+def write_restart(lmp, outputs, step):
+    name = f"shear-{step:010d}.restart"
+    lmp.command(f"write_restart {outputs.restarts / name}")
+    outputs.mark_restart(step, name)
+
+
+def shear(lmp, config, outputs, start_step, progress):
+    """Shear from start_step to the end, writing frames, thermo rows and restart files."""
+    per_frame = config.steps(config.output_interval)
+    per_thermo = max(min(config.steps(config.thermo_interval), per_frame), 1)
+    per_restart = per_frame * int(round(config.restart_interval / config.output_interval))
+    end = config.steps(config.shear_time)
+    step = start_step
+    started, n_atoms = time.perf_counter(), lmp.get_natoms()
+    with tqdm(total=config.shear_time, initial=start_step * config.timestep, unit="s", desc="shearing", disable=not progress,
+              bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]") as bar:
+        while step < end:
+            target = min((step // per_frame + 1) * per_frame, end)
+            rows = []
+            while step < target:
+                n = min(per_thermo - step % per_thermo, target - step)
+                lmp.command(f"run {n} pre no post no")
+                step += n
+                if step % per_thermo == 0:
+                    rows.append(thermo_row(lmp, config))
+            if step % per_frame == 0:
+                outputs.write_frame(snapshot(lmp, config, step // per_frame, step * config.timestep))
+            outputs.append_thermo(rows)
+            if step % per_restart == 0 or step == end:
+                write_restart(lmp, outputs, step)
+            rate = (step - start_step) / max(time.perf_counter() - started, 1e-9)
+            bar.update(step * config.timestep - bar.n)
+            bar.set_postfix_str(f"{rate:.0f} steps/s, {rate * n_atoms:.3g} particle-steps/s")
+    return (step - start_step) / max(time.perf_counter() - started, 1e-9)
+
+
+def run_dem(config, out_dir, resume=False, progress=True):
+    """Run (or resume) one DEM simulation into out_dir; return the output folder."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    lmp = new_lammps(out / "log.lammps")
+    rank = lmp.extract_setting("world_rank")
+    outputs = Outputs(out, rank)
+    progress = progress and rank == 0
+    saved = outputs.latest_restart() if resume else None
+    if resume and saved is None:
+        raise InputError(f"there is nothing to resume in {str(out)!r} (no restart file); run without --resume.")
+    if not resume and outputs.latest_restart() is not None:
+        raise InputError(f"{str(out)!r} already holds a run; use --resume to continue it or choose another --out.")
+    if rank == 0:
+        (out / "config.toml").write_text(config.to_toml())
+    if saved is None:
+        prepare(lmp, config, outputs, progress)
+        start = 0
+    else:
+        start, restart_file = saved
+        outputs.drop_after(start, config.steps(config.output_interval))
+        restore(lmp, config, restart_file)
+    rate = shear(lmp, config, outputs, start, progress)
+    if rank == 0:
+        (out / "performance.json").write_text(json.dumps({"ranks": lmp.extract_setting("world_size"), "steps_per_second": rate,
+                                                          "atoms": lmp.get_natoms(), "particle_steps_per_second": rate * lmp.get_natoms()}))
+    lmp.close()
+    return out
+
+
+def read_frames(out_dir, frames=None):
+    """The ParticleTable of a DEM run (all frames, or those listed), sorted by frame and particle."""
+    folder = Path(out_dir) / "particles"
+    paths = sorted(folder.glob("frame-*.parquet"))
+    if frames is not None:
+        wanted = set(frames)
+        paths = [p for p in paths if int(p.stem.split("-")[1]) in wanted]
+    if not paths:
+        raise InputError(f"no particle frames in {str(folder)!r}.")
+    table = pd.concat([pd.read_parquet(p) for p in paths], ignore_index=True)
+    table["species"] = table["species"].astype(SPECIES)
+    return table.sort_values(["frame", "particle"], ignore_index=True)
+
+
+def read_dumps(deck_dir):
+    """The ParticleTable of a standalone deck's run: its text dumps (dumps/frame.STEP.dump) and config.toml."""
+    from bedarmor.dem.settings import load_dem_config
+
+    folder = Path(deck_dir)
+    config = load_dem_config(folder / "config.toml")
+    paths = sorted((folder / "dumps").glob("frame.*.dump"), key=lambda p: int(p.suffixes[0][1:]))
+    if not paths:
+        raise InputError(f"no LAMMPS dumps in {str(folder / 'dumps')!r}.")
+    per_frame = config.steps(config.output_interval)
+    tables = []
+    for path in paths:
+        step = int(path.suffixes[0][1:])
+        atoms = pd.read_csv(path, sep=r"\s+", skiprows=9, header=None, names=["id", "type", "radius", "xu", "y", "z", "vx", "vz"])
+        tables.append(frame_table(atoms["id"].to_numpy(), atoms["type"].to_numpy(), 2 * atoms["radius"].to_numpy(), atoms["xu"].to_numpy(),
+                                  atoms["y"].to_numpy(), atoms["z"].to_numpy(), atoms["vx"].to_numpy(), atoms["vz"].to_numpy(),
+                                  step // per_frame, step * config.timestep))
+    return pd.concat(tables, ignore_index=True)

@@ -1,0 +1,147 @@
+"""DEM settings: the [dem] TOML table, its presets (tiny, small, paper) and validation.
+
+Material and geometry defaults are the paper's (Methods "Implementation of DEM", Table S2); the
+rest are documented choices (docs/dem.md, docs/parameters.md).
+"""
+
+import tomllib
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+
+from bedarmor import physics
+from bedarmor.config import Key, check_section, to_toml
+from bedarmor.errors import InputError
+
+DEM_KEYS = {
+    "n_grains": Key("number of bed grains (the driven top layer comes on top)", kind=int, low=2, high=10_000_000, required=True),
+    "length_x": Key("periodic cell length in x [m]", low=0.0, low_open=True, required=True),
+    "width_y": Key("cell width between the frictional side walls [m]", low=0.0, low_open=True, required=True),
+    "d_small": Key("small-grain diameter [m]", low=0.0, low_open=True, default=physics.D_SMALL),
+    "d_large": Key("large-grain diameter [m]", low=0.0, low_open=True, default=physics.D_LARGE),
+    "volume_ratio": Key("total volume of small grains over that of large grains", low=0.0, low_open=True, default=2.0),
+    "density": Key("grain density [kg/m^3]", low=0.0, low_open=True, default=physics.RHO_GRAIN),
+    "youngs_modulus": Key("Young's modulus E [Pa]", low=0.0, low_open=True, default=5e6),
+    "poisson_ratio": Key("Poisson ratio nu", low=0.0, high=0.5, low_open=True, default=0.45),
+    "friction": Key("Coulomb friction coefficient mu (grains and walls)", low=0.0, default=0.5),
+    "restitution": Key("normal coefficient of restitution e_n", low=0.0, high=1.0, low_open=True, default=0.01),
+    "gravity": Key("gravitational acceleration [m/s^2]", low=0.0, default=physics.G),
+    "dt": Key("time step [s]; give dt or dt_fraction", low=0.0, low_open=True),
+    "dt_fraction": Key("time step as a fraction of the small grains' Rayleigh time (the paper's 2e-6 s is 0.031)", low=0.0, high=0.5, low_open=True),
+    "insert_fraction": Key("solid fraction of the random initial insertion", low=0.01, high=0.35, default=0.3),
+    "settle_time": Key("longest settling under gravity [s] (the paper: 20)", low=0.0, low_open=True, default=20.0),
+    "settle_speed": Key("settling ends early once the rms grain speed falls below this [m/s]", low=0.0, default=1e-3),
+    "u_top": Key("speed of the driven top layer in x [m/s] (the paper: 0.05 and 0.08)", low=0.0, default=0.08),
+    "shear_time": Key("duration of shearing [s] (the paper: 60)", low=0.0, low_open=True, required=True),
+    "output_interval": Key("time between particle frames [s]", low=0.0, low_open=True, default=0.05),
+    "restart_interval": Key("time between restart files [s] (a multiple of output_interval)", low=0.0, low_open=True, default=1.0),
+    "thermo_interval": Key("time between thermo rows [s]", low=0.0, low_open=True, default=0.01),
+    "skin": Key("neighbour-list skin [m]", low=0.0, low_open=True, default=3e-4),
+    "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
+    "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
+}
+PRESETS = ("tiny", "small", "paper")
+
+
+@dataclass(frozen=True)
+class DemConfig:
+    """One DEM run: geometry, materials, protocol and engine settings (SI units)."""
+
+    n_grains: int
+    length_x: float
+    width_y: float
+    shear_time: float
+    d_small: float = physics.D_SMALL
+    d_large: float = physics.D_LARGE
+    volume_ratio: float = 2.0
+    density: float = physics.RHO_GRAIN
+    youngs_modulus: float = 5e6
+    poisson_ratio: float = 0.45
+    friction: float = 0.5
+    restitution: float = 0.01
+    gravity: float = physics.G
+    dt: float | None = None
+    dt_fraction: float | None = None
+    insert_fraction: float = 0.3
+    settle_time: float = 20.0
+    settle_speed: float = 1e-3
+    u_top: float = 0.08
+    output_interval: float = 0.05
+    restart_interval: float = 1.0
+    thermo_interval: float = 0.01
+    skin: float = 3e-4
+    neigh_every: int = 1
+    seed: int = 12345
+
+    @property
+    def rayleigh_time(self):
+        """Rayleigh time of the small grains [s]."""
+        return physics.rayleigh_time(self.d_small, self.density, self.youngs_modulus, self.poisson_ratio)
+
+    @property
+    def timestep(self):
+        """The time step [s]: dt, or dt_fraction x the Rayleigh time, or the paper's 2e-6 s."""
+        if self.dt is not None:
+            return self.dt
+        return self.dt_fraction * self.rayleigh_time if self.dt_fraction is not None else 2e-6
+
+    def steps(self, seconds):
+        """A duration [s] in whole time steps (at least 1)."""
+        return max(int(round(seconds / self.timestep)), 1)
+
+    def to_dict(self):
+        return {"dem": {k: v for k, v in asdict(self).items() if v is not None}}
+
+    def to_toml(self):
+        return to_toml(self.to_dict())
+
+
+def preset(name):
+    """The [dem] values of a named preset (tiny, small or paper)."""
+    if name not in PRESETS:
+        raise InputError(f"unknown DEM preset {name!r}; choose one of {', '.join(PRESETS)}.")
+    text = resources.files("bedarmor.data").joinpath("dem_presets.toml").read_text()
+    return tomllib.loads(text)[name]
+
+
+def dem_config(values=None, preset_name=None):
+    """A validated DemConfig from [dem] values laid over a preset's values."""
+    values = dict(values or {})
+    merged = dict(preset(preset_name)) if preset_name else {}
+    for given, other in (("dt", "dt_fraction"), ("dt_fraction", "dt")):
+        if given in values:
+            merged.pop(other, None)  # the config's time step replaces the preset's, in either form
+    merged.update(values)
+    checked = check_section("dem", merged, DEM_KEYS)
+    if checked["dt"] is not None and checked["dt_fraction"] is not None:
+        raise InputError("[dem] give dt or dt_fraction, not both.")
+    config = DemConfig(**{k: v for k, v in checked.items()})
+    if config.timestep > 0.2 * config.rayleigh_time:
+        raise InputError(f"[dem] the time step {config.timestep:.3g} s exceeds 0.2 x the Rayleigh time "
+                         f"({config.rayleigh_time:.3g} s); contacts would not be resolved.")
+    ratio = config.restart_interval / config.output_interval
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise InputError("[dem] restart_interval must be a whole multiple of output_interval.")
+    if config.width_y < 2 * config.d_large or config.length_x < 2 * config.d_large:
+        raise InputError("[dem] the cell must be at least two large grains long and wide.")
+    return config
+
+
+def load_dem_config(path=None, preset_name=None):
+    """DemConfig from a TOML file with a [dem] table (optional) over a preset (optional)."""
+    values = {}
+    if path is not None:
+        path = Path(path)
+        try:
+            document = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise InputError(f"config file {str(path)!r} does not exist.") from None
+        except tomllib.TOMLDecodeError as err:
+            raise InputError(f"config file {str(path)!r} is not valid TOML ({err}).") from None
+        unknown = sorted(set(document) - {"dem"})
+        if unknown:
+            raise InputError(f"config file {str(path)!r} has unknown section [{unknown[0]}]; a DEM config has [dem].")
+        values = document.get("dem", {})
+    if path is None and preset_name is None:
+        preset_name = "small"
+    return dem_config(values, preset_name)

@@ -1,0 +1,165 @@
+"""DEM on LAMMPS (tiny preset): physics checks, resume after a kill, the standalone deck, settings."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bedarmor.cli import main
+from bedarmor.dem import deck
+from bedarmor.dem.run import read_dumps, read_frames, run_dem
+from bedarmor.dem.settings import dem_config
+from bedarmor.errors import InputError
+from bedarmor.measure import kinematics as kin
+from bedarmor.measure.concentration import concentration_field
+from bedarmor.measure.particles import particle_table
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dem") / "tiny"
+    config = dem_config(preset_name="tiny")
+    run_dem(config, out, progress=False)
+    return config, out, read_frames(out)
+
+
+def test_no_atom_is_lost_and_the_bed_packs_physically(tiny):
+    config, out, frames = tiny
+    thermo = pd.read_csv(out / "thermo.csv")
+    n_top = int(frames["driven"].sum() / frames["frame"].nunique())
+    assert (thermo["atoms"] == config.n_grains + n_top).all()
+    assert n_top > 0 and thermo["step"].is_monotonic_increasing and thermo["step"].is_unique
+    settled = json.loads((out / "settle.json").read_text())
+    assert 0.55 <= settled["packing"] <= 0.65
+    particle_table(frames)  # a valid ParticleTable
+
+
+def test_driven_layer_moves_at_u_top_without_spin(tiny):
+    config, _, frames = tiny
+    top = frames[frames["driven"]]
+    np.testing.assert_allclose(top["vx"], config.u_top, rtol=1e-9)
+
+
+def test_streamwise_velocity_decays_with_depth(tiny):
+    config, _, frames = tiny
+    bed = frames[~frames["driven"] & (frames["frame"] >= frames["frame"].max() // 2)]
+    z_s = concentration_field(frames[frames["frame"] == 0], config.d_small / 2, volumetric=True).attrs["z_s"]
+    profile = kin.velocity_profiles(bed, config.d_small, (0.0, z_s))
+    fit = kin.fit_velocity_profile(profile.index.to_numpy(), profile["u_x"].to_numpy(), z_s, profile["u_x_se"].to_numpy())
+    assert fit.beta > 0 and fit.beta_hat > 3
+    upper, lower = profile["u_x"].iloc[-3], profile["u_x"].iloc[1]
+    assert upper > 10 * lower
+
+
+def test_large_grains_rise(tiny):
+    _, _, frames = tiny
+    com = kin.center_of_mass(frames[~frames["driven"]])
+    assert com["separation"].iloc[-1] > 2e-4  # m; the rise is monotone beyond the first frames
+    assert kin.segregation_velocity(com).value > 0
+
+
+def test_laser_sheet_shows_near_surface_enrichment(tiny):
+    config, _, frames = tiny
+    bed = frames[~frames["driven"]]
+    last = bed[bed["frame"] == bed["frame"].max()]
+    z_s = float(last["z"].max())
+    sheets = [concentration_field(last, config.d_small, z_range=(0.0, z_s), slice_y=y)["phi_l"].values[0]
+              for y in np.linspace(config.d_small, config.width_y - config.d_small, 5)]
+    phi = np.nanmean(sheets, axis=0)
+    bulk = np.nanmean(phi[1:len(phi) // 2])
+    assert np.nanmax(phi[-3:]) > 0.8 and bulk < 0.5
+
+
+def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
+    config_file = tmp_path / "run.toml"
+    config_file.write_text("[dem]\nshear_time = 0.6\nrestart_interval = 0.06\noutput_interval = 0.02\n")
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "bedarmor.cli", "dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # wait until a restart beyond t = 0 exists, then kill mid-run
+        state = out / "state.json"
+        if state.exists() and json.loads(state.read_text())["step"] >= 12000:
+            break
+        time.sleep(0.2)
+    time.sleep(0.5)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    killed_frames = len(list((out / "particles").glob("frame-*.parquet")))
+    assert 0 < killed_frames < 31
+    assert main(["dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--resume", "--quiet"]) == 0
+    frames = read_frames(out)
+    assert sorted(frames["frame"].unique()) == list(range(31))
+    assert frames.groupby("frame").size().nunique() == 1  # every frame whole
+    thermo = pd.read_csv(out / "thermo.csv")
+    assert thermo["step"].is_unique and thermo["step"].is_monotonic_increasing
+    assert list(thermo["step"]) == list(range(0, 60001, 1000))
+
+
+def test_a_second_run_into_a_used_folder_is_refused(tiny):
+    config, out, _ = tiny
+    with pytest.raises(InputError, match="already holds a run"):
+        run_dem(config, out, progress=False)
+
+
+def test_standalone_deck_runs_with_lmp_and_reads_back(tmp_path):
+    config_file = tmp_path / "deck.toml"
+    config_file.write_text("[dem]\nshear_time = 0.04\noutput_interval = 0.02\n")
+    assert main(["dem", "deck", str(config_file), "--preset", "tiny", "-o", str(tmp_path / "deck")]) == 0
+    lmp = os.path.join(os.path.dirname(sys.executable), "lmp")
+    subprocess.run([lmp, "-in", "in.bedarmor", "-screen", "none"], cwd=tmp_path / "deck", check=True, timeout=300)
+    table = read_dumps(tmp_path / "deck")
+    assert sorted(table["frame"].unique()) == [0, 1, 2]
+    assert (table.groupby("frame").size() > 600).all()
+    particle_table(table)
+
+
+def test_lammps_loads_from_a_clean_environment():
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    code = "from bedarmor.dem.engine import new_lammps; l = new_lammps(); print(l.version())"
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert int(result.stdout.strip()) >= 20250722
+
+
+def test_contact_model_matches_liggghts_hertz_mindlin():
+    assert deck.tangential_damping_ratio(0.45) == pytest.approx(0.8424, abs=1e-4)
+    model = deck.contact_model(dem_config(preset_name="paper"))
+    assert model.startswith("hertz/material 5000000.0 0.01 0.45 damping coeff_restitution tangential mindlin NULL 0.842")
+    assert model.endswith(" 0.5")
+
+
+def test_insertion_is_mixed_without_overlap_and_two_to_one_by_volume():
+    config = dem_config({"n_grains": 900}, preset_name="tiny")
+    positions, d, types = deck.random_bed(config)
+    n_small, n_large = (types == deck.SMALL).sum(), (types == deck.LARGE).sum()
+    assert n_small * config.d_small ** 3 / (n_large * config.d_large ** 3) == pytest.approx(2.0, rel=0.05)
+    gap = positions[:, None, :] - positions[None, :, :]
+    gap[..., 0] -= config.length_x * np.round(gap[..., 0] / config.length_x)
+    distance = np.sqrt((gap ** 2).sum(-1)) + np.eye(len(d))
+    assert np.all(distance >= (d[:, None] + d[None, :]) / 2 - 1e-12)
+    assert np.all(positions[:, 1] >= d / 2) and np.all(positions[:, 1] <= config.width_y - d / 2)
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"dt": 5e-5}, "exceeds 0.2 x the Rayleigh time"),
+    ({"dt": 1e-6, "dt_fraction": 0.03}, "dt or dt_fraction"),
+    ({"restart_interval": 0.05}, "whole multiple"),
+    ({"frobnicate": 1}, "unknown key 'frobnicate'"),
+    ({"restitution": 0.0}, "outside the allowed range"),
+])
+def test_bad_settings_are_one_sentence(values, words):
+    with pytest.raises(InputError, match=words):
+        dem_config(values, preset_name="tiny")
+
+
+def test_dt_as_a_fraction_of_the_rayleigh_time():
+    config = dem_config({"dt_fraction": 0.031}, preset_name="paper")
+    assert config.rayleigh_time == pytest.approx(6.5e-5, rel=0.01)
+    assert config.timestep == pytest.approx(2.0e-6, rel=0.02)
