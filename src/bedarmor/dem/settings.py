@@ -36,7 +36,7 @@ DEM_KEYS = {
     "output_interval": Key("time between particle frames [s]", low=0.0, low_open=True, default=0.05),
     "restart_interval": Key("time between restart files [s] (a multiple of output_interval)", low=0.0, low_open=True, default=1.0),
     "thermo_interval": Key("time between thermo rows [s]", low=0.0, low_open=True, default=0.01),
-    "skin": Key("neighbour-list skin [m]", low=0.0, low_open=True, default=3e-4),
+    "skin": Key("neighbour-list skin [m] (0.1 d_s: fastest in benchmarks/dem.py)", low=0.0, low_open=True, default=1.5e-4),
     "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
 }
@@ -69,7 +69,7 @@ class DemConfig:
     output_interval: float = 0.05
     restart_interval: float = 1.0
     thermo_interval: float = 0.01
-    skin: float = 3e-4
+    skin: float = 1.5e-4
     neigh_every: int = 1
     seed: int = 12345
 

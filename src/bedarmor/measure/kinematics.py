@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 import xarray as xr
-from scipy import optimize, stats
+from scipy import fft, optimize, stats
 
 from bedarmor.errors import InputError
 from bedarmor.physics import D_LARGE
@@ -121,28 +121,20 @@ def velocity_profiles(tracks, dz, z_range=None):
 
 def _track_rows(tracks, column):
     """Positions as (n_tracks, width) with NaN in gaps (column 0 = each track's first frame), and track ids."""
-    ordered = tracks.sort_values(["particle", "frame"])
-    ids, row = np.unique(ordered["particle"].to_numpy(), return_inverse=True)
-    frame = ordered["frame"].to_numpy()
-    first = np.full(ids.size, np.iinfo(np.int64).max)
-    np.minimum.at(first, row, frame)
-    offset = frame - first[row]
+    row, ids = pd.factorize(tracks["particle"].to_numpy(), sort=True)
+    frame = tracks["frame"].to_numpy()
+    offset = frame - pd.Series(frame).groupby(row).transform("min").to_numpy()
     positions = np.full((ids.size, int(offset.max()) + 1), np.nan)
-    positions[row, offset] = ordered[column].to_numpy(float)
-    return positions, ids
-
-
-def _correlate(a, b, n_fft, max_lag):
-    """sum_i a_i b_(i+m) for m = 1..max_lag, row by row, by FFT."""
-    spectrum = np.conj(np.fft.rfft(a, n_fft, axis=1)) * np.fft.rfft(b, n_fft, axis=1)
-    return np.fft.irfft(spectrum, n_fft, axis=1)[:, 1:max_lag + 1]
+    positions[row, offset] = tracks[column].to_numpy(float)
+    return positions, np.asarray(ids)
 
 
 def squared_displacement_sums(positions, max_lag, chunk=2048):
     """Per track: sum over pairs of (z(i+m) - z(i))^2 and the pair count, m = 1..max_lag (NaN = gap).
 
-    Uses sum w_i w_(i+m) (z_(i+m) - z_i)^2 = C(w, wz^2) + C(wz^2, w) - 2 C(wz, wz), each C by FFT;
-    positions are centred per track first to keep round-off small.
+    With w the presence mask and C(a, b)[m] = sum_i a_i b_(i+m), the sum is
+    C(w, wz^2) + C(wz^2, w) - 2 C(wz, wz) and the count C(w, w), all from three forward and two
+    inverse FFTs; positions are centred per track first to keep round-off small.
     """
     n_tracks, width = positions.shape
     max_lag = min(max_lag, width - 1)
@@ -153,10 +145,10 @@ def squared_displacement_sums(positions, max_lag, chunk=2048):
         block = positions[start:start + chunk]
         present = np.isfinite(block).astype(float)
         centred = np.where(present > 0, block - np.nanmean(block, axis=1, keepdims=True), 0.0)
-        squares = centred ** 2
-        pairs = np.rint(_correlate(present, present, n_fft, max_lag))
-        total = _correlate(present, squares, n_fft, max_lag) + _correlate(squares, present, n_fft, max_lag) \
-            - 2 * _correlate(centred, centred, n_fft, max_lag)
+        W, Q, Z = (fft.rfft(a, n_fft, axis=1, workers=-1) for a in (present, centred ** 2, centred))
+        pairs = np.rint(fft.irfft(np.abs(W) ** 2, n_fft, axis=1, workers=-1)[:, 1:max_lag + 1])
+        cross = 2 * (np.conj(W) * Q).real - 2 * np.abs(Z) ** 2
+        total = fft.irfft(cross, n_fft, axis=1, workers=-1)[:, 1:max_lag + 1]
         sums[start:start + chunk] = np.where(pairs > 0, np.maximum(total, 0.0), 0.0)
         counts[start:start + chunk] = pairs
     return sums, counts

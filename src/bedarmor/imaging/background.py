@@ -1,0 +1,49 @@
+"""Background removal for laser-sheet frames: long-wavelength variation and index-mismatch stripes.
+
+The fluid glows and the grains are dark, so the fluid's brightness B(x, z) is read where there is
+fluid and interpolated across the grains by normalized convolution (Knutsson & Westin 1993):
+B = G*(I m) / G*(m) with m the fluid mask, at a fine scale that follows the stripes, falling back
+to a coarse one inside large grains. The result is a "grain map" g = (1 - I/B) / contrast: about 0
+in the fluid and 1 inside grains, whatever the illumination did.
+"""
+
+import numpy as np
+from scipy import ndimage
+
+
+def block_mean(image, factor):
+    """Mean over factor x factor blocks (the image is cropped to a multiple of factor)."""
+    rows, cols = (s // factor * factor for s in image.shape)
+    return image[:rows, :cols].reshape(rows // factor, factor, cols // factor, factor).mean(axis=(1, 3))
+
+
+def normalized_convolution(values, mask, sigma):
+    """G_sigma*(values mask) / G_sigma*(mask): a smooth fill of values from where mask is 1."""
+    weight = ndimage.gaussian_filter(mask.astype(float), sigma, truncate=3.0)
+    total = ndimage.gaussian_filter(values * mask, sigma, truncate=3.0)
+    return total, weight
+
+
+def fluid_brightness(image, grain_px, factor=4):
+    """B(x, z) on the full grid: the fluid's brightness, interpolated across grains.
+
+    grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale).
+    """
+    small = block_mean(image.astype(float), factor)
+    envelope = ndimage.gaussian_filter(ndimage.maximum_filter(small, size=max(int(1.2 * grain_px / factor), 3)), grain_px / factor)
+    fluid = small > 0.6 * envelope
+    fine_total, fine_weight = normalized_convolution(small, fluid, 1.5)
+    coarse_total, coarse_weight = normalized_convolution(small, fluid, grain_px / factor)
+    blend = 1e-3  # the coarse estimate only matters where the fine one has no support
+    brightness = (fine_total + blend * coarse_total) / np.maximum(fine_weight + blend * coarse_weight, 1e-12)
+    brightness = np.where(fine_weight + coarse_weight > 1e-9, brightness, np.nanmedian(small[fluid]) if fluid.any() else small.max())
+    zoom = [full / part for full, part in zip(image.shape, brightness.shape)]
+    return ndimage.zoom(brightness, zoom, order=1, mode="nearest", grid_mode=True)[:image.shape[0], :image.shape[1]]
+
+
+def grain_map(image, grain_px):
+    """(1 - I / B) / contrast: ~0 in the fluid, ~1 inside grains; contrast is measured from the frame."""
+    darkness = 1.0 - image / fluid_brightness(image, grain_px)
+    solid = darkness > 0.5 * np.percentile(darkness, 99)
+    contrast = np.median(darkness[solid]) if solid.any() else 1.0
+    return (darkness / max(contrast, 1e-6)).astype(np.float32)

@@ -1,0 +1,110 @@
+"""Synthetic laser-sheet images of 3-D particles, with their ground truth (independent of the detector).
+
+The sheet |y - y0| <= thickness/2 cuts each sphere in a disk of radius sqrt(R^2 - dy^2) (dy its
+centre's distance to the sheet, 0 inside). The dyed fluid glows; grains are dark. A frame is
+    I = I0 * background(x, z) * stripes(x, z) * (1 - contrast * coverage), blurred, with noise,
+where coverage is the exact-edge anti-aliased union of the disks, background a smooth gradient
+and stripes a sinusoidal modulation (the index-mismatch stripes of the paper's Fig. S2).
+"""
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pandas as pd
+from scipy import ndimage
+
+from bedarmor.imaging.calibration import Calibration
+from bedarmor.measure.concentration import laser_sheet
+
+
+@dataclass(frozen=True)
+class Look:
+    """Image degradations: gradient (relative amplitude of the smooth background), stripes (relative
+    amplitude) with wavelength [px] and angle [deg], blur sigma [px], photons at full brightness
+    (Poisson noise; 0 = none), contrast of a grain against the fluid."""
+
+    gradient: float = 0.0
+    stripes: float = 0.0
+    stripe_wavelength: float = 60.0
+    stripe_angle: float = 80.0
+    blur: float = 0.8
+    photons: float = 0.0
+    contrast: float = 0.8
+
+    @classmethod
+    def clean(cls):
+        return cls()
+
+    @classmethod
+    def realistic(cls):
+        """Background variation, stripes and shot noise at levels like the paper's raw image (Fig. S2A)."""
+        return cls(gradient=0.3, stripes=0.15, blur=1.0, photons=400.0)
+
+
+@numba.njit(cache=True)
+def _draw_disks(shape, columns, rows, radii):
+    """Coverage in [0, 1] of the union of disks, with a one-pixel linear edge ramp (exact at the edge)."""
+    coverage = np.zeros(shape, dtype=np.float32)
+    n_rows, n_cols = shape
+    for k in range(columns.size):
+        c, r, radius = columns[k], rows[k], radii[k]
+        for i in range(max(int(r - radius - 1), 0), min(int(r + radius + 2), n_rows)):
+            for j in range(max(int(c - radius - 1), 0), min(int(c + radius + 2), n_cols)):
+                value = min(max(radius - np.sqrt((i - r) ** 2 + (j - c) ** 2) + 0.5, 0.0), 1.0)
+                if value > coverage[i, j]:
+                    coverage[i, j] = value
+    return coverage
+
+
+def illumination(shape, look, seed=0):
+    """background x stripes on the frame grid (rows, columns): a smooth random gradient and a sinusoid."""
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float32)
+    u, v = cols / shape[1] - 0.5, rows / shape[0] - 0.5
+    a = rng.uniform(-1, 1, 5)
+    smooth = a[0] * u + a[1] * v + a[2] * u * v + a[3] * u ** 2 + a[4] * v ** 2
+    smooth = smooth / max(np.ptp(smooth), 1e-12)
+    angle = np.deg2rad(look.stripe_angle)
+    phase = rng.uniform(0, 2 * np.pi)
+    stripes = np.sin(2 * np.pi * (cols * np.cos(angle) + rows * np.sin(angle)) / look.stripe_wavelength + phase)
+    return (1 + look.gradient * smooth) * (1 + look.stripes * stripes)
+
+
+def render_frame(section, calibration, shape, look=Look(), seed=0):
+    """One image (float32, fluid near 1) of a 2-D section (x, z, d [m]) at a calibration and shape (rows, cols)."""
+    columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
+    radii = 0.5 * section["d"].to_numpy() * calibration.px_per_m
+    coverage = _draw_disks(shape, columns.astype(np.float64), rows.astype(np.float64), radii.astype(np.float64))
+    image = illumination(shape, look, seed) * (1 - look.contrast * coverage)
+    if look.blur > 0:
+        image = ndimage.gaussian_filter(image, look.blur)
+    if look.photons > 0:
+        image = np.random.default_rng(seed + 1).poisson(np.clip(image, 0, None) * look.photons) / look.photons
+    return image.astype(np.float32)
+
+
+def render(particles, y0, calibration, shape, look=Look(), thickness=0.0, x_period=None, seed=0):
+    """Frames and ground truth of 3-D particles (a ParticleTable with y) cut by the sheet at y0 [m].
+
+    x_period [m]: a periodic DEM cell length, tiled in x to fill the frame (copy k of a grain gets
+    particle id + (k + 1) x 10^digits, so every drawn disk has its own id). Returns (frames
+    (n, rows, cols) float32, truth DataFrame with frame, t, x, z [m], d (apparent) [m], species,
+    particle, column, row [px]).
+    """
+    section = laser_sheet(particles, y0, thickness)
+    if x_period:
+        x_max = calibration.x0 + shape[1] / calibration.px_per_m
+        copies = int(np.ceil((x_max - section["x"].min()) / x_period)) + 1
+        offset = 10 ** len(str(int(section["particle"].max()))) if "particle" in section else 0
+        section = pd.concat([section.assign(x=section["x"] + k * x_period, **({"particle": section["particle"] + (k + 1) * offset} if offset else {}))
+                             for k in range(-1, copies)], ignore_index=True)
+    columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
+    radius_px = 0.5 * section["d"].to_numpy() * calibration.px_per_m
+    visible = (columns + radius_px > 0) & (columns - radius_px < shape[1] - 1) & (rows + radius_px > 0) & (rows - radius_px < shape[0] - 1)
+    section = section[visible].assign(column=columns[visible], row=rows[visible])
+    frames = []
+    for k, (_, part) in enumerate(section.groupby("frame", sort=True)):
+        frames.append(render_frame(part, calibration, shape, look, seed + 7919 * k))
+    return np.stack(frames), section.reset_index(drop=True)
+

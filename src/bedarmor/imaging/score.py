@@ -1,0 +1,76 @@
+"""Scores of detections and tracks against rendered ground truth (used by tests and benchmarks/imaging.py).
+
+A truth disk is scored when it lies wholly inside the frame and its apparent radius is at least
+r_min px (smaller cuts carry almost no area); a detection is scored under the same rule.
+"""
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
+
+
+def scored_region(table, shape, radius, r_min):
+    """Rows whose disk lies wholly inside the frame and whose radius [px] is at least r_min."""
+    return (table["column"] >= radius) & (table["column"] <= shape[1] - 1 - radius) & \
+        (table["row"] >= radius) & (table["row"] <= shape[0] - 1 - radius) & (radius >= r_min)
+
+
+def match_frame(truth, found, max_distance):
+    """One-to-one matches (truth index, found index) closer than max_distance [px] (Hungarian on a k-d tree)."""
+    if truth.empty or found.empty:
+        return np.empty((0, 2), dtype=int)
+    pairs = cKDTree(found[["column", "row"]].to_numpy()).sparse_distance_matrix(
+        cKDTree(truth[["column", "row"]].to_numpy()), max_distance).tocoo()
+    if pairs.nnz == 0:
+        return np.empty((0, 2), dtype=int)
+    cost = np.full((len(truth), len(found)), 1e9)
+    cost[pairs.col, pairs.row] = pairs.data
+    t, f = linear_sum_assignment(cost)
+    keep = cost[t, f] < 1e9
+    return np.column_stack([truth.index.to_numpy()[t[keep]], found.index.to_numpy()[f[keep]]])
+
+
+def detection_scores(truth, found, shape, px_per_m, r_min):
+    """(scores dict, matches DataFrame, scored truth index) over all frames.
+
+    truth: column, row [px], d [m], frame; found: column, row, radius [px], frame. Scores: recall,
+    precision, f1, centre_rms_px, diameter_rms_px, n_truth. matches: truth, found, dx, dy, dd [px].
+    """
+    truth = truth.assign(radius=0.5 * truth["d"] * px_per_m)
+    n_truth = n_found = hits_truth = hits_found = 0
+    matches, scored = [], []
+    for frame, part in truth.groupby("frame"):
+        mine = found[found["frame"] == frame]
+        pairs = match_frame(part, mine, max(r_min, 3.0))
+        in_truth = scored_region(part, shape, part["radius"], r_min)
+        in_found = scored_region(mine, shape, mine["radius"], r_min)
+        n_truth, n_found = n_truth + int(in_truth.sum()), n_found + int(in_found.sum())
+        scored.append(part.index[in_truth.to_numpy()])
+        good = in_truth.loc[pairs[:, 0]].to_numpy()
+        hits_truth += int(good.sum())
+        hits_found += int(in_found.loc[pairs[:, 1]].to_numpy().sum())
+        t, f = part.loc[pairs[good, 0]], mine.loc[pairs[good, 1]]
+        matches.append(pd.DataFrame({"truth": t.index, "found": f.index,
+                                     "dx": f["column"].to_numpy() - t["column"].to_numpy(),
+                                     "dy": f["row"].to_numpy() - t["row"].to_numpy(),
+                                     "dd": 2 * (f["radius"].to_numpy() - t["radius"].to_numpy())}))
+    matches = pd.concat(matches, ignore_index=True)
+    recall, precision = hits_truth / max(n_truth, 1), hits_found / max(n_found, 1)
+    scores = {"recall": recall, "precision": precision, "f1": 2 * recall * precision / max(recall + precision, 1e-12),
+              "centre_rms_px": float(np.sqrt(np.mean(matches["dx"] ** 2 + matches["dy"] ** 2))),
+              "diameter_rms_px": float(np.sqrt(np.mean(matches["dd"] ** 2))), "n_truth": n_truth}
+    return scores, matches, np.concatenate(scored)
+
+
+def link_recovery(truth, tracks, matches, scored):
+    """Fraction of true links (one grain scored in frames k and k+1) whose matched detections share a track id."""
+    inside = truth.loc[scored]
+    present = set(zip(inside["particle"], inside["frame"]))
+    n_true = sum((p, f + 1) in present for p, f in present)
+    track_of = pd.Series(tracks.loc[matches["found"], "particle"].to_numpy(),
+                         index=pd.MultiIndex.from_arrays([truth.loc[matches["truth"], "particle"].to_numpy(),
+                                                          truth.loc[matches["truth"], "frame"].to_numpy()]))
+    track_of = track_of[~track_of.index.duplicated()]
+    recovered = sum(1 for (p, f), owner in track_of.items() if (p, f + 1) in present and track_of.get((p, f + 1)) == owner)
+    return recovered / max(n_true, 1), n_true
