@@ -138,6 +138,74 @@ def cmd_dem_read_dumps(args):
     print(f"wrote {args.output}: {len(table)} rows, {table['frame'].nunique()} frames")
 
 
+def calibration_of(args):
+    from bedarmor.imaging.calibration import Calibration
+
+    return Calibration(args.px_per_mm, args.bottom_row, args.x0)
+
+
+def cmd_images_render(args):
+    from bedarmor.imaging.frames_io import write_rendering
+    from bedarmor.measure.particles import read_particles
+
+    particles = read_particles(args.particles)
+    out = write_rendering(particles, args.output, args.y0, calibration_of(args), tuple(args.shape), args.look,
+                          thickness=args.thickness, x_period=args.x_period, seed=args.seed)
+    print(f"wrote {out}: frames/*.png (16-bit), truth.parquet, times.csv, calibration.json")
+
+
+def cmd_images_detect(args):
+    from bedarmor.imaging.frames import FrameSource, frame_times
+    from bedarmor.imaging.pipeline import detect_record
+
+    source = FrameSource(args.frames)
+    times = frame_times(len(source), args.fps, args.times)
+    table = detect_record(args.frames, calibration_of(args), times, args.output, threshold=args.threshold,
+                          workers=args.workers, chunk=args.chunk, scheduler=args.scheduler, progress=not args.quiet)
+    print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
+
+
+def cmd_images_track(args):
+    from bedarmor.imaging.calibration import Calibration
+    from bedarmor.imaging.motion import track
+    from bedarmor.measure.particles import read_particles
+    import json
+
+    detections = read_particles(args.detections)
+    if not {"column", "row"} <= set(detections):
+        raise InputError(f"{str(args.detections)!r} has no pixel columns 'column' and 'row'; give the output of `images detect`.")
+    profile = pd.read_csv(args.profile, index_col="z") if args.profile else None
+    calibration = Calibration(**json.loads(detections.attrs["calibration"])) if "calibration" in detections.attrs else None
+    interval = float(np.median(np.diff(np.unique(detections["t"])))) if detections["frame"].nunique() > 1 else 1.0
+    tracks = track(detections, args.search_range, profile, memory=args.memory, frame_interval=interval, calibration=calibration)
+    tracks.attrs = detections.attrs
+    tracks.to_parquet(args.output, index=False)
+    lengths = tracks.groupby("particle").size()
+    print(f"wrote {args.output}: {lengths.size} tracks, median length {lengths.median():.0f} frames")
+
+
+def cmd_images_velocity(args):
+    from bedarmor.imaging.frames import FrameSource, frame_times
+    from bedarmor.imaging.motion import record_velocity_profile
+
+    source = FrameSource(args.frames)
+    times = frame_times(len(source), args.fps, args.times)
+    profile = record_velocity_profile(source, times, calibration_of(args), detections=args.detections, max_shift=args.max_shift)
+    profile.to_csv(args.output)
+    print(f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max {np.nanmax(profile['u_x']):.3g} m/s")
+
+
+def add_calibration(p):
+    p.add_argument("--px-per-mm", type=positive, required=True, help="image scale [px/mm]")
+    p.add_argument("--bottom-row", type=float, required=True, help="image row of the channel bottom z = 0 [px]")
+    p.add_argument("--x0", type=float, default=0.0, help="streamwise position of column 0 [m]")
+
+
+def add_times(p):
+    p.add_argument("--fps", type=positive, help="frame rate [1/s] (the paper: 24)")
+    p.add_argument("--times", type=Path, help="text/CSV file with one time [s] per frame")
+
+
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
@@ -225,6 +293,45 @@ def build_parser():
     p.add_argument("deck_dir", type=Path)
     p.add_argument("-o", "--output", type=Path, required=True)
     p.set_defaults(func=cmd_dem_read_dumps)
+
+    images = sub.add_parser("images", help="the laser-sheet image pipeline").add_subparsers(dest="action", required=True)
+    p = images.add_parser("render", help="synthetic laser-sheet frames of 3-D particles, with ground truth")
+    p.add_argument("particles", type=Path, help="3-D ParticleTable (with y), e.g. a DEM run's frames")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("--y0", type=float, required=True, help="sheet position [m]")
+    p.add_argument("--thickness", type=float, default=0.0, help="sheet thickness [m]")
+    p.add_argument("--shape", type=int, nargs=2, default=[600, 1200], metavar=("ROWS", "COLS"))
+    p.add_argument("--look", choices=("clean", "realistic"), default="realistic")
+    p.add_argument("--x-period", type=positive, help="periodic cell length [m] to tile in x")
+    p.add_argument("--seed", type=int, default=0)
+    add_calibration(p)
+    p.set_defaults(func=cmd_images_render)
+    p = images.add_parser("detect", help="detect and classify grains in frames")
+    p.add_argument("frames", type=Path, nargs="+", help="a TIFF stack, a video, or image files")
+    p.add_argument("-o", "--output", type=Path, required=True, help="Parquet ParticleTable of detections")
+    add_calibration(p)
+    add_times(p)
+    p.add_argument("--threshold", type=positive, help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px; the paper: 1.38e-3)")
+    p.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
+    p.add_argument("--chunk", type=int, default=32, help="frames per resumable chunk (default 32)")
+    p.add_argument("--scheduler", help="dask.distributed scheduler address (e.g. tcp://host:8786)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_images_detect)
+    p = images.add_parser("track", help="link detections into tracks (trackpy, channel-flow predictor)")
+    p.add_argument("detections", type=Path)
+    p.add_argument("-o", "--output", type=Path, required=True)
+    p.add_argument("--search-range", type=positive, default=8.0, help="search radius after prediction [px]")
+    p.add_argument("--profile", type=Path, help="u_x(z) CSV from `images velocity` for the first prediction")
+    p.add_argument("--memory", type=int, default=0, help="frames a grain may vanish and keep its id")
+    p.set_defaults(func=cmd_images_track)
+    p = images.add_parser("velocity", help="u_x(z) by row-wise cross-correlation of successive frames")
+    p.add_argument("frames", type=Path, nargs="+")
+    p.add_argument("-o", "--output", type=Path, required=True, help="CSV with z [m], u_x [m/s]")
+    add_calibration(p)
+    add_times(p)
+    p.add_argument("--detections", type=Path, help="correlate binary images of these detections (the paper's way) instead of grain maps")
+    p.add_argument("--max-shift", type=int, help="largest displacement searched [px]")
+    p.set_defaults(func=cmd_images_velocity)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))

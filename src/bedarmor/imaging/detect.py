@@ -17,6 +17,7 @@ import numba
 import numpy as np
 import pandas as pd
 from scipy import ndimage
+from scipy.spatial import cKDTree
 from skimage.feature import peak_local_max
 
 from bedarmor.imaging.background import block_mean, grain_map
@@ -28,11 +29,11 @@ class DetectorSettings:
 
     r_min: float
     r_max: float
-    radius_ratio: float = 1.2  # successive probe radii differ by this factor (linear in log R)
-    n_rays: int = 64
+    radius_ratio: float = 1.3  # successive probe radii differ by this factor (linear in log R)
+    n_rays: int = 48
     alpha: float = 2.0  # radial strictness of Loy & Zelinsky
     gradient_threshold: float = 0.1  # relative to the largest gradient
-    min_rays: int = 12
+    min_rays: int = 10
 
 
 def probe_radii(settings, scale=2):
@@ -91,8 +92,20 @@ def candidates(response, radii, scale=2):
             curvature = a - 2 * b + c
             if curvature < 0:
                 log_r += 0.5 * (a - c) / curvature * np.log(radii[1] / radii[0])
-        out.append(((j + 0.5) * scale - 0.5, (i + 0.5) * scale - 0.5, np.exp(log_r) * scale))
-    return np.array(out).reshape(-1, 3)
+        out.append(((j + 0.5) * scale - 0.5, (i + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]))
+    return merge_candidates(np.array(out).reshape(-1, 4))
+
+
+def merge_candidates(found):
+    """Drop a candidate lying within half the radius of a stronger one; (column, row, radius) rows."""
+    order = np.argsort(-found[:, 3])
+    found = found[order]
+    dropped = np.zeros(len(found), dtype=bool)
+    tree = cKDTree(found[:, :2])
+    for i, j in tree.query_pairs(0.5 * found[:, 2].max() if len(found) else 1.0):
+        if not dropped[i] and np.hypot(*(found[i, :2] - found[j, :2])) < 0.5 * max(found[i, 2], found[j, 2]):
+            dropped[max(i, j)] = True
+    return found[~dropped, :3]
 
 
 @numba.njit(cache=True)
@@ -100,12 +113,12 @@ def _edge_points(grain, cx, cy, radius, n_rays):
     """Edge points (x, y) where the grain map first falls below 1/2 along rays from (cx, cy); NaN if none."""
     rows, cols = grain.shape
     points = np.full((n_rays, 2), np.nan)
-    step = 0.25
+    step = 0.5
     for k in range(n_rays):
         angle = 2 * np.pi * k / n_rays
         dx, dy = np.cos(angle), np.sin(angle)
         previous = -1.0
-        r = 0.4 * radius
+        r = 0.5 * radius
         while r <= 1.5 * radius + 2:
             x, y = cx + r * dx, cy + r * dy
             if x < 0 or y < 0 or x >= cols - 1 or y >= rows - 1:
@@ -127,51 +140,100 @@ def _edge_points(grain, cx, cy, radius, n_rays):
     return points
 
 
-def fit_circle(points):
-    """Least-squares circle (cx, cy, R, rms residual) through points (n, 2) (Kasa, then Gauss-Newton)."""
-    x, y = points[:, 0], points[:, 1]
-    A = np.column_stack([x, y, np.ones_like(x)])
-    (a, b, c), *_ = np.linalg.lstsq(A, x * x + y * y, rcond=None)
-    cx, cy = a / 2, b / 2
-    R = np.sqrt(max(c + cx * cx + cy * cy, 1e-12))
+@numba.njit(cache=True)
+def _solve3(A, b):
+    """Solve a 3 x 3 linear system (Cramer's rule); NaNs when singular."""
+    det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+           + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    out = np.full(3, np.nan)
+    if abs(det) < 1e-300:
+        return out
+    for k in range(3):
+        M = A.copy()
+        M[:, k] = b
+        out[k] = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
+                  + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0])) / det
+    return out
+
+
+@numba.njit(cache=True)
+def _accumulate(A, b, row, target):
+    """Normal equations: A += row row^T, b += row target."""
+    for i in range(3):
+        b[i] += row[i] * target
+        for j in range(3):
+            A[i, j] += row[i] * row[j]
+
+
+@numba.njit(cache=True)
+def fit_circle(x, y):
+    """Least-squares circle (cx, cy, R, rms residual) through points: Kasa's algebraic fit, then Gauss-Newton."""
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    row = np.ones(3)
+    for k in range(x.size):
+        row[0], row[1] = x[k], y[k]
+        _accumulate(A, b, row, x[k] * x[k] + y[k] * y[k])
+    a = _solve3(A, b)
+    cx, cy = a[0] / 2, a[1] / 2
+    R = np.sqrt(max(a[2] + cx * cx + cy * cy, 1e-12))
     for _ in range(3):
-        dx, dy = x - cx, y - cy
-        dist = np.hypot(dx, dy)
-        J = np.column_stack([-dx / dist, -dy / dist, -np.ones_like(x)])
-        step, *_ = np.linalg.lstsq(J, -(dist - R), rcond=None)
+        A[:] = 0.0
+        b[:] = 0.0
+        for k in range(x.size):
+            dx, dy = x[k] - cx, y[k] - cy
+            dist = max(np.sqrt(dx * dx + dy * dy), 1e-12)
+            row[0], row[1], row[2] = -dx / dist, -dy / dist, -1.0
+            _accumulate(A, b, row, R - dist)
+        step = _solve3(A, b)
+        if not np.isfinite(step[0]):
+            break
         cx, cy, R = cx + step[0], cy + step[1], R + step[2]
-    residual = np.hypot(x - cx, y - cy) - R
-    return cx, cy, R, float(np.sqrt(np.mean(residual ** 2)))
+    residual = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - R
+    return cx, cy, R, np.sqrt(np.mean(residual ** 2))
 
 
-def refine(grain, cx, cy, radius, settings):
-    """Sub-pixel (cx, cy, R, n_rays_used, rms) of one candidate, or None when it is not a grain."""
+@numba.njit(cache=True)
+def _refine(grain, cx, cy, radius, n_rays, min_rays):
+    """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on failure."""
+    used, rms = 0, np.nan
     for _ in range(2):
-        points = _edge_points(grain, cx, cy, radius, settings.n_rays)
-        points = points[np.isfinite(points[:, 0])]
-        if len(points) < settings.min_rays:
-            return None
-        cx, cy, radius, rms = fit_circle(points)
-        distance = np.hypot(points[:, 0] - cx, points[:, 1] - cy) - radius
+        points = _edge_points(grain, cx, cy, radius, n_rays)
+        ok = np.isfinite(points[:, 0])
+        if ok.sum() < min_rays:
+            return cx, cy, radius, 0, np.nan
+        x, y = points[ok, 0], points[ok, 1]
+        cx, cy, radius, rms = fit_circle(x, y)
+        distance = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - radius
         spread = 1.4826 * np.median(np.abs(distance - np.median(distance))) + 0.05
         keep = np.abs(distance) < 3 * spread
-        if keep.sum() >= settings.min_rays and keep.sum() < len(points):
-            cx, cy, radius, rms = fit_circle(points[keep])
-    if not settings.r_min * 0.8 <= radius <= settings.r_max * 1.2:
-        return None
-    return cx, cy, radius, int(keep.sum()), rms
+        used = int(keep.sum())
+        if min_rays <= used < x.size:
+            cx, cy, radius, rms = fit_circle(x[keep], y[keep])
+        elif used < min_rays:
+            used = x.size
+    return cx, cy, radius, used, rms
+
+
+@numba.njit(cache=True)
+def refine_all(grain, found, n_rays, min_rays, r_low, r_high):
+    """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected."""
+    out = np.zeros((found.shape[0], 5))
+    for k in range(found.shape[0]):
+        cx, cy, radius, used, rms = _refine(grain, found[k, 0], found[k, 1], found[k, 2], n_rays, min_rays)
+        if not (r_low <= radius <= r_high) or not np.isfinite(cx):
+            used = 0
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = cx, cy, radius, used, rms
+    return out
 
 
 def detect_frame(image, settings, grain=None):
     """Detections in one frame: DataFrame of column, row, radius [px], rays, rms [px]."""
     grain = grain_map(image, 2 * settings.r_max) if grain is None else grain
     response, radii = radial_symmetry(grain, settings)
-    found = []
-    for cx, cy, r in candidates(response, radii):
-        result = refine(grain, cx, cy, r, settings)
-        if result is not None:
-            found.append(result)
-    table = pd.DataFrame(found, columns=["column", "row", "radius", "rays", "rms"])
+    refined = refine_all(grain.astype(np.float64), candidates(response, radii), settings.n_rays, settings.min_rays,
+                         0.8 * settings.r_min, 1.2 * settings.r_max)
+    table = pd.DataFrame(refined[refined[:, 3] > 0], columns=["column", "row", "radius", "rays", "rms"])
     return deduplicate(table)
 
 
@@ -180,10 +242,9 @@ def deduplicate(table):
     if table.empty:
         return table
     table = table.sort_values(["rays", "rms"], ascending=[False, True]).reset_index(drop=True)
-    kept = []
-    positions = table[["column", "row"]].to_numpy()
     radii = table["radius"].to_numpy()
-    for k in range(len(table)):
-        if all(np.hypot(*(positions[k] - positions[m])) > 0.5 * min(radii[k], radii[m]) for m in kept):
-            kept.append(k)
-    return table.iloc[kept].sort_values(["row", "column"]).reset_index(drop=True)
+    dropped = np.zeros(len(table), dtype=bool)
+    for i, j in sorted(cKDTree(table[["column", "row"]].to_numpy()).query_pairs(0.5 * radii.max())):
+        if not dropped[i] and np.hypot(*(table.loc[i, ["column", "row"]] - table.loc[j, ["column", "row"]])) < 0.5 * min(radii[i], radii[j]):
+            dropped[j] = True  # i < j: i was fitted with more rays
+    return table[~dropped].sort_values(["row", "column"]).reset_index(drop=True)

@@ -57,7 +57,7 @@ def peak_shift(correlation, shifts):
     return np.where(np.ptp(correlation, axis=1) > 0, shift, np.nan)
 
 
-def centroid_shift(correlation, shifts, level=0.1):
+def centroid_shift(correlation, shifts, level=0.25):
     """Per row, the centroid of the correlation peak above `level` x its maximum (contiguous around it)."""
     out = np.full(correlation.shape[0], np.nan)
     for row, values in enumerate(correlation):
@@ -75,27 +75,47 @@ def centroid_shift(correlation, shifts, level=0.1):
     return out
 
 
-def velocity_profile(frames, frame_interval, calibration, max_shift=None, step=1, estimator="centroid"):
-    """u_x per image row [m/s] from frames (n, rows, cols) (binary or grain maps), as a DataFrame by z [m].
+def velocity_profile(frames, frame_interval, calibration, max_shift=None, estimator="centroid"):
+    """u_x per image row [m/s] from successive frames (binary images or grain maps), a DataFrame by z [m].
 
-    step: frames between the correlated pair (dt = step x frame_interval). max_shift [px]: the
-    largest displacement searched (default: a third of the width). estimator: "centroid" of the
-    correlation peak above a quarter of its height (closer to the mean displacement where grains
-    of one row move at different speeds), or "peak" (parabolic sub-pixel maximum: the mode).
+    frames: an array (n, rows, cols) or any iterable of 2-D frames (read one at a time);
+    frame_interval [s]; max_shift [px]: the largest displacement searched (default a third of the
+    width). estimator: "centroid" of the correlation peak above a quarter of its height (closer to
+    the mean displacement where grains of one row move at different speeds), or "peak"
+    (parabolic sub-pixel maximum: the mode).
     """
-    frames = np.asarray(frames, dtype=np.float32)
-    if frames.ndim != 3 or frames.shape[0] <= step:
-        raise InputError(f"velocimetry needs at least {step + 1} frames of one size.")
-    max_shift = max_shift or frames.shape[2] // 3
-    total = 0.0
-    for k in range(frames.shape[0] - step):
-        correlation, shifts = row_correlation(frames[k], frames[k + step], max_shift)
-        total = total + correlation
+    total, previous, pairs = 0.0, None, 0
+    for frame in frames:
+        frame = np.asarray(frame, dtype=np.float32)
+        if previous is not None:
+            if frame.shape != previous.shape:
+                raise InputError(f"frames differ in size ({previous.shape} then {frame.shape}).")
+            correlation, shifts = row_correlation(previous, frame, max_shift or frame.shape[1] // 3)
+            total, pairs = total + correlation, pairs + 1
+        previous = frame
+    if pairs == 0:
+        raise InputError("velocimetry needs at least two frames.")
     shift = centroid_shift(total, shifts) if estimator == "centroid" else peak_shift(total, shifts)
-    rows = np.arange(frames.shape[1])
-    _, z = calibration.to_metres(np.zeros_like(rows, dtype=float), rows.astype(float))
-    u = shift / calibration.px_per_m / (step * frame_interval)
+    rows = np.arange(previous.shape[0], dtype=float)
+    _, z = calibration.to_metres(np.zeros_like(rows), rows)
+    u = shift / calibration.px_per_m / frame_interval
     return pd.DataFrame({"u_x": u, "shift_px": shift}, index=pd.Index(z, name="z")).sort_index()
+
+
+def record_velocity_profile(source, times, calibration, detections=None, max_shift=None):
+    """u_x(z) of a whole record: binary images of `detections` (a Parquet path) if given, else grain maps."""
+    from bedarmor.imaging.background import grain_map
+    from bedarmor.measure.particles import read_particles
+    from bedarmor.physics import D_LARGE
+
+    interval = float(np.median(np.diff(times)))
+    if detections is not None:
+        table = read_particles(detections)
+        shape = source[0].shape
+        frames = (binary_image(table[table["frame"] == k], shape) for k in range(len(source)))
+    else:
+        frames = (grain_map(source[k], D_LARGE * calibration.px_per_m) for k in range(len(source)))
+    return velocity_profile(frames, interval, calibration, max_shift)
 
 
 def track(detections, search_range, profile=None, memory=0, bin_size=None, frame_interval=1.0, calibration=None):
@@ -104,7 +124,8 @@ def track(detections, search_range, profile=None, memory=0, bin_size=None, frame
     search_range [px] after prediction; profile: u_x(z) [m/s] (a velocity_profile) for the initial
     prediction (needs frame_interval [s] and calibration). Returns the detections with `particle`.
     """
-    features = detections.rename(columns={"column": "x", "row": "y"})
+    physical = [c for c in ("x", "y", "z") if c in detections]
+    features = detections.rename(columns={c: f"{c}_m" for c in physical}).rename(columns={"column": "x", "row": "y"})
     guess = None
     if profile is not None:
         finite = profile["u_x"].notna()
@@ -117,4 +138,5 @@ def track(detections, search_range, profile=None, memory=0, bin_size=None, frame
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         linked = predictor.link_df(features, search_range, memory=memory)
-    return linked.rename(columns={"x": "column", "y": "row"})
+    linked = linked.rename(columns={"x": "column", "y": "row"}).rename(columns={f"{c}_m": c for c in physical})
+    return linked.reset_index(drop=True)

@@ -65,16 +65,20 @@ def _extent(low, high):
     return float(np.max(high) - np.min(low))
 
 
-def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None):
+def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None, cut_correction=None):
     """ConcentrationField (xarray Dataset) phi_l(t, z) and packing(t, z) of a ParticleTable.
 
     dz [m]: bin height. z_range (z_min, z_max) [m]: binned span (default: the particles' extent).
     width [m]: streamwise span averaged over (default: the particles' x extent); depth [m]: the
     cross-stream span for volumetric packing (default: the y extent). volumetric: 3-D sphere
     volumes instead of 2-D disk areas. slice_y [m]: first cut by a laser sheet at y = slice_y.
+    cut_correction: divide the large-grain area by the share of large cuts that look larger than
+    the species threshold (imaging.classify); default: when the table's attrs give the threshold
+    used to classify image detections.
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
+    threshold = table.attrs.get("species_threshold") if hasattr(table, "attrs") else None
     table = particle_table(table)
     mode = "2-D disk areas"
     if slice_y is not None:
@@ -103,8 +107,16 @@ def concentration_field(table, dz, z_range=None, width=None, depth=None, volumet
         depth = depth if depth is not None else _extent(y - r, y + r)
         cross_section *= depth
     total = amounts.sum(axis=1)
+    correct = (threshold is not None) if cut_correction is None else cut_correction
+    if correct and threshold is None:
+        raise InputError("a cut correction needs the species threshold (the detections' attrs lack it).")
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = np.where(total > 0, amounts[:, 1] / total, np.nan)
+    if correct:
+        from bedarmor.imaging.classify import corrected_concentration
+
+        phi = corrected_concentration(phi, threshold)
+        mode += f", cut-corrected for threshold {threshold:.4g} m"
     t = table.groupby("frame", sort=True)["t"].first().to_numpy()
     z_centres = z_min + dz * (np.arange(n_bins) + 0.5)
     field = xr.Dataset(

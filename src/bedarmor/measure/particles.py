@@ -58,7 +58,9 @@ def particle_table(data, threshold=None, name="particle table"):
         out["particle"] = _integers(table, "particle", name)
     _check_time_order(out, name)
     extra = [c for c in table.columns if c not in out and c not in REQUIRED + OPTIONAL]
-    return pd.concat([out[[c for c in REQUIRED + OPTIONAL if c in out]], table[extra]], axis=1)
+    result = pd.concat([out[[c for c in REQUIRED + OPTIONAL if c in out]], table[extra]], axis=1)
+    result.attrs = dict(getattr(data, "attrs", {}))  # provenance (e.g. an image record's species threshold)
+    return result
 
 
 def _integers(table, column, name):

@@ -1,0 +1,75 @@
+"""Is a larger DEM time step safe? Segregation on the `small` preset at several dt and seeds (issue 4).
+
+    python benchmarks/dem_timestep.py [--dt 2e-6 5e-6 1e-5] [--seeds 1 2 3] [--shear-time 2.0]
+
+Each (dt, seed) run goes to benchmarks/_state/timestep/dt-<dt>-seed-<seed>/ (finished runs are
+kept, so the study resumes). For each run it prints q, the initial rate of Z_CM,l - Z_CM,s, and the
+separation and armor thickness at the end; then, per dt, the mean and standard deviation over
+seeds, and whether the mean q at each dt is within 2 standard errors of that at the smallest dt.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bedarmor.dem.run import read_frames, run_dem
+from bedarmor.dem.settings import dem_config
+from bedarmor.measure import kinematics as kin
+from bedarmor.measure.armor import armor_metrics
+from bedarmor.measure.concentration import concentration_field
+
+STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
+
+
+def measure(out, config):
+    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m] of a run."""
+    frames = read_frames(out)
+    bed = frames[~frames["driven"]]
+    com = kin.center_of_mass(bed)
+    q = kin.segregation_velocity(com, (0.0, com.index.max()))
+    field = concentration_field(bed, config.d_small / 2, z_range=(0.0, float(bed["z"].max())), width=config.length_x,
+                                depth=config.width_y, volumetric=True)
+    metrics = armor_metrics(field, z_s=field.attrs.get("z_s"))
+    return {"q": q.value, "q_stderr": q.stderr, "separation": float(com["separation"].iloc[-1]),
+            "thickness": float(metrics["thickness"].iloc[-5:].mean())}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dt", type=float, nargs="+", default=[2e-6, 5e-6, 1e-5])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--shear-time", type=float, default=2.0)
+    args = parser.parse_args()
+    rows = []
+    for dt in args.dt:
+        for seed in args.seeds:
+            config = dem_config({"dt": dt, "seed": seed, "shear_time": args.shear_time}, preset_name="small")
+            out = STUDY / f"dt-{dt:.0e}-seed-{seed}"
+            if not (out / "performance.json").exists():
+                if out.exists():
+                    run_dem(config, out, resume=(out / "state.json").exists(), progress=False)
+                else:
+                    run_dem(config, out, progress=False)
+            result = {"dt": dt, "seed": seed, **measure(out, config), **json.loads((out / "performance.json").read_text())}
+            rows.append(result)
+            print(f"dt {dt:.0e} s seed {seed}: q = {result['q'] * 1e3:.3f} mm/s, separation {result['separation'] * 1e3:.3f} mm, "
+                  f"armor {result['thickness'] * 1e3:.2f} mm ({result['steps_per_second']:.0f} steps/s)", flush=True)
+    table = pd.DataFrame(rows)
+    table.to_csv(STUDY / "results.csv", index=False)
+    summary = table.groupby("dt")[["q", "separation", "thickness"]].agg(["mean", "std", "count"])
+    print(summary.to_string())
+    reference = table[table["dt"] == min(args.dt)]["q"]
+    for dt, group in table.groupby("dt"):
+        if dt == min(args.dt):
+            continue
+        se = np.sqrt(group["q"].var(ddof=1) / len(group) + reference.var(ddof=1) / len(reference))
+        gap = abs(group["q"].mean() - reference.mean())
+        print(f"dt {dt:.0e} s: mean q differs from dt {min(args.dt):.0e} s by {gap * 1e3:.3f} mm/s "
+              f"({gap / se:.1f} standard errors): {'consistent' if gap < 2 * se else 'NOT consistent'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,102 @@
+"""Lazy frame sources: TIFF stacks, PNG/JPEG/TIFF sequences and video files, with frame times.
+
+A source is opened anew in each worker process (it holds paths, not file handles), and one frame
+is read at a time as float32 grey levels (colour frames are averaged over channels).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from bedarmor.errors import InputError
+
+VIDEO = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
+STACK = {".tif", ".tiff"}
+
+
+class FrameSource:
+    """Frames from files: one multi-page TIFF, one video, or a sequence of single images (sorted by name)."""
+
+    def __init__(self, paths):
+        self.paths = [Path(p) for p in paths]
+        if not self.paths:
+            raise InputError("no frame files given.")
+        missing = [str(p) for p in self.paths if not p.exists()]
+        if missing:
+            raise InputError(f"frame file {missing[0]!r} does not exist.")
+        if len(self.paths) == 1 and self.paths[0].suffix.lower() in VIDEO | STACK:
+            self.kind = "video" if self.paths[0].suffix.lower() in VIDEO else "stack"
+            self._count = self._count_single()
+        else:
+            self.kind = "sequence"
+            self.paths = sorted(self.paths)
+            self._count = len(self.paths)
+
+    def _count_single(self):
+        path = self.paths[0]
+        try:
+            if self.kind == "stack":
+                import tifffile
+
+                with tifffile.TiffFile(path) as tiff:
+                    return len(tiff.pages)
+            import imageio.v3 as iio
+
+            return iio.improps(path, plugin="pyav").shape[0]
+        except ImportError:
+            raise InputError("reading video needs PyAV: pip install av") from None
+        except Exception as err:  # the readers raise many kinds for a damaged file
+            raise InputError(f"frame file {str(path)!r} could not be opened ({err}).") from None
+
+    def __len__(self):
+        return self._count
+
+    def name(self, index):
+        """A readable name of frame `index` for messages."""
+        return str(self.paths[index]) if self.kind == "sequence" else f"{self.paths[0]} frame {index}"
+
+    def __getitem__(self, index):
+        """Frame `index` as a 2-D float32 array (raises on an unreadable or truncated frame)."""
+        if self.kind == "sequence":
+            import imageio.v3 as iio
+
+            image = iio.imread(self.paths[index])
+        elif self.kind == "stack":
+            import tifffile
+
+            with tifffile.TiffFile(self.paths[0]) as tiff:
+                image = tiff.pages[index].asarray()
+        else:
+            import imageio.v3 as iio
+
+            image = iio.imread(self.paths[0], index=index, plugin="pyav")
+        image = np.asarray(image, dtype=np.float32)
+        if image.ndim == 3:
+            image = image[..., :3].mean(axis=2)
+        if image.ndim != 2 or image.size == 0:
+            raise ValueError(f"frame has shape {image.shape}, not a 2-D image")
+        return image
+
+
+def frame_times(n_frames, fps=None, times_file=None):
+    """Times [s] of n_frames frames: from a frame rate, or a text/CSV file with one time per frame (or a column 't')."""
+    if times_file is not None:
+        import pandas as pd
+
+        try:
+            table = pd.read_csv(times_file, header=None, comment="#")
+        except (OSError, ValueError) as err:
+            raise InputError(f"time file {str(times_file)!r} could not be read ({err}).") from None
+        if isinstance(table.iloc[0, 0], str):
+            table = pd.read_csv(times_file, comment="#")
+            if "t" not in table:
+                raise InputError(f"time file {str(times_file)!r} needs one time per line or a column 't'.")
+            values = pd.to_numeric(table["t"], errors="coerce").to_numpy()
+        else:
+            values = pd.to_numeric(table.iloc[:, 0], errors="coerce").to_numpy()
+        if values.size != n_frames or not np.all(np.isfinite(values)) or np.any(np.diff(values) <= 0):
+            raise InputError(f"time file {str(times_file)!r} must hold {n_frames} increasing times (it holds {values.size}).")
+        return values
+    if fps is None or not fps > 0:
+        raise InputError("give a positive frame rate (--fps) or a time file (--times).")
+    return np.arange(n_frames) / fps

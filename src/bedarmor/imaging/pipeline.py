@@ -1,0 +1,131 @@
+"""Batch detection over a record: parallel, chunked, resumable; one bad frame never stops the run.
+
+Frames are cut into chunks; each chunk's detections go to WORK/chunk-NNNNNN.parquet (renamed into
+place when whole), so a rerun skips finished chunks. Chunks run in local processes, or on a
+dask.distributed cluster when a scheduler address is given. Frames that cannot be read are named
+at the end and the run fails (FrameErrors), after everything readable is written.
+"""
+
+import json
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from bedarmor.errors import InputError
+from bedarmor.imaging.calibration import Calibration
+from bedarmor.imaging.classify import classify, default_threshold
+from bedarmor.imaging.detect import DetectorSettings, detect_frame
+from bedarmor.imaging.frames import FrameSource
+from bedarmor.physics import D_LARGE, D_SMALL
+
+DIAMETER_ERROR_PX = 0.4  # measured diameter RMS error on rendered frames (docs/imaging.md)
+
+
+class FrameErrors(InputError):
+    """Some frames could not be read; the message lists them, one per line."""
+
+
+def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.25):
+    """Detector radii [px] from the grain sizes: from min_fraction of the small radius to 1.1 x the large."""
+    return DetectorSettings(r_min=max(min_fraction * d_small / 2 * calibration.px_per_m, 2.0), r_max=1.1 * d_large / 2 * calibration.px_per_m)
+
+
+def detections_table(found, frame, t, calibration, threshold):
+    """Pixel detections of one frame as ParticleTable rows (x, z, apparent d in metres, species)."""
+    x, z = calibration.to_metres(found["column"].to_numpy(), found["row"].to_numpy())
+    d = 2 * found["radius"].to_numpy() / calibration.px_per_m
+    return found.assign(frame=frame, t=t, x=x, z=z, d=d, species=classify(d, threshold))
+
+
+def process_chunk(paths, indices, times, calibration, settings, threshold):
+    """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name, error)])."""
+    source = FrameSource(paths)
+    tables, errors = [], []
+    for index in indices:
+        try:
+            image = source[index]
+        except Exception as err:  # readers raise many kinds for damaged or truncated files
+            errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
+            continue
+        tables.append(detections_table(detect_frame(image, settings), int(index), float(times[index]), calibration, threshold))
+    columns = ["frame", "t", "x", "z", "d", "species", "column", "row", "radius", "rays", "rms"]
+    table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
+    return table, errors
+
+
+def _finished_chunks(work):
+    return {int(p.stem.split("-")[1]) for p in work.glob("chunk-*.parquet")}
+
+
+def _write_chunk(work, number, table, errors):
+    partial = work / f".chunk-{number:06d}.parquet"
+    table.to_parquet(partial, index=False)
+    (work / f"chunk-{number:06d}.errors.json").write_text(json.dumps(errors))
+    partial.rename(work / f"chunk-{number:06d}.parquet")
+
+
+def detect_record(paths, calibration, times, output, threshold=None, workers=2, chunk=32, scheduler=None, progress=True):
+    """Detect grains in every frame; write the ParticleTable (Parquet) to `output`; return it.
+
+    threshold [m]: species threshold on apparent diameter (default d_s + 3 x 0.4 px). Chunks are
+    kept in OUTPUT.parts/ for resuming and removed when the record is complete.
+    """
+    calibration.check(D_SMALL)
+    source = FrameSource(paths)
+    settings = settings_for(calibration)
+    threshold = threshold if threshold is not None else default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m)
+    output = Path(output)
+    work = output.with_suffix(".parts")
+    work.mkdir(parents=True, exist_ok=True)
+    chunks = [np.arange(start, min(start + chunk, len(source))) for start in range(0, len(source), chunk)]
+    todo = [k for k in range(len(chunks)) if k not in _finished_chunks(work)]
+    arguments = [(list(map(str, source.paths)), chunks[k], times, calibration, settings, threshold) for k in todo]
+    bar = tqdm(total=len(source), initial=len(source) - sum(len(chunks[k]) for k in todo), unit="frame", desc="detecting",
+               disable=not progress, mininterval=1.0)
+    for number, (table, errors) in _run_chunks(todo, arguments, workers, scheduler):
+        _write_chunk(work, number, table, errors)
+        bar.update(len(chunks[number]))
+    bar.close()
+    return _assemble(work, output, calibration, threshold, len(chunks))
+
+
+def _run_chunks(numbers, arguments, workers, scheduler):
+    """Yield (chunk number, result) as chunks finish: dask cluster, process pool, or in this process."""
+    if scheduler:
+        from dask.distributed import Client, as_completed as dask_completed
+
+        with Client(scheduler) as client:
+            futures = {client.submit(process_chunk, *args, pure=False): n for n, args in zip(numbers, arguments)}
+            for future in dask_completed(futures):
+                yield futures[future], future.result()
+        return
+    if workers <= 1:
+        for n, args in zip(numbers, arguments):
+            yield n, process_chunk(*args)
+        return
+    with ProcessPoolExecutor(workers) as pool:
+        futures = {pool.submit(process_chunk, *args): n for n, args in zip(numbers, arguments)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def _assemble(work, output, calibration, threshold, n_chunks):
+    tables = [pd.read_parquet(work / f"chunk-{k:06d}.parquet") for k in range(n_chunks)]
+    errors = [e for k in range(n_chunks) for e in json.loads((work / f"chunk-{k:06d}.errors.json").read_text())]
+    table = pd.concat(tables, ignore_index=True)
+    table.attrs = {"source": "images", "species_threshold": threshold, "calibration": json.dumps(asdict(calibration))}
+    table.to_parquet(output, index=False)
+    if errors:
+        lines = "\n".join(f"  {name}: {message}" for _, name, message in errors)
+        raise FrameErrors(f"{len(errors)} frame(s) could not be read and were skipped (the rest is in {output}):\n{lines}")
+    for path in work.iterdir():
+        path.unlink()
+    work.rmdir()
+    return table
+
+
+__all__ = ["Calibration", "FrameErrors", "detect_record", "settings_for"]
