@@ -21,12 +21,9 @@ from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import particle_table
 
 
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dem") / "tiny"
-    config = dem_config(preset_name="tiny")
-    run_dem(config, out, progress=False)
-    return config, out, read_frames(out)
+@pytest.fixture
+def tiny(tiny_dem):
+    return tiny_dem
 
 
 def test_no_atom_is_lost_and_the_bed_packs_physically(tiny):

@@ -1,0 +1,182 @@
+"""The image pipeline against rendered ground truth (DEM bed of the tiny preset, cut by a laser sheet)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+import tifffile
+
+from bedarmor.cli import main
+from bedarmor.errors import InputError
+from bedarmor.imaging import classify as cl
+from bedarmor.imaging import motion, score
+from bedarmor.imaging.background import grain_map
+from bedarmor.imaging.calibration import Calibration
+from bedarmor.imaging.detect import detect_frame
+from bedarmor.imaging.frames import FrameSource, frame_times
+from bedarmor.imaging.pipeline import FrameErrors, detect_record, detections_table, settings_for
+from bedarmor.imaging.render import Look, illumination, render, render_frame
+from bedarmor.measure.concentration import concentration_field
+
+CAL = Calibration(px_per_mm=20.0, bottom_row=330.0)
+SHAPE = (340, 1200)
+
+
+@pytest.fixture(scope="module")
+def bed(tiny_dem):
+    config, _, frames = tiny_dem
+    return config, frames[~frames["driven"] & (frames["frame"] >= 20)]
+
+
+def rendered(bed, look):
+    config, particles = bed
+    return render(particles, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+
+
+def detect_all(frames, truth):
+    settings = settings_for(CAL)
+    numbers = sorted(truth["frame"].unique())
+    return pd.concat([detect_frame(image, settings).assign(frame=n) for n, image in zip(numbers, frames)], ignore_index=True)
+
+
+def test_rendered_disks_have_their_exact_area():
+    section = pd.DataFrame({"x": [0.01, 0.03], "z": [0.008, 0.008], "d": [3e-3, 1.5e-3]})
+    image = render_frame(section, CAL, SHAPE, Look(blur=0.0, contrast=1.0))
+    covered = (1 - image).sum()
+    assert covered == pytest.approx(np.pi * (30 ** 2 + 15 ** 2), rel=2e-3)
+
+
+def test_calibration_round_trip_and_refusal():
+    column, row = CAL.to_pixels(0.012, 0.004)
+    assert (column, row) == pytest.approx((240.0, 250.0))
+    assert CAL.to_metres(column, row) == pytest.approx((0.012, 0.004))
+    with pytest.raises(InputError, match="spans 3.0 px"):
+        Calibration(px_per_mm=2.0, bottom_row=0).check(1.5e-3)
+
+
+def test_background_removal_recovers_the_clean_grain_map(bed):
+    look = Look.realistic()
+    noisy, _ = rendered(bed, look)
+    clean, _ = rendered(bed, Look(blur=look.blur, contrast=look.contrast))
+    truth = (1 - clean[0]) / look.contrast
+    error = grain_map(noisy[0], 60) - truth
+    assert np.sqrt(np.mean(error ** 2)) < 0.1  # mostly shot noise (about 0.07 at 400 photons)
+    assert abs(np.mean(error)) < 0.02
+    assert np.ptp(illumination(SHAPE, look)) > 0.5  # the illumination really did vary
+
+
+@pytest.mark.parametrize("look, recall, centre", [(Look.clean(), 0.99, 0.1), (Look.realistic(), 0.97, 0.2)])
+def test_detection_meets_its_accuracy_goals(bed, look, recall, centre):
+    frames, truth = rendered(bed, look)
+    found = detect_all(frames[:3], truth[truth["frame"] <= truth["frame"].min() + 2])
+    scores, _, _ = score.detection_scores(truth[truth["frame"] <= truth["frame"].min() + 2], found, SHAPE, CAL.px_per_m, 4.0)
+    assert scores["n_truth"] > 600
+    assert scores["recall"] >= recall and scores["precision"] >= recall
+    assert scores["centre_rms_px"] <= centre
+    assert scores["diameter_rms_px"] <= 0.5
+
+
+def test_cut_statistics_match_the_closed_form():
+    assert cl.cut_number_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(1 - 0.392, abs=1e-3)  # 39 % look larger
+    assert 1 - cl.cut_area_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(0.558, abs=1e-3)
+    rng = np.random.default_rng(0)
+    y = rng.uniform(0, 1.5e-3, 200000)  # cuts of a large sphere at uniform distance from its centre
+    apparent = 2 * np.sqrt(1.5e-3 ** 2 - y ** 2)
+    area = apparent ** 2
+    assert cl.cut_area_fraction_below(3e-3, 1.6e-3) == pytest.approx(area[apparent < 1.6e-3].sum() / area.sum(), abs=2e-3)
+
+
+def test_concentration_from_detections_matches_the_true_species(bed):
+    frames, truth = rendered(bed, Look.realistic())
+    found = detect_all(frames, truth)
+    width, z_range = SHAPE[1] / CAL.px_per_m, (0.0, CAL.bottom_row / CAL.px_per_m)
+    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], 7.5e-4, z_range=z_range, width=width)
+    dense = true_field["packing"].values > 0.2
+
+    def rms(threshold):
+        table = pd.concat([detections_table(part, n, float(n), CAL, threshold) for n, part in found.groupby("frame")])
+        table.attrs["species_threshold"] = threshold
+        field = concentration_field(table, 7.5e-4, z_range=z_range, width=width)
+        return np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))
+
+    assert rms(cl.default_threshold(0.4 / CAL.px_per_m)) < 0.05
+    assert rms(cl.PAPER_THRESHOLD) > 0.15  # the paper's 1.38 mm counts most small-grain area as large
+
+
+def test_tracking_recovers_the_true_links(bed):
+    frames, truth = rendered(bed, Look.realistic())
+    found = detect_all(frames, truth)
+    interval = float(np.median(np.diff(np.unique(truth["t"]))))
+    binary = np.stack([motion.binary_image(found[found["frame"] == n], SHAPE) for n in sorted(found["frame"].unique())])
+    profile = motion.velocity_profile(binary, interval, CAL)
+    tracks = motion.track(found, 8.0, profile, frame_interval=interval, calibration=CAL)
+    scores, matches, scored = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, 4.0)
+    recovered, n_links = score.link_recovery(truth, tracks, matches, scored)
+    assert n_links > 1000 and recovered >= 0.95
+
+
+def test_velocimetry_recovers_a_known_shear_profile():
+    rng = np.random.default_rng(3)
+    n = 900
+    section = pd.DataFrame({"x": rng.uniform(-0.01, 0.07, n), "z": rng.uniform(0.0, 0.016, n), "d": np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3)})
+    speed = lambda z: 0.02 * np.exp(150 * (z - 0.016))  # m/s, a gentle bed-load profile
+    interval = 0.02
+    frames = [render_frame(section.assign(x=section["x"] + speed(section["z"]) * interval * k), CAL, SHAPE, Look.realistic(), seed=k)
+              for k in range(12)]
+    profile = motion.velocity_profile([grain_map(f, 60) for f in frames], interval, CAL)
+    rows = (profile.index > 0.004) & (profile.index < 0.015)
+    truth = speed(profile.index.to_numpy()[rows])
+    assert np.median(np.abs(profile["u_x"].to_numpy()[rows] - truth) / truth) < 0.05
+
+
+def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):
+    frames, truth = rendered(bed, Look.clean())
+    paths = []
+    for k, image in enumerate(frames[:5]):
+        path = tmp_path / f"frame-{k:03d}.tif"
+        tifffile.imwrite(path, (image * 30000).astype(np.uint16))
+        paths.append(path)
+    paths[2].write_bytes(paths[2].read_bytes()[:200])  # truncated
+    times = frame_times(5, fps=50.0)
+    with pytest.raises(FrameErrors, match="1 frame\\(s\\) could not be read") as error:
+        detect_record(paths, CAL, times, tmp_path / "det.parquet", workers=2, chunk=2, progress=False)
+    assert "frame-002.tif" in str(error.value)
+    table = pd.read_parquet(tmp_path / "det.parquet")
+    assert sorted(table["frame"].unique()) == [0, 1, 3, 4]
+    # a rerun resumes: finished chunks are not redone
+    parts = tmp_path / "det.parts"
+    stamp = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    (parts / "chunk-000002.parquet").unlink()
+    with pytest.raises(FrameErrors):
+        detect_record(paths, CAL, times, tmp_path / "det.parquet", workers=1, chunk=2, progress=False)
+    again = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    assert again["chunk-000000.parquet"] == stamp["chunk-000000.parquet"]
+    assert "chunk-000002.parquet" in again
+
+
+def test_frame_sources_read_stacks_and_times(tmp_path):
+    stack = np.random.default_rng(0).integers(0, 60000, (4, 30, 40)).astype(np.uint16)
+    tifffile.imwrite(tmp_path / "stack.tif", stack, photometric="minisblack")
+    source = FrameSource([tmp_path / "stack.tif"])
+    assert len(source) == 4 and source.kind == "stack"
+    np.testing.assert_array_equal(source[3], stack[3].astype(np.float32))
+    (tmp_path / "t.csv").write_text("t\n0\n0.5\n1.0\n2.0\n")
+    np.testing.assert_allclose(frame_times(4, times_file=tmp_path / "t.csv"), [0, 0.5, 1.0, 2.0])
+    with pytest.raises(InputError, match="must hold 5 increasing times"):
+        frame_times(5, times_file=tmp_path / "t.csv")
+
+
+def test_images_cli_end_to_end(tmp_path, bed):
+    config, particles = bed
+    particles[particles["frame"] <= 23].to_parquet(tmp_path / "bed.parquet")
+    calibration = ["--px-per-mm", "20", "--bottom-row", "330"]
+    assert main(["images", "render", str(tmp_path / "bed.parquet"), "-o", str(tmp_path / "r"), "--y0", str(config.width_y / 2),
+                 "--shape", "340", "600", "--x-period", str(config.length_x), *calibration]) == 0
+    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.png"))
+    times = ["--times", str(tmp_path / "r" / "times.csv")]
+    assert main(["images", "detect", *frames, "-o", str(tmp_path / "det.parquet"), *calibration, *times, "--quiet", "--workers", "1"]) == 0
+    assert main(["images", "velocity", *frames, "-o", str(tmp_path / "u.csv"), *calibration, *times,
+                 "--detections", str(tmp_path / "det.parquet")]) == 0
+    assert main(["images", "track", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "tracks.parquet"), "--profile", str(tmp_path / "u.csv")]) == 0
+    assert main(["analyze", "concentration", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "phi.nc")]) == 0
+    assert pd.read_parquet(tmp_path / "tracks.parquet")["particle"].nunique() > 50
+    assert main(["images", "detect", *frames, "-o", str(tmp_path / "x.parquet"), "--px-per-mm", "2", "--bottom-row", "0", "--fps", "24"]) == 2
