@@ -1,5 +1,6 @@
 """The image pipeline against rendered ground truth (DEM bed of the tiny preset, cut by a laser sheet)."""
 
+import imageio.v3 as iio
 import numpy as np
 import pandas as pd
 import pytest
@@ -163,6 +164,10 @@ def test_frame_sources_read_stacks_and_times(tmp_path):
     np.testing.assert_allclose(frame_times(4, times_file=tmp_path / "t.csv"), [0, 0.5, 1.0, 2.0])
     with pytest.raises(InputError, match="must hold 5 increasing times"):
         frame_times(5, times_file=tmp_path / "t.csv")
+    video = np.repeat((np.random.default_rng(1).random((5, 32, 48, 1)) * 255).astype(np.uint8), 3, axis=3)
+    iio.imwrite(tmp_path / "clip.mp4", video, fps=24, plugin="pyav", codec="libx264")
+    clip = FrameSource([tmp_path / "clip.mp4"])
+    assert len(clip) == 5 and clip[4].shape == (32, 48)
 
 
 def test_images_cli_end_to_end(tmp_path, bed):
