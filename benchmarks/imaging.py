@@ -50,22 +50,6 @@ def bed(n_frames):
     return config, frames[~frames["driven"]]
 
 
-def true_velocity(truth, interval):
-    """Per image row, the chord-weighted mean of the grains' true displacement per frame / interval [m/s]."""
-    following = truth.assign(frame=truth["frame"] - 1).set_index(["particle", "frame"])["x"]
-    step = following.reindex(pd.MultiIndex.from_arrays([truth["particle"], truth["frame"]])).to_numpy() - truth["x"].to_numpy()
-    ok = np.isfinite(step)
-    numerator, weight = np.zeros(SHAPE[0]), np.zeros(SHAPE[0])
-    radius = 0.5 * truth["d"].to_numpy()[ok] * CAL.px_per_m
-    for r, row, u in zip(radius, truth["row"].to_numpy()[ok], step[ok] / interval):
-        rows = np.arange(max(int(row - r), 0), min(int(row + r) + 1, SHAPE[0]))
-        chord = 2 * np.sqrt(np.clip(r * r - (rows - row) ** 2, 0, None))
-        numerator[rows] += chord * u
-        weight[rows] += chord
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return numerator / weight
-
-
 def trackpy_scores(frames, truth):
     """trackpy.locate (dark features, diameter of a small grain) on the same frames: scores and frames/s."""
     diameter = int(1.5 * CAL.px_per_mm) | 1
@@ -104,11 +88,7 @@ def evaluate(name, look, config, particles, workers):
     profile = motion.velocity_profile(binary, interval, CAL)
     tracks = motion.track(found, 8.0, profile, frame_interval=interval, calibration=CAL)
     links, n_links = score.link_recovery(truth, tracks, matches, scored)
-    u_true = true_velocity(truth, interval)[::-1]  # rows run down, the profile's z up
-    u_cc = profile["u_x"].to_numpy()
-    fast = np.isfinite(u_true) & (u_true > 0.1 * np.nanmax(u_true))
-    u_error = float(np.nanmedian(np.abs(u_cc[fast] - u_true[fast]) / u_true[fast]))
-    u_p90 = float(np.nanpercentile(np.abs(u_cc[fast] - u_true[fast]) / u_true[fast], 90))
+    u_error, u_p90 = score.velocity_errors(profile, score.true_row_velocity(truth, interval, SHAPE, CAL.px_per_m))
     frames = [FrameSource(paths)[k] for k in range(len(paths))]
     tp_scores, tp_rate = trackpy_scores(frames, truth)
     shutil.rmtree(folder)

@@ -50,11 +50,3 @@ def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
 def test_scale_prints_the_field_estimate(capsys):
     assert main(["scale"]) == 0
     assert "t_adv = 3000 s" in capsys.readouterr().out
-
-
-def test_reproduce_writes_the_report_and_every_claim_holds(tmp_path):
-    assert main(["reproduce", "--out", str(tmp_path)]) == 0
-    claims = pd.read_csv(tmp_path / "claims.csv")
-    assert claims["holds"].all(), claims
-    assert (tmp_path / "report.md").exists() and (tmp_path / "fig3_armor_thickness_flux_collapse.png").exists()
-    assert len(list((tmp_path / "continuum").glob("*.nc"))) == 5

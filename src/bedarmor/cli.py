@@ -209,9 +209,10 @@ def add_times(p):
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
-    table = reproduce(args.out, args.scale)
-    print(markdown_table(table))
-    print(f"report: {Path(args.out) / 'report.md'}")
+    table = reproduce(args.out, args.scale, progress=not args.quiet)
+    if table is not None:
+        print(markdown_table(table))
+        print(f"report: {Path(args.out) / 'report.html'} and report.md")
 
 
 def cmd_scale(args):
@@ -335,7 +336,9 @@ def build_parser():
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))
-    p.add_argument("--scale", choices=("small", "paper"), default="small")
+    p.add_argument("--scale", choices=("small", "paper", "tiny"), default="small",
+                   help="small: minutes on 2 cores (default); paper: the paper's sizes (long; resumable); tiny: a smoke test")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("scale", help="field-scale armoring time t_adv = h_bl / (a U_sf)")

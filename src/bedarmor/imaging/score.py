@@ -74,3 +74,28 @@ def link_recovery(truth, tracks, matches, scored):
     track_of = track_of[~track_of.index.duplicated()]
     recovered = sum(1 for (p, f), owner in track_of.items() if (p, f + 1) in present and track_of.get((p, f + 1)) == owner)
     return recovered / max(n_true, 1), n_true
+
+
+def true_row_velocity(truth, interval, shape, px_per_m):
+    """Per image row, the chord-weighted mean of the drawn grains' true displacement to the next frame / interval [m/s]."""
+    following = truth.assign(frame=truth["frame"] - 1).set_index(["particle", "frame"])["x"]
+    step = following.reindex(pd.MultiIndex.from_arrays([truth["particle"], truth["frame"]])).to_numpy() - truth["x"].to_numpy()
+    ok = np.isfinite(step)
+    numerator, weight = np.zeros(shape[0]), np.zeros(shape[0])
+    radius = 0.5 * truth["d"].to_numpy()[ok] * px_per_m
+    for r, row, u in zip(radius, truth["row"].to_numpy()[ok], step[ok] / interval):
+        rows = np.arange(max(int(row - r), 0), min(int(row + r) + 1, shape[0]))
+        chord = 2 * np.sqrt(np.clip(r * r - (rows - row) ** 2, 0, None))
+        numerator[rows] += chord * u
+        weight[rows] += chord
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return numerator / weight
+
+
+def velocity_errors(profile, truth_by_row, fraction=0.1):
+    """(median, 90th percentile) relative error of a velocity_profile against true per-row speeds, where u > fraction x max."""
+    u_true = truth_by_row[::-1]  # image rows run down, the profile's z up
+    u = profile["u_x"].to_numpy()
+    fast = np.isfinite(u_true) & np.isfinite(u) & (u_true > fraction * np.nanmax(u_true))
+    relative = np.abs(u[fast] - u_true[fast]) / u_true[fast]
+    return float(np.median(relative)), float(np.percentile(relative, 90))

@@ -62,19 +62,19 @@ def claims(runs, metrics):
     hour = 3600.0
     rows = [
         dict(
-            claim="Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
+            id="1a", claim="Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
             measured="rates " + ", ".join(f"{r / physics.D_SMALL * hour:.2f}" for r in rapid) + " d_s/h",
             paper="rate strongly Shields-dependent",
             holds=bool(np.all(np.diff(rapid) > 0)),
         ),
         dict(
-            claim="Slow second stage, rate nearly the same for all five",
+            id="1b", claim="Slow second stage, rate nearly the same for all five",
             measured="rates " + ", ".join(f"{s / physics.D_SMALL * hour:.3f}" for s in slow) + f" d_s/h (max/min {slow.max() / slow.min():.2f})",
             paper="insensitive to Shields number",
             holds=bool(slow.min() > 0 and slow.max() / slow.min() < SLOW_SPREAD_TOLERANCE and np.all(rapid > 10 * slow)),
         ),
         dict(
-            claim="J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
+            id="2", claim="J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
             measured="t/t_adv = " + ", ".join(f"{c:.2f}" for c in crossings),
             paper="O(1), curves collapse",
             holds=bool(np.all((crossings > COLLAPSE_RANGE[0]) & (crossings < COLLAPSE_RANGE[1]))),

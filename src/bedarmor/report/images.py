@@ -1,0 +1,78 @@
+"""The image part of the reproduction: laser-sheet frames rendered from the DEM bed go through the
+whole pipeline, and what it measures is compared with the DEM's own numbers (claim 7, Fig. S2D)."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from bedarmor.dem.run import read_frames
+from bedarmor.imaging import classify as cl
+from bedarmor.imaging import motion, score
+from bedarmor.imaging.calibration import Calibration
+from bedarmor.imaging.frames_io import write_rendering
+from bedarmor.imaging.pipeline import detect_record
+from bedarmor.measure.concentration import concentration_field
+
+PX_PER_MM = 20.0
+WIDTH_PX = 1200
+PHI_TOLERANCE = 0.05  # RMS of phi_l(z, t) against the DEM's own sheet
+VELOCITY_TOLERANCE = 0.10  # median relative error of u_x(z) in the rows moving faster than 0.1 x max
+
+
+def figure_sizes(found, truth, matches, path):
+    """Fig. S2D analogue: apparent diameters of the detections by true species, with both thresholds."""
+    species = pd.Series(truth.loc[matches["truth"], "species"].to_numpy(), index=matches["found"].to_numpy())
+    d = found.loc[species.index, "d"] * 1e3
+    fig, ax = plt.subplots(figsize=(5.5, 3.6), constrained_layout=True)
+    bins = np.linspace(0, 3.2, 65)
+    for name, colour in (("small", "C0"), ("large", "C3")):
+        ax.hist(d[(species == name).to_numpy()], bins, color=colour, alpha=0.6, label=f"true {name}")
+    ax.axvline(cl.PAPER_THRESHOLD * 1e3, color="k", ls=":", label="paper 1.38 mm")
+    ax.axvline(found.attrs.get("species_threshold", np.nan) * 1e3, color="k", ls="--", label="default threshold")
+    ax.set(xlabel="apparent diameter [mm]", ylabel="detections")
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
+    """Render the DEM run at u_top = 0.08 m/s, run the pipeline, compare; returns (claims table, numbers)."""
+    out = Path(out_dir) / "images"
+    frames = read_frames(dem_folder)
+    bed = frames[~frames["driven"] & (frames["frame"] < max_frames)]
+    rows = int(np.ceil((bed["z"].max() + config.d_large) * PX_PER_MM * 1e3)) + 10
+    calibration = Calibration(PX_PER_MM, bottom_row=rows - 5.0)
+    shape = (rows, WIDTH_PX)
+    if not (out / "truth.parquet").exists():
+        write_rendering(bed, out, config.width_y / 2, calibration, shape, "realistic", x_period=config.length_x)
+    truth = pd.read_parquet(out / "truth.parquet")
+    times = pd.read_csv(out / "times.csv")["t"].to_numpy()
+    paths = sorted((out / "frames").glob("*.png"))
+    found = pd.read_parquet(out / "detections.parquet") if (out / "detections.parquet").exists() else \
+        detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
+    width, z_range = WIDTH_PX / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
+    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], config.d_small / 2, z_range=z_range, width=width)
+    field = concentration_field(found, config.d_small / 2, z_range=z_range, width=width)
+    field.to_netcdf(out / "phi_l_images.nc")
+    dense = true_field["packing"].values > 0.2
+    phi_rms = float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2)))
+    interval = float(np.median(np.diff(times)))
+    binary = (motion.binary_image(found[found["frame"] == n], shape) for n in sorted(found["frame"].unique()))
+    profile = motion.velocity_profile(binary, interval, calibration)
+    profile.to_csv(out / "u_x_images.csv")
+    u_median, u_p90 = score.velocity_errors(profile, score.true_row_velocity(truth, interval, shape, calibration.px_per_m))
+    scores, matches, _ = score.detection_scores(truth, found, shape, calibration.px_per_m, 4.0)
+    figure_sizes(found, truth, matches, Path(out_dir) / "figS2D_apparent_diameters.png")
+    numbers = {"phi_rms": phi_rms, "u_median_error": u_median, "u_p90_error": u_p90, **scores, "frames": len(paths)}
+    claim = pd.DataFrame([dict(
+        id="7", claim="Image pipeline on laser-sheet frames rendered from the DEM bed recovers its phi_l(z, t) and u_x(z)",
+        measured=f"phi_l RMS {phi_rms:.3f}; u_x median error {100 * u_median:.1f} % (90th pct {100 * u_p90:.0f} %); "
+                 f"recall {scores['recall']:.3f}, precision {scores['precision']:.3f}, centre RMS {scores['centre_rms_px']:.2f} px",
+        paper="agreement of image and tracking profiles (SI 4)",
+        holds=bool(phi_rms <= PHI_TOLERANCE and u_median <= VELOCITY_TOLERANCE))])
+    return claim, numbers
