@@ -197,16 +197,20 @@ def config_from_dict(values, base_dir=None, name="run"):
     return RunConfig(model, solver, scales, name)
 
 
-def load_config(path):
-    """Read and validate a TOML run config; relative CSV paths are taken from the file's folder."""
-    path = Path(path)
+def read_toml(path):
+    """The tables of a TOML file (InputError, one sentence, when it is missing or malformed)."""
     try:
-        values = tomllib.loads(path.read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise InputError(f"config file {str(path)!r} does not exist.") from None
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"config file {str(path)!r} is not valid TOML ({err}).") from None
-    return config_from_dict(values, base_dir=path.parent, name=path.stem)
+
+
+def load_config(path):
+    """Read and validate a TOML run config; relative CSV paths are taken from the file's folder."""
+    path = Path(path)
+    return config_from_dict(read_toml(path), base_dir=path.parent, name=path.stem)
 
 
 def read_initial_profile(path):

@@ -10,7 +10,7 @@ from importlib import resources
 from pathlib import Path
 
 from bedarmor import physics
-from bedarmor.config import Key, check_section, to_toml
+from bedarmor.config import Key, check_section, read_toml, to_toml
 from bedarmor.errors import InputError
 
 DEM_KEYS = {
@@ -131,13 +131,7 @@ def load_dem_config(path=None, preset_name=None):
     """DemConfig from a TOML file with a [dem] table (optional) over a preset (optional)."""
     values = {}
     if path is not None:
-        path = Path(path)
-        try:
-            document = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"config file {str(path)!r} does not exist.") from None
-        except tomllib.TOMLDecodeError as err:
-            raise InputError(f"config file {str(path)!r} is not valid TOML ({err}).") from None
+        document = read_toml(path)
         unknown = sorted(set(document) - {"dem"})
         if unknown:
             raise InputError(f"config file {str(path)!r} has unknown section [{unknown[0]}]; a DEM config has [dem].")
