@@ -160,3 +160,16 @@ def test_dt_as_a_fraction_of_the_rayleigh_time():
     config = dem_config({"dt_fraction": 0.031}, preset_name="paper")
     assert config.rayleigh_time == pytest.approx(6.5e-5, rel=0.01)
     assert config.timestep == pytest.approx(2.0e-6, rel=0.02)
+
+
+def test_the_same_command_runs_on_two_mpi_ranks(tmp_path):
+    config_file = tmp_path / "run.toml"
+    config_file.write_text("[dem]\nshear_time = 0.06\noutput_interval = 0.02\nrestart_interval = 0.06\n")
+    mpirun = os.path.join(os.path.dirname(sys.executable), "mpirun")
+    command = [mpirun, "-np", "2", sys.executable, "-m", "bedarmor.cli", "dem", "run", str(config_file), "--preset", "tiny",
+               "--out", str(tmp_path / "run"), "--quiet"]
+    subprocess.run(command, check=True, timeout=300, capture_output=True)
+    assert json.loads((tmp_path / "run" / "performance.json").read_text())["ranks"] == 2
+    frames = read_frames(tmp_path / "run")
+    assert sorted(frames["frame"].unique()) == [0, 1, 2, 3]
+    assert frames.groupby("frame").size().nunique() == 1

@@ -185,3 +185,16 @@ def test_images_cli_end_to_end(tmp_path, bed):
     assert main(["analyze", "concentration", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "phi.nc")]) == 0
     assert pd.read_parquet(tmp_path / "tracks.parquet")["particle"].nunique() > 50
     assert main(["images", "detect", *frames, "-o", str(tmp_path / "x.parquet"), "--px-per-mm", "2", "--bottom-row", "0", "--fps", "24"]) == 2
+
+
+def test_detect_record_on_a_dask_cluster(tmp_path, bed):
+    distributed = pytest.importorskip("dask.distributed")
+    frames, truth = rendered(bed, Look.clean())
+    paths = []
+    for k, image in enumerate(frames[:3]):
+        paths.append(tmp_path / f"frame-{k:03d}.tif")
+        tifffile.imwrite(paths[-1], (image * 30000).astype(np.uint16))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        table = detect_record(paths, CAL, frame_times(3, fps=50.0), tmp_path / "det.parquet", chunk=1,
+                              scheduler=cluster.scheduler_address, progress=False)
+    assert sorted(table["frame"].unique()) == [0, 1, 2] and len(table) > 500
