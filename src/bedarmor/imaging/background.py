@@ -8,7 +8,7 @@ in the fluid and 1 inside grains, whatever the illumination did.
 """
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
 
 
 def block_mean(image, factor):
@@ -37,13 +37,26 @@ def fluid_brightness(image, grain_px, factor=4):
     blend = 1e-3  # the coarse estimate only matters where the fine one has no support
     brightness = (fine_total + blend * coarse_total) / np.maximum(fine_weight + blend * coarse_weight, 1e-12)
     brightness = np.where(fine_weight + coarse_weight > 1e-9, brightness, np.nanmedian(small[fluid]) if fluid.any() else small.max())
-    zoom = [full / part for full, part in zip(image.shape, brightness.shape)]
-    return ndimage.zoom(brightness, zoom, order=1, mode="nearest", grid_mode=True)[:image.shape[0], :image.shape[1]]
+    rows = upsampling_matrix(image.shape[0], brightness.shape[0], factor)
+    cols = upsampling_matrix(image.shape[1], brightness.shape[1], factor)
+    return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32)
+
+
+def upsampling_matrix(n_full, n_blocks, factor):
+    """Sparse (n_full x n_blocks) linear interpolation from block centres back to pixels (clamped at the ends)."""
+    position = np.clip((np.arange(n_full) + 0.5) / factor - 0.5, 0, n_blocks - 1)
+    low = np.floor(position).astype(int)
+    high = np.minimum(low + 1, n_blocks - 1)
+    weight = position - low
+    rows = np.repeat(np.arange(n_full), 2)
+    return sparse.csr_matrix((np.column_stack([1 - weight, weight]).ravel(), (rows, np.column_stack([low, high]).ravel())),
+                             shape=(n_full, n_blocks))
 
 
 def grain_map(image, grain_px):
     """(1 - I / B) / contrast: ~0 in the fluid, ~1 inside grains; contrast is measured from the frame."""
     darkness = 1.0 - image / fluid_brightness(image, grain_px)
-    solid = darkness > 0.5 * np.percentile(darkness, 99)
-    contrast = np.median(darkness[solid]) if solid.any() else 1.0
+    sample = darkness[::3, ::3]  # statistics of the grain level from every ninth pixel
+    solid = sample > 0.5 * np.percentile(sample, 99)
+    contrast = np.median(sample[solid]) if solid.any() else 1.0
     return (darkness / max(contrast, 1e-6)).astype(np.float32)

@@ -66,7 +66,7 @@ def _vote(gx, gy, magnitude, threshold, radii):
 
 def radial_symmetry(grain, settings, scale=2):
     """Fast radial symmetry response S_n(x, z) per probe radius, on the grain map reduced by `scale`."""
-    reduced = block_mean(grain, scale)
+    reduced = block_mean(grain, scale).astype(np.float32)
     gy, gx = ndimage.sobel(reduced, axis=0), ndimage.sobel(reduced, axis=1)
     magnitude = np.hypot(gx, gy)
     radii = probe_radii(settings, scale)
@@ -75,7 +75,7 @@ def radial_symmetry(grain, settings, scale=2):
     for k, n in enumerate(radii):
         kn = 9.9 if n > 1 else 8.0
         F = M[k] / kn * (np.minimum(O[k], kn) / kn) ** settings.alpha
-        response[k] = ndimage.gaussian_filter(F, 0.25 * n, truncate=2.5) * n  # a disk of radius n peaks alike at every n
+        response[k] = ndimage.gaussian_filter(F, 0.25 * n, truncate=2.0) * n  # a disk of radius n peaks alike at every n
     return response, radii
 
 
