@@ -33,10 +33,16 @@ DEPLETION = 0.03  # phi_l below the armor falls by at least this much to count a
 
 
 def stage_config(scale, u_top):
-    """The DEM settings of one reproduction run: the preset of the scale, frames at the paper's 24 Hz."""
-    values = {"u_top": u_top, "output_interval": 1 / 24, "restart_interval": 12 / 24}
+    """The DEM settings of one reproduction run: the preset of the scale, frames every 0.01 s.
+
+    Frames 0.01 s apart resolve the short-time MSD (Fig. 2B); at the paper's 24 Hz the near-surface
+    vertical motion already looks diffusive in this dry DEM. `small` shears for 5 s.
+    """
+    values = {"u_top": u_top, "output_interval": 0.01, "restart_interval": 0.5}
+    if scale == "small":
+        values["shear_time"] = 5.0
     if scale == "paper":
-        values.update(output_interval=0.1, restart_interval=2.0)
+        values.update(output_interval=0.05, restart_interval=2.0)
     return dem_config(values, preset_name=PRESET[scale])
 
 
