@@ -173,3 +173,11 @@ def test_the_same_command_runs_on_two_mpi_ranks(tmp_path):
     frames = read_frames(tmp_path / "run")
     assert sorted(frames["frame"].unique()) == [0, 1, 2, 3]
     assert frames.groupby("frame").size().nunique() == 1
+
+
+def test_missing_lammps_is_one_sentence_with_the_fix(monkeypatch):
+    from bedarmor.dem import engine
+
+    monkeypatch.setitem(sys.modules, "lammps", None)  # as if the wheel were not installed
+    with pytest.raises(InputError, match=r"pip install 'lammps\[mpi\]'"):
+        engine.lammps_module()

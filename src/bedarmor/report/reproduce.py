@@ -101,6 +101,16 @@ def run_stages(out_dir, scale, progress=True):
     return pd.concat([stages.load(name) for name in names], ignore_index=True)
 
 
+def used_settings(scale):
+    """Every setting of the reproduction: the model estimates, both DEM runs, the image rendering."""
+    from bedarmor.report import dem, images
+
+    return {"scale": scale, "paper_estimates": estimates(),
+            "dem": {f"u_top_{round(u * 100)}cm_per_s": dem.stage_config(scale, u).to_dict()["dem"] for u in dem.SPEEDS},
+            "images": {"px_per_mm": images.PX_PER_MM, "width_px": images.WIDTH_PX, "look": "realistic",
+                       "sheet": "mid-width of the cell", "source_run": "dem/u_top_0.08"}}
+
+
 def figure_list(out_dir):
     return sorted(p.name for p in Path(out_dir).glob("fig*.png"))
 
@@ -166,7 +176,7 @@ def reproduce(out_dir, scale="small", progress=True):
     if table is None:
         return None
     elapsed = time.perf_counter() - start
-    (out_dir / "settings.toml").write_text(to_toml({"scale": scale, "paper_estimates": estimates()}))
+    (out_dir / "settings.toml").write_text(to_toml(used_settings(scale)))
     write_markdown(out_dir, table, scale, elapsed)
     write_html(out_dir, table, scale, elapsed)
     table.to_csv(out_dir / "claims.csv", index=False)
