@@ -50,6 +50,18 @@ def bed(n_frames):
     return config, frames[~frames["driven"]]
 
 
+def tracks_vs_velocimetry(tracks, profile, dz=5e-4):
+    """Median relative difference of u_x(z) from tracks (0.5 mm bins) and from cross-correlation, where u > 0.1 max."""
+    from bedarmor.measure.kinematics import velocity_profiles
+
+    from_tracks = velocity_profiles(tracks, dz, (float(profile.index.min()), float(profile.index.max())))
+    edges = np.append(from_tracks.index.to_numpy() - dz / 2, from_tracks.index.to_numpy()[-1] + dz / 2)
+    binned = profile["u_x"].groupby(pd.cut(profile.index, edges), observed=False).mean().to_numpy()
+    u = from_tracks["u_x"].to_numpy()
+    fast = np.isfinite(u) & np.isfinite(binned) & (from_tracks["n_u_x"].to_numpy() > 20) & (u > 0.1 * np.nanmax(u))
+    return float(np.median(np.abs(binned[fast] - u[fast]) / u[fast]))
+
+
 def trackpy_scores(frames, truth):
     """trackpy.locate (dark features, diameter of a small grain) on the same frames: scores and frames/s."""
     diameter = int(1.5 * CAL.px_per_mm) | 1
@@ -88,6 +100,7 @@ def evaluate(name, look, config, particles, workers):
     profile = motion.velocity_profile(binary, interval, CAL)
     tracks = motion.track(found, 8.0, profile, frame_interval=interval, calibration=CAL)
     links, n_links = score.link_recovery(truth, tracks, matches, scored)
+    agreement = tracks_vs_velocimetry(tracks, profile)
     u_error, u_p90 = score.velocity_errors(profile, score.true_row_velocity(truth, interval, SHAPE, CAL.px_per_m))
     frames = [FrameSource(paths)[k] for k in range(len(paths))]
     tp_scores, tp_rate = trackpy_scores(frames, truth)
@@ -98,7 +111,8 @@ def evaluate(name, look, config, particles, workers):
     print(f"  trackpy.locate: recall {tp_scores['recall']:.4f} precision {tp_scores['precision']:.4f} F1 {tp_scores['f1']:.4f} "
           f"centre RMS {tp_scores['centre_rms_px']:.3f} px, {tp_rate:.1f} frames/s on 1 process")
     print(f"  phi_l(z) RMS vs true species: {phi_rms:.4f} (default threshold + cut correction); {paper_rms:.4f} with the paper's 1.38 mm")
-    print(f"  links recovered: {links:.4f} of {n_links}; u_x(z) by cross-correlation: relative error median {u_error:.3f}, 90th percentile {u_p90:.3f} (rows with u > 0.1 max)")
+    print(f"  links recovered: {links:.4f} of {n_links}; u_x(z) by cross-correlation: relative error median {u_error:.3f}, 90th percentile {u_p90:.3f} (rows with u > 0.1 max); "
+          f"cross-correlation vs tracks: median relative difference {agreement:.3f}")
 
 
 def main():

@@ -5,6 +5,7 @@ sheets through the bed (the driven top layer excluded), kinematics from the grai
 """
 
 import json
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -14,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
 from bedarmor import physics
 from bedarmor.dem.run import read_frames, run_dem
@@ -26,6 +28,7 @@ from bedarmor.report.kinematics import figure_msd, figure_profiles
 SPEEDS = {0.05: 2.7, 0.08: 4.1}  # u_top [m/s] and the equivalent tau*_s / tau*_cs (paper)
 PRESET = {"tiny": "tiny", "small": "small", "paper": "paper"}
 N_SHEETS = 5
+ARMOR_SMOOTH = 0.5  # s, running mean of z_sa and z_i (the paper: 8.33 s for 24-Hz video; the DEM runs are seconds long)
 ADVECTIVE_EXPONENT = 1.3  # near-surface local MSD exponent at the shortest lag: "approaches ballistic"
 CAGED_EXPONENT = 0.8  # deepest bin at the shortest lag: "grows slowly or not at all"
 RATIO_DECADE = 10.0  # S_rn/D_rn "same order of magnitude" as the model's 318: within a factor of 10
@@ -58,11 +61,25 @@ def run_dem_stage(out_dir, scale, progress=True, parallel=True):
     todo = [job for job in jobs if not (job[1] / "performance.json").exists()]
     if parallel and len(todo) > 1:
         with ProcessPoolExecutor(len(todo)) as pool:
-            list(pool.map(_run_one, todo))
+            running = [pool.submit(_run_one, job) for job in todo]
+            watch_frames(todo, running, progress)
     else:
         for job in todo:
             _run_one(job)
     return {u: job[1] for u, job in zip(SPEEDS, jobs)}
+
+
+def watch_frames(jobs, running, progress):
+    """A progress bar over the frames the parallel runs have written, until they finish (errors re-raised)."""
+    total = sum(int(round(config.shear_time / config.output_interval)) + 1 for config, _, _ in jobs)
+    with tqdm(total=total, unit="frame", desc="DEM runs", disable=not progress, mininterval=2.0) as bar:
+        while not all(future.done() for future in running):
+            written = sum(len(list((Path(out) / "particles").glob("frame-*.parquet"))) for _, out, _ in jobs if (Path(out) / "particles").exists())
+            bar.update(written - bar.n)
+            time.sleep(2.0)
+        bar.update(total - bar.n)
+    for future in running:
+        future.result()
 
 
 def sheet_section(bed, config, n_sheets=N_SHEETS):
@@ -72,14 +89,20 @@ def sheet_section(bed, config, n_sheets=N_SHEETS):
                      ignore_index=True)
 
 
-def dem_field(bed, config):
-    """phi_l(t, z) and packing from virtual laser sheets, z_s from the volumetric packing of the first frame."""
-    first = bed[bed["frame"] == bed["frame"].min()]
-    z_s = concentration_field(first, config.d_small / 2, z_range=(0.0, float(bed["z"].max()) + config.d_large),
-                              width=config.length_x, depth=config.width_y, volumetric=True).attrs["z_s"]
-    field = concentration_field(sheet_section(bed, config), config.d_small / 2, z_range=(0.0, z_s),
-                                width=N_SHEETS * config.length_x)
-    field.attrs["z_s"] = z_s
+def dem_field(frames, config):
+    """phi_l(t, z) of the bed grains and the packing of all grains, from virtual laser sheets.
+
+    z_s is where that packing, averaged over the first 100 s (the whole run here), crosses 0.35
+    (SI 2). The driven layer counts for the packing: it is the top of the granular pack, the DEM's
+    stand-in for the fluid above the bed; without it the sheared, dilated bed-load layer would sit
+    above the surface.
+    """
+    z_range = (0.0, float(frames["z"].max()) + config.d_large)
+    width = N_SHEETS * config.length_x
+    pack = concentration_field(sheet_section(frames, config), config.d_small / 2, z_range=z_range, width=width)
+    field = concentration_field(sheet_section(frames[~frames["driven"]], config), config.d_small / 2, z_range=z_range, width=width)
+    field["packing"] = pack["packing"]
+    field.attrs.update(z_s=pack.attrs["z_s"], packing="all grains, driven layer included")
     return field
 
 
@@ -88,10 +111,10 @@ def analyze_run(folder, config):
     folder = Path(folder)
     frames = read_frames(folder)
     bed = frames[~frames["driven"]]
-    field = dem_field(bed, config)
+    field = dem_field(frames, config)
     field.to_netcdf(folder / "phi_l.nc")
     z_s = field.attrs["z_s"]
-    metrics = armor_metrics(field, z_s=z_s)
+    metrics = armor_metrics(field, z_s=z_s, smooth=ARMOR_SMOOTH)
     metrics.to_csv(folder / "armor.csv")
     com = kin.center_of_mass(bed)
     com.to_csv(folder / "com.csv")
