@@ -29,7 +29,7 @@ class DetectorSettings:
 
     r_min: float
     r_max: float
-    radius_ratio: float = 1.3  # successive probe radii differ by this factor (linear in log R)
+    radius_ratio: float = 1.5  # successive probe radii differ by this factor (linear in log R)
     n_rays: int = 48
     alpha: float = 2.0  # radial strictness of Loy & Zelinsky
     gradient_threshold: float = 0.1  # relative to the largest gradient
