@@ -78,6 +78,7 @@ def run_stages(out_dir, scale, progress=True):
     under_mpi = int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1
     if mpi_rank() > 0:
         run_dem_stage(out_dir / "dem", scale, progress=False, parallel=False)
+        wait_for_rank_zero(out_dir)
         return None
     stages = Stages(out_dir)
     names = ["continuum", "dem", "images", "field"]
@@ -109,6 +110,16 @@ def used_settings(scale):
             "dem": {f"u_top_{round(u * 100)}cm_per_s": dem.stage_config(scale, u).to_dict()["dem"] for u in dem.SPEEDS},
             "images": {"px_per_mm": images.PX_PER_MM, "width_px": images.WIDTH_PX, "look": "realistic",
                        "sheet": "mid-width of the cell", "source_run": "dem/u_top_0.08"}}
+
+
+FINISHED = ".reproduce-finished"
+
+
+def wait_for_rank_zero(out_dir, poll=2.0):
+    """Ranks > 0 stay alive until rank 0 has finished (MPICH ends the whole job once one rank exits)."""
+    marker = Path(out_dir) / FINISHED
+    while not marker.exists():
+        time.sleep(poll)
 
 
 def figure_list(out_dir):
@@ -172,7 +183,13 @@ def reproduce(out_dir, scale="small", progress=True):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    table = run_stages(out_dir, scale, progress)
+    if mpi_rank() == 0:
+        (out_dir / FINISHED).unlink(missing_ok=True)
+    try:
+        table = run_stages(out_dir, scale, progress)
+    finally:
+        if mpi_rank() == 0:
+            (out_dir / FINISHED).touch()  # releases the other ranks, also when a stage failed
     if table is None:
         return None
     elapsed = time.perf_counter() - start
