@@ -76,6 +76,7 @@ def watch_frames(jobs, running, progress):
         while not all(future.done() for future in running):
             written = sum(len(list((Path(out) / "particles").glob("frame-*.parquet"))) for _, out, _ in jobs if (Path(out) / "particles").exists())
             bar.update(written - bar.n)
+            bar.set_postfix_str("inserting and settling" if written == 0 else "shearing")
             time.sleep(2.0)
         bar.update(total - bar.n)
     for future in running:
