@@ -50,6 +50,25 @@ def bed(n_frames):
     return config, frames[~frames["driven"]]
 
 
+SUSTAINED_COPIES = 8
+
+
+def sustained_rate(paths, times, workers, folder):
+    """frames/s of `images detect` over the record repeated SUSTAINED_COPIES times (start-up amortized)."""
+    copies = folder / "copies"
+    copies.mkdir()
+    many = []
+    for k in range(SUSTAINED_COPIES):
+        for path in paths:
+            target = copies / f"{k:02d}-{path.name}"
+            target.symlink_to(path)
+            many.append(target)
+    all_times = np.arange(len(many)) * float(np.median(np.diff(times)))
+    start = time.perf_counter()
+    detect_record(many, CAL, all_times, folder / "many.parquet", workers=workers, chunk=24, progress=False)
+    return len(many) / (time.perf_counter() - start)
+
+
 def tracks_vs_velocimetry(tracks, profile, dz=5e-4):
     """Median relative difference of u_x(z) from tracks (0.5 mm bins) and from cross-correlation, where u > 0.1 max."""
     from bedarmor.measure.kinematics import velocity_profiles
@@ -104,10 +123,12 @@ def evaluate(name, look, config, particles, workers):
     u_error, u_p90 = score.velocity_errors(profile, score.true_row_velocity(truth, interval, SHAPE, CAL.px_per_m))
     frames = [FrameSource(paths)[k] for k in range(len(paths))]
     tp_scores, tp_rate = trackpy_scores(frames, truth)
+    sustained = sustained_rate(paths, times, workers, folder)
     shutil.rmtree(folder)
     print(f"\n{name} ({len(paths)} frames {SHAPE[1]} x {SHAPE[0]}, {scores['n_truth']} scored grains):")
     print(f"  bedarmor: recall {scores['recall']:.4f} precision {scores['precision']:.4f} F1 {scores['f1']:.4f} "
-          f"centre RMS {scores['centre_rms_px']:.3f} px, diameter RMS {scores['diameter_rms_px']:.3f} px, {rate:.1f} frames/s on {workers} processes")
+          f"centre RMS {scores['centre_rms_px']:.3f} px, diameter RMS {scores['diameter_rms_px']:.3f} px, {rate:.1f} frames/s on {workers} processes "
+          f"({sustained:.1f} frames/s sustained over {SUSTAINED_COPIES * len(paths)} frames, PNG reading and start-up included)")
     print(f"  trackpy.locate: recall {tp_scores['recall']:.4f} precision {tp_scores['precision']:.4f} F1 {tp_scores['f1']:.4f} "
           f"centre RMS {tp_scores['centre_rms_px']:.3f} px, {tp_rate:.1f} frames/s on 1 process")
     print(f"  phi_l(z) RMS vs true species: {phi_rms:.4f} (default threshold + cut correction); {paper_rms:.4f} with the paper's 1.38 mm")
