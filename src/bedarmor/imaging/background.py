@@ -14,7 +14,8 @@ from scipy import ndimage, sparse
 def block_mean(image, factor):
     """Mean over factor x factor blocks (the image is cropped to a multiple of factor)."""
     rows, cols = (s // factor * factor for s in image.shape)
-    return image[:rows, :cols].reshape(rows // factor, factor, cols // factor, factor).mean(axis=(1, 3))
+    image = np.asarray(image[:rows, :cols], dtype=np.float32)
+    return image.reshape(rows // factor, factor, cols).sum(axis=1).reshape(rows // factor, cols // factor, factor).sum(axis=2) / factor ** 2
 
 
 def normalized_convolution(values, mask, sigma):
@@ -29,7 +30,7 @@ def fluid_brightness(image, grain_px, factor=4):
 
     grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale).
     """
-    small = block_mean(image.astype(float), factor)
+    small = block_mean(image, factor).astype(float)
     envelope = ndimage.gaussian_filter(ndimage.maximum_filter(small, size=max(int(1.2 * grain_px / factor), 3)), grain_px / factor)
     fluid = small > 0.6 * envelope
     fine_total, fine_weight = normalized_convolution(small, fluid, 1.5)
