@@ -27,7 +27,7 @@ from bedarmor.imaging import classify as cl
 from bedarmor.imaging import motion, score
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames_io import write_rendering
-from bedarmor.imaging.frames import FrameSource, frame_times
+from bedarmor.imaging.frames import FrameSource
 from bedarmor.imaging.pipeline import detect_record
 from bedarmor.imaging.render import Look
 from bedarmor.measure.concentration import concentration_field

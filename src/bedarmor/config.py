@@ -6,7 +6,7 @@ Every wrong value is reported as one sentence naming the section, the key and th
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np

@@ -11,7 +11,6 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 
-import numpy as np
 import pandas as pd
 from scipy.optimize import brentq, minimize_scalar
 

@@ -7,7 +7,6 @@ rest are documented choices (docs/dem.md, docs/parameters.md).
 import tomllib
 from dataclasses import asdict, dataclass
 from importlib import resources
-from pathlib import Path
 
 from bedarmor import physics
 from bedarmor.config import Key, check_section, read_toml, to_toml

@@ -14,7 +14,6 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage
 
-from bedarmor.imaging.calibration import Calibration
 from bedarmor.measure.concentration import laser_sheet
 
 
