@@ -7,7 +7,7 @@ at 0.08 m/s with frames at the paper's 24 Hz, renders them at 20 px/mm into 1200
 (clean, and with gradient, stripes and shot noise), and prints for each set: recall, precision,
 F1, centre and diameter RMS [px], phi_l(z) RMS against the true species, the share of true
 frame-to-frame links recovered, the u_x(z) error of cross-correlation velocimetry, and frames/s
-(bedarmor on `--workers` processes, including PNG reading; trackpy.locate on one).
+(bedarmor on `--workers` processes, including reading the TIFF frames; trackpy.locate on one).
 """
 
 import argparse
@@ -99,7 +99,7 @@ def evaluate(name, look, config, particles, workers):
     folder = Path(tempfile.mkdtemp(prefix=f"bedarmor-{name}-"))
     write_rendering(particles, folder, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
     truth = pd.read_parquet(folder / "truth.parquet")
-    paths = sorted((folder / "frames").glob("*.png"))
+    paths = sorted((folder / "frames").glob("*.tif"))
     times = pd.read_csv(folder / "times.csv")["t"].to_numpy()
     interval = float(np.median(np.diff(times)))
     start = time.perf_counter()
@@ -128,7 +128,7 @@ def evaluate(name, look, config, particles, workers):
     print(f"\n{name} ({len(paths)} frames {SHAPE[1]} x {SHAPE[0]}, {scores['n_truth']} scored grains):")
     print(f"  bedarmor: recall {scores['recall']:.4f} precision {scores['precision']:.4f} F1 {scores['f1']:.4f} "
           f"centre RMS {scores['centre_rms_px']:.3f} px, diameter RMS {scores['diameter_rms_px']:.3f} px, {rate:.1f} frames/s on {workers} processes "
-          f"({sustained:.1f} frames/s sustained over {SUSTAINED_COPIES * len(paths)} frames, PNG reading and start-up included)")
+          f"({sustained:.1f} frames/s sustained over {SUSTAINED_COPIES * len(paths)} frames, TIFF reading and start-up included)")
     print(f"  trackpy.locate: recall {tp_scores['recall']:.4f} precision {tp_scores['precision']:.4f} F1 {tp_scores['f1']:.4f} "
           f"centre RMS {tp_scores['centre_rms_px']:.3f} px, {tp_rate:.1f} frames/s on 1 process")
     print(f"  phi_l(z) RMS vs true species: {phi_rms:.4f} (default threshold + cut correction); {paper_rms:.4f} with the paper's 1.38 mm")

@@ -176,7 +176,7 @@ def test_images_cli_end_to_end(tmp_path, bed):
     calibration = ["--px-per-mm", "20", "--bottom-row", "330"]
     assert main(["images", "render", str(tmp_path / "bed.parquet"), "-o", str(tmp_path / "r"), "--y0", str(config.width_y / 2),
                  "--shape", "340", "600", "--x-period", str(config.length_x), *calibration]) == 0
-    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.png"))
+    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
     times = ["--times", str(tmp_path / "r" / "times.csv")]
     assert main(["images", "detect", *frames, "-o", str(tmp_path / "det.parquet"), *calibration, *times, "--quiet", "--workers", "1"]) == 0
     assert main(["images", "velocity", *frames, "-o", str(tmp_path / "u.csv"), *calibration, *times,

@@ -151,7 +151,7 @@ def cmd_images_render(args):
     particles = read_particles(args.particles)
     out = write_rendering(particles, args.output, args.y0, calibration_of(args), tuple(args.shape), args.look,
                           thickness=args.thickness, x_period=args.x_period, seed=args.seed)
-    print(f"wrote {out}: frames/*.png (16-bit), truth.parquet, times.csv, calibration.json")
+    print(f"wrote {out}: frames/*.tif (16-bit), truth.parquet, times.csv, calibration.json")
 
 
 def cmd_images_detect(args):

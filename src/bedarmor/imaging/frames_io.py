@@ -1,11 +1,11 @@
-"""Writing rendered laser-sheet records: 16-bit PNG frames, ground truth, times and calibration."""
+"""Writing rendered laser-sheet records: 16-bit TIFF frames, ground truth, times and calibration."""
 
 import json
 from pathlib import Path
 
-import imageio.v3 as iio
 import numpy as np
 import pandas as pd
+import tifffile
 
 from bedarmor.imaging.render import Look, render
 
@@ -13,14 +13,15 @@ FULL_SCALE = 30000  # fluid brightness 1 is written as this 16-bit grey level
 
 
 def write_rendering(particles, out_dir, y0, calibration, shape, look="realistic", thickness=0.0, x_period=None, seed=0):
-    """Render every frame of a 3-D ParticleTable into out_dir: frames/frame-NNNNNN.png, truth.parquet, times.csv."""
+    """Render every frame of a 3-D ParticleTable into out_dir: frames/frame-NNNNNN.tif (16-bit, uncompressed:
+    fast to read), truth.parquet, times.csv."""
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     style = Look.realistic() if look == "realistic" else Look.clean() if look == "clean" else look
     frames, truth = render(particles, y0, calibration, shape, style, thickness=thickness, x_period=x_period, seed=seed)
     numbers = sorted(truth["frame"].unique())
     for number, image in zip(numbers, frames):
-        iio.imwrite(out / "frames" / f"frame-{number:06d}.png", np.clip(image * FULL_SCALE, 0, 65535).astype(np.uint16))
+        tifffile.imwrite(out / "frames" / f"frame-{number:06d}.tif", np.clip(image * FULL_SCALE, 0, 65535).astype(np.uint16))
     truth.to_parquet(out / "truth.parquet", index=False)
     times = truth.groupby("frame")["t"].first()
     pd.DataFrame({"t": times.to_numpy()}).to_csv(out / "times.csv", index=False)

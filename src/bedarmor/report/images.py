@@ -52,7 +52,7 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
         write_rendering(bed, out, config.width_y / 2, calibration, shape, "realistic", x_period=config.length_x)
     truth = pd.read_parquet(out / "truth.parquet")
     times = pd.read_csv(out / "times.csv")["t"].to_numpy()
-    paths = sorted((out / "frames").glob("*.png"))
+    paths = sorted((out / "frames").glob("*.tif"))
     found = pd.read_parquet(out / "detections.parquet") if (out / "detections.parquet").exists() else \
         detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
     width, z_range = WIDTH_PX / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
