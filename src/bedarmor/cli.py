@@ -246,7 +246,7 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, help="CSV for the estimate")
     p.set_defaults(func=cmd_model_fit)
 
-    analyze = sub.add_parser("analyze", help="measurements on fields").add_subparsers(dest="action", required=True)
+    analyze = sub.add_parser("analyze", help="measurements on any source: concentration, armor, kinematics").add_subparsers(dest="action", required=True)
     p = analyze.add_parser("armor", help="armor top, interface, thickness, J/A and J/J(0) of a field")
     p.add_argument("field", type=Path, help="NetCDF ConcentrationField with phi_l(t, z)")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV of the metrics")
