@@ -30,7 +30,6 @@ from bedarmor.imaging.frames_io import write_rendering
 from bedarmor.imaging.frames import FrameSource
 from bedarmor.imaging.pipeline import detect_record
 from bedarmor.imaging.render import Look
-from bedarmor.measure.concentration import concentration_field
 
 STATE = Path(__file__).resolve().parent / "_state" / "imaging-bed"
 SHAPE = (600, 1200)
@@ -106,15 +105,10 @@ def evaluate(name, look, config, particles, workers):
     found = detect_record(paths, CAL, times, folder / "detections.parquet", workers=workers, chunk=max(len(paths) // (2 * workers), 1), progress=False)
     rate = len(paths) / (time.perf_counter() - start)
     scores, matches, scored = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, R_MIN)
-    width, z_range = SHAPE[1] / CAL.px_per_m, (0.0, CAL.bottom_row / CAL.px_per_m)
-    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], 7.5e-4, z_range=z_range, width=width)
-    field = concentration_field(found, 7.5e-4, z_range=z_range, width=width)
-    dense = true_field["packing"].values > 0.2
-    phi_rms = float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2)))
+    phi_rms, _ = score.concentration_rms(found, truth, CAL, SHAPE, 7.5e-4)
     paper = found.assign(species=cl.classify(found["d"], cl.PAPER_THRESHOLD))
     paper.attrs = {}
-    paper_rms = float(np.sqrt(np.nanmean((concentration_field(paper, 7.5e-4, z_range=z_range, width=width)["phi_l"].values
-                                          - true_field["phi_l"].values)[dense] ** 2)))
+    paper_rms, _ = score.concentration_rms(paper, truth, CAL, SHAPE, 7.5e-4)
     binary = (motion.binary_image(found[found["frame"] == n], SHAPE) for n in sorted(found["frame"].unique()))
     profile = motion.velocity_profile(binary, interval, CAL)
     tracks = motion.track(found, 8.0, profile, frame_interval=interval, calibration=CAL)

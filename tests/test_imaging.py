@@ -16,7 +16,6 @@ from bedarmor.imaging.detect import detect_frame
 from bedarmor.imaging.frames import FrameSource, frame_times
 from bedarmor.imaging.pipeline import FrameErrors, detect_record, detections_table, settings_for
 from bedarmor.imaging.render import Look, illumination, render, render_frame
-from bedarmor.measure.concentration import concentration_field
 
 CAL = Calibration(px_per_mm=20.0, bottom_row=330.0)
 SHAPE = (340, 1200)
@@ -89,15 +88,11 @@ def test_cut_statistics_match_the_closed_form():
 def test_concentration_from_detections_matches_the_true_species(bed):
     frames, truth = rendered(bed, Look.realistic())
     found = detect_all(frames, truth)
-    width, z_range = SHAPE[1] / CAL.px_per_m, (0.0, CAL.bottom_row / CAL.px_per_m)
-    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], 7.5e-4, z_range=z_range, width=width)
-    dense = true_field["packing"].values > 0.2
 
     def rms(threshold):
         table = pd.concat([detections_table(part, n, float(n), CAL, threshold) for n, part in found.groupby("frame")])
         table.attrs["species_threshold"] = threshold
-        field = concentration_field(table, 7.5e-4, z_range=z_range, width=width)
-        return np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))
+        return score.concentration_rms(table, truth, CAL, SHAPE, 7.5e-4)[0]
 
     assert rms(cl.default_threshold(0.4 / CAL.px_per_m)) < 0.05
     assert rms(cl.PAPER_THRESHOLD) > 0.15  # the paper's 1.38 mm counts most small-grain area as large

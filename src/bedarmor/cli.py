@@ -160,7 +160,7 @@ def cmd_images_detect(args):
 
     source = FrameSource(args.frames)
     times = frame_times(len(source), args.fps, args.times)
-    table = detect_record(args.frames, calibration_of(args), times, args.output, threshold=args.threshold,
+    table = detect_record(source, calibration_of(args), times, args.output, threshold=args.threshold,
                           workers=args.workers, chunk=args.chunk, scheduler=args.scheduler, progress=not args.quiet)
     print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
 

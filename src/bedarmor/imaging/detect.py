@@ -97,15 +97,21 @@ def candidates(response, radii, scale=2):
 
 
 def merge_candidates(found):
-    """Drop a candidate lying within half the radius of a stronger one; (column, row, radius) rows."""
-    order = np.argsort(-found[:, 3])
-    found = found[order]
-    dropped = np.zeros(len(found), dtype=bool)
-    tree = cKDTree(found[:, :2])
-    for i, j in tree.query_pairs(0.5 * found[:, 2].max() if len(found) else 1.0):
-        if not dropped[i] and np.hypot(*(found[i, :2] - found[j, :2])) < 0.5 * max(found[i, 2], found[j, 2]):
-            dropped[max(i, j)] = True
-    return found[~dropped, :3]
+    """(column, row, radius) of the candidates (column, row, radius, strength) not within reach of a stronger one."""
+    found = found[np.argsort(-found[:, 3])]
+    return found[strongest_apart(found[:, :2], found[:, 2]), :3]
+
+
+def strongest_apart(positions, radii):
+    """Keep mask over points ordered strongest first: a point within half the larger radius of a kept,
+    stronger point is dropped (two grains' disks never come that close)."""
+    kept = np.ones(len(positions), dtype=bool)
+    if len(positions) < 2:
+        return kept
+    for i, j in sorted(cKDTree(positions).query_pairs(0.5 * radii.max())):  # i < j: i is the stronger
+        if kept[i] and np.hypot(*(positions[i] - positions[j])) < 0.5 * max(radii[i], radii[j]):
+            kept[j] = False
+    return kept
 
 
 @numba.njit(cache=True)
@@ -238,13 +244,7 @@ def detect_frame(image, settings, grain=None):
 
 
 def deduplicate(table):
-    """Keep one detection per grain: of two whose centres are closer than half the smaller radius, the one fitted with more rays."""
-    if table.empty:
-        return table
+    """One detection per grain: of two detections of one grain, the one fitted with more rays (then smaller rms)."""
     table = table.sort_values(["rays", "rms"], ascending=[False, True]).reset_index(drop=True)
-    radii = table["radius"].to_numpy()
-    dropped = np.zeros(len(table), dtype=bool)
-    for i, j in sorted(cKDTree(table[["column", "row"]].to_numpy()).query_pairs(0.5 * radii.max())):
-        if not dropped[i] and np.hypot(*(table.loc[i, ["column", "row"]] - table.loc[j, ["column", "row"]])) < 0.5 * min(radii[i], radii[j]):
-            dropped[j] = True  # i < j: i was fitted with more rays
-    return table[~dropped].sort_values(["row", "column"]).reset_index(drop=True)
+    kept = strongest_apart(table[["column", "row"]].to_numpy(), table["radius"].to_numpy())
+    return table[kept].sort_values(["row", "column"]).reset_index(drop=True)

@@ -68,14 +68,14 @@ def _write_chunk(work, number, table, errors):
     partial.rename(work / f"chunk-{number:06d}.parquet")
 
 
-def detect_record(paths, calibration, times, output, threshold=None, workers=2, chunk=32, scheduler=None, progress=True):
-    """Detect grains in every frame; write the ParticleTable (Parquet) to `output`; return it.
+def detect_record(frames, calibration, times, output, threshold=None, workers=2, chunk=32, scheduler=None, progress=True):
+    """Detect grains in every frame (a FrameSource, or its file paths); write the ParticleTable (Parquet) to `output`.
 
     threshold [m]: species threshold on apparent diameter (default d_s + 3 x 0.4 px). Chunks are
     kept in OUTPUT.parts/ for resuming and removed when the record is complete.
     """
     calibration.check(D_SMALL)
-    source = FrameSource(paths)
+    source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
     settings = settings_for(calibration)
     threshold = threshold if threshold is not None else default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m)
     output = Path(output)

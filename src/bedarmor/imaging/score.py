@@ -99,3 +99,15 @@ def velocity_errors(profile, truth_by_row, fraction=0.1):
     fast = np.isfinite(u_true) & np.isfinite(u) & (u_true > fraction * np.nanmax(u_true))
     relative = np.abs(u[fast] - u_true[fast]) / u_true[fast]
     return float(np.median(relative)), float(np.percentile(relative, 90))
+
+
+def concentration_rms(found, truth, calibration, shape, dz, min_packing=0.2):
+    """(RMS of phi_l(z, t) of the detections against the truth's true species over bins packed above
+    min_packing, the detections' ConcentrationField); both binned over the whole frame."""
+    from bedarmor.measure.concentration import concentration_field
+
+    width, z_range = shape[1] / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
+    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], dz, z_range=z_range, width=width)
+    field = concentration_field(found, dz, z_range=z_range, width=width)
+    dense = true_field["packing"].values > min_packing
+    return float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))), field

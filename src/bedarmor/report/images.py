@@ -16,7 +16,6 @@ from bedarmor.imaging import motion, score
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames_io import write_rendering
 from bedarmor.imaging.pipeline import detect_record
-from bedarmor.measure.concentration import concentration_field
 
 PX_PER_MM = 20.0
 WIDTH_PX = 1200
@@ -55,12 +54,8 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
     paths = sorted((out / "frames").glob("*.tif"))
     found = pd.read_parquet(out / "detections.parquet") if (out / "detections.parquet").exists() else \
         detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
-    width, z_range = WIDTH_PX / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
-    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], config.d_small / 2, z_range=z_range, width=width)
-    field = concentration_field(found, config.d_small / 2, z_range=z_range, width=width)
+    phi_rms, field = score.concentration_rms(found, truth, calibration, shape, config.d_small / 2)
     field.to_netcdf(out / "phi_l_images.nc")
-    dense = true_field["packing"].values > 0.2
-    phi_rms = float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2)))
     interval = float(np.median(np.diff(times)))
     binary = (motion.binary_image(found[found["frame"] == n], shape) for n in sorted(found["frame"].unique()))
     profile = motion.velocity_profile(binary, interval, calibration)
