@@ -20,6 +20,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -65,11 +66,9 @@ def lammps_script(folder, config, tail, steps, skin=None):
     """An input that restores the state and runs `steps` steps at config's time step."""
     from bedarmor.dem import deck
 
-    lines = ["atom_modify map array", "processors * 1 1", "read_restart state.restart", "comm_modify vel yes",
-             f"neighbor {skin if skin is not None else config.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
-             "pair_style granular", f"pair_coeff * * {deck.contact_model(config)}", f"timestep {config.timestep!r}",
-             *deck.system_fixes(config), "group top type 3", "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve",
-             "thermo 1000", f"run {steps}", tail]
+    if skin is not None:
+        config = replace(config, skin=skin)
+    lines = [*deck.restart_commands(replace(config, neigh_every=1), "state.restart"), "thermo 1000", f"run {steps}", tail]
     name = "in.write" if steps == 0 else f"in.bench-{skin or config.skin}"
     (folder / name).write_text("\n".join(lines) + "\n")
     return folder / name

@@ -125,13 +125,6 @@ def test_lammps_loads_from_a_clean_environment():
     assert int(result.stdout.strip()) >= 20250722
 
 
-def test_contact_model_matches_liggghts_hertz_mindlin():
-    assert deck.tangential_damping_ratio(0.45) == pytest.approx(0.8424, abs=1e-4)
-    model = deck.contact_model(dem_config(preset_name="paper"))
-    assert model.startswith("hertz/material 5000000.0 0.01 0.45 damping coeff_restitution tangential mindlin NULL 0.842")
-    assert model.endswith(" 0.5")
-
-
 def test_insertion_is_mixed_without_overlap_and_two_to_one_by_volume():
     config = dem_config({"n_grains": 900}, preset_name="tiny")
     positions, d, types = deck.random_bed(config)

@@ -4,8 +4,7 @@ One list of LAMMPS commands serves both the in-process run (`bedarmor dem run`) 
 standalone deck (`bedarmor dem deck`), so the two cannot drift apart.
 
 Atom types: 1 small bed grain, 2 large bed grain, 3 driven top-layer grain (large).
-Contact: pair granular hertz/material + damping coeff_restitution + tangential mindlin with
-x_gamma_t = sqrt(2(1-nu)/(2-nu)), which equals LIGGGHTS's Hertz-Mindlin (docs/dem.md).
+Contact: `contact.contact_model` (LIGGGHTS's Hertz-Mindlin written for LAMMPS, docs/dem.md).
 """
 
 import math
@@ -14,14 +13,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from bedarmor.dem.contact import contact_model
 from bedarmor.errors import InputError
 
 SMALL, LARGE, DRIVEN = 1, 2, 3
-
-
-def tangential_damping_ratio(nu):
-    """gamma_t / gamma_n of LIGGGHTS's Hertz-Mindlin for like materials: sqrt(2(1-nu)/(2-nu))."""
-    return math.sqrt(2 * (1 - nu) / (2 - nu))
 
 
 def grain_counts(config):
@@ -105,13 +100,6 @@ def write_data_file(path, config):
     return height
 
 
-def contact_model(config):
-    """The granular contact model arguments shared by pair_coeff and fix wall/gran."""
-    x_gt = tangential_damping_ratio(config.poisson_ratio)
-    return (f"hertz/material {config.youngs_modulus!r} {config.restitution!r} {config.poisson_ratio!r} "
-            f"damping coeff_restitution tangential mindlin NULL {x_gt!r} {config.friction!r}")
-
-
 def setup_commands(config, data_file):
     """Commands that build the system from the data file: units, box, contacts, walls, gravity, integrators."""
     model = contact_model(config)
@@ -127,6 +115,19 @@ def setup_commands(config, data_file):
     ]
 
 
+def restart_commands(config, restart_file):
+    """Commands that rebuild the system from a restart file: atoms, groups, pair coefficients, fixes.
+
+    The same fix IDs as the first run, so the pair and wall contact histories come back.
+    """
+    return [
+        "atom_modify map array", "processors * 1 1", f"read_restart {restart_file}", "comm_modify vel yes",
+        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
+        "pair_style granular", f"pair_coeff * * {contact_model(config)}", f"timestep {config.timestep!r}",
+        *system_fixes(config), "thermo_modify lost error", *drive_commands(config, set_velocity=False),
+    ]
+
+
 def system_fixes(config):
     """Walls, gravity and the bed integrator (the same after a restart)."""
     model = contact_model(config)
@@ -134,7 +135,7 @@ def system_fixes(config):
         f"fix side_walls all wall/gran granular {model} yplane 0.0 {config.width_y!r}",
         f"fix bottom_wall all wall/gran granular {model} zplane 0.0 NULL",
         f"fix gravity all gravity {config.gravity!r} vector 0 0 -1",
-        "group bed type 1 2",
+        f"group bed type {SMALL} {LARGE}",
         "fix integrate bed nve/sphere",
         "variable speed2 atom vx*vx+vy*vy+vz*vz",
         "compute speed2 bed reduce ave v_speed2",
@@ -168,19 +169,15 @@ def top_layer_commands(config):
             y = config.d_large / 2 + j * gap_y if n_y > 1 else config.width_y / 2
             commands.append(f"create_atoms {DRIVEN} single {x!r} {y!r} ${{z_layer}} units box")
     return commands + [
-        "group top type 3",
-        f"set type 3 diameter {config.d_large!r}", f"set type 3 density {config.density!r}",
+        f"set type {DRIVEN} diameter {config.d_large!r}", f"set type {DRIVEN} density {config.density!r}",
         *drive_commands(config),
     ]
 
 
-def drive_commands(config):
+def drive_commands(config, set_velocity=True):
     """Driven layer: vx = u_top held by zero x/y force; point-particle integration keeps omega = 0."""
-    return [
-        f"velocity top set {config.u_top!r} 0.0 0.0 units box",
-        "fix drive top setforce 0.0 0.0 NULL",
-        "fix integrate_top top nve",
-    ]
+    velocity = [f"velocity top set {config.u_top!r} 0.0 0.0 units box"] if set_velocity else []
+    return [f"group top type {DRIVEN}", *velocity, "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve"]
 
 
 def write_deck(config, out_dir, dump_dir="dumps"):

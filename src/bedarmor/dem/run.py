@@ -162,14 +162,7 @@ def prepare(lmp, config, outputs, progress):
 
 def restore(lmp, config, restart_file):
     """Rebuild the system from a restart file (atoms, groups, pair coefficients, contact history)."""
-    lmp.commands_list([
-        "atom_modify map array", "processors * 1 1", f"read_restart {restart_file}", "comm_modify vel yes",
-        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
-        "pair_style granular", f"pair_coeff * * {deck.contact_model(config)}", f"timestep {config.timestep!r}",
-        *deck.system_fixes(config), "thermo_modify lost error", "group top type 3",
-        "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve",
-        f"thermo {config.steps(config.thermo_interval)}", "run 0 post no",
-    ])
+    lmp.commands_list([*deck.restart_commands(config, restart_file), f"thermo {config.steps(config.thermo_interval)}", "run 0 post no"])
 
 
 def write_restart(lmp, outputs, step):
