@@ -18,7 +18,7 @@ import trackpy
 
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.kinematics import individual_msd, msd_by_depth
-from bedarmor.synthetic import random_walk_tracks
+from bedarmor.measure.synthetic import random_walk_tracks
 
 
 def measured(function, *args, **kwargs):

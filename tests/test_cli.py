@@ -9,10 +9,10 @@ import xarray as xr
 from bedarmor.cli import main
 
 CONFIG = """[model]
-beta = 13.0
+beta_hat = 13.0
 S_r = 0.35
 ratio = 318
-z_c = 0.58
+z_c_hat = 0.58
 phi0 = 0.3333
 [solver]
 n_cells = 60
@@ -37,14 +37,14 @@ def test_model_run_then_analyze_armor(tmp_path):
 
 
 def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
-    (tmp_path / "bad.toml").write_text(CONFIG.replace("z_c = 0.58", "z_c = 1.5"))
+    (tmp_path / "bad.toml").write_text(CONFIG.replace("z_c_hat = 0.58", "z_c_hat = 1.5"))
     done = subprocess.run(
         [sys.executable, "-m", "bedarmor.cli", "model", "run", str(tmp_path / "bad.toml"), "-o", str(tmp_path / "x.nc")],
         capture_output=True, text=True,
     )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
-    assert "z_c" in done.stderr and "[0, 1]" in done.stderr
+    assert "z_c_hat" in done.stderr and "[0, 1]" in done.stderr
 
 
 def test_scale_prints_the_field_estimate(capsys):

@@ -5,7 +5,8 @@ import pandas as pd
 import pytest
 from scipy import integrate
 
-from bedarmor.measure.concentration import bin_time, concentration_field, laser_sheet, surface_elevation
+from bedarmor.measure.concentration import bin_time, concentration_field, laser_sheet
+from bedarmor.measure.surface import surface_elevation
 
 
 def particles(x, z, d, species, frame=0, y=None):

@@ -5,13 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bedarmor.config import ModelParams, RunConfig, Scales, SolverParams
+from bedarmor.continuum.settings import ModelParams, RunConfig, Scales, SolverParams
 from bedarmor.continuum.fit import fit_diffusivity, model_series
 
 
 def test_recovers_a_known_diffusivity_from_a_noisy_interface_series():
     truth = RunConfig(
-        ModelParams(beta=13.0, S_r=0.35, D_r=0.35 * 13 / 318, z_c=0.58, phi0=1 / 3),
+        ModelParams(beta_hat=13.0, S_r=0.35, D_r=0.35 * 13 / 318, z_c_hat=0.58, phi0=1 / 3),
         SolverParams(t_end=1.0, n_cells=80),
         Scales(H=0.02325, L=1.068, u_mean=3.3e-3),
     )

@@ -9,6 +9,8 @@ import tifffile
 from bedarmor.cli import main
 from bedarmor.errors import InputError
 from bedarmor.imaging import classify as cl
+from bedarmor.measure import stereology as st
+from bedarmor.physics import D_SMALL
 from bedarmor.imaging import motion, score
 from bedarmor.imaging.background import grain_map
 from bedarmor.imaging.calibration import Calibration
@@ -76,13 +78,13 @@ def test_detection_meets_its_accuracy_goals(bed, look, recall, centre):
 
 
 def test_cut_statistics_match_the_closed_form():
-    assert cl.cut_number_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(1 - 0.392, abs=1e-3)  # 39 % look larger
-    assert 1 - cl.cut_area_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(0.558, abs=1e-3)
+    assert st.cut_number_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(1 - 0.392, abs=1e-3)  # 39 % look larger
+    assert 1 - st.cut_area_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(0.558, abs=1e-3)
     rng = np.random.default_rng(0)
     y = rng.uniform(0, 1.5e-3, 200000)  # cuts of a large sphere at uniform distance from its centre
     apparent = 2 * np.sqrt(1.5e-3 ** 2 - y ** 2)
     area = apparent ** 2
-    assert cl.cut_area_fraction_below(3e-3, 1.6e-3) == pytest.approx(area[apparent < 1.6e-3].sum() / area.sum(), abs=2e-3)
+    assert st.cut_area_fraction_below(3e-3, 1.6e-3) == pytest.approx(area[apparent < 1.6e-3].sum() / area.sum(), abs=2e-3)
 
 
 def test_concentration_from_detections_matches_the_true_species(bed):
@@ -92,7 +94,8 @@ def test_concentration_from_detections_matches_the_true_species(bed):
     def rms(threshold):
         table = pd.concat([detections_table(part, n, float(n), CAL, threshold) for n, part in found.groupby("frame")])
         table.attrs["species_threshold"] = threshold
-        return score.concentration_rms(table, truth, CAL, SHAPE, 7.5e-4)[0]
+        correct = threshold if threshold >= D_SMALL else None  # the correction holds only at or above d_s
+        return score.concentration_rms(table, truth, CAL, SHAPE, 7.5e-4, cut_threshold=correct)[0]
 
     assert rms(cl.default_threshold(0.4 / CAL.px_per_m)) < 0.05
     assert rms(cl.PAPER_THRESHOLD) > 0.15  # the paper's 1.38 mm counts most small-grain area as large

@@ -9,7 +9,7 @@ import trackpy
 
 from bedarmor.cli import main
 from bedarmor.measure import kinematics as kin
-from bedarmor.synthetic import random_walk_tracks
+from bedarmor.measure.synthetic import random_walk_tracks
 
 DT = 1 / 24  # s, the paper's video rate
 

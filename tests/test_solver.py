@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from bedarmor.continuum.exact import exact_cell_averages
-from bedarmor.continuum.profiles import diffusivity, diffusivity_from_ratio, segregation_velocity
+from bedarmor.continuum.profiles import diffusivity_profile, diffusivity_from_ratio, segregation_profile
 from bedarmor.continuum.solver import cell_faces, godunov_flux, solve
 
 
@@ -45,8 +45,8 @@ def test_conservation_and_bounds_over_random_parameters(beta, S_r, ratio, z_c, p
     n = 80
     faces = cell_faces(n)
     D_r = diffusivity_from_ratio(S_r, beta, ratio)
-    S = segregation_velocity(faces, beta, S_r, z_c)
-    D = diffusivity(faces, beta, D_r, z_c)
+    S = segregation_profile(faces, beta, S_r, z_c)
+    D = diffusivity_profile(faces, beta, D_r, z_c)
     phi = solve(np.full(n, phi0), S, D, np.linspace(0, 2.0, 5))
     assert np.max(np.abs(phi.mean(axis=1) - phi0)) < 1e-12
     assert phi.min() > -1e-7 and phi.max() < 1 + 1e-7

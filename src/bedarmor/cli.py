@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bedarmor.config import SECTIONS
+from bedarmor.dem.settings import PRESETS
 from bedarmor.errors import InputError
 
 
 def _keys_help():
     """The config keys of `model run`, for --help."""
+    from bedarmor.continuum.settings import SECTIONS
+
     lines = ["config keys (TOML):"]
     for section, keys in SECTIONS.items():
         lines.append(f"  [{section}]" + ("  (optional: gives t in s and z in m)" if section == "scales" else ""))
@@ -26,7 +28,7 @@ def _keys_help():
 
 
 def cmd_model_run(args):
-    from bedarmor.config import load_config
+    from bedarmor.continuum.settings import load_config
     from bedarmor.continuum.model import run
 
     field = run(load_config(args.config))
@@ -34,20 +36,9 @@ def cmd_model_run(args):
     print(f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} cells")
 
 
-def read_series(path, quantity):
-    """(t, value) from a CSV file with columns t and the quantity."""
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"series file {str(path)!r} could not be read ({err}).") from None
-    if "t" not in table or quantity not in table:
-        raise InputError(f"series file {str(path)!r} needs columns 't' and {quantity!r}.")
-    return table["t"].to_numpy(float), table[quantity].to_numpy(float)
-
-
 def cmd_model_fit(args):
-    from bedarmor.config import load_config
-    from bedarmor.continuum.fit import fit_diffusivity
+    from bedarmor.continuum.fit import fit_diffusivity, read_series
+    from bedarmor.continuum.settings import load_config
 
     config = load_config(args.config)
     t, values = read_series(args.series, args.quantity)
@@ -58,22 +49,11 @@ def cmd_model_fit(args):
         pd.DataFrame([result.as_dict()]).to_csv(args.output, index=False)
 
 
-def open_field(path):
-    import xarray as xr
-
-    try:
-        field = xr.load_dataset(path)
-    except (OSError, ValueError) as err:
-        raise InputError(f"concentration field {str(path)!r} could not be read ({err}).") from None
-    if "phi_l" not in field or set(field["phi_l"].dims) != {"t", "z"}:
-        raise InputError(f"concentration field {str(path)!r} needs a variable phi_l(t, z).")
-    return field
-
-
 def cmd_analyze_armor(args):
     from bedarmor.measure.armor import armor_metrics
+    from bedarmor.measure.field import read_field
 
-    field = open_field(args.field)
+    field = read_field(args.field)
     t_adv = args.t_adv if args.t_adv is not None else field.attrs.get("t_adv")
     metrics = armor_metrics(field, z_s=args.z_s, smooth=args.smooth, t_adv=t_adv)
     metrics.to_csv(args.output)
@@ -83,10 +63,15 @@ def cmd_analyze_armor(args):
 def cmd_analyze_concentration(args):
     from bedarmor.measure.concentration import concentration_field
     from bedarmor.measure.particles import read_particles
+    from bedarmor.measure.stereology import applicable_cut_threshold
 
     table = read_particles(args.particles, threshold=args.threshold)
     z_range = tuple(args.z_range) if args.z_range else None
-    field = concentration_field(table, args.dz, z_range=z_range, width=args.width, volumetric=args.volumetric, slice_y=args.slice_y)
+    cut_threshold, why = applicable_cut_threshold(table.attrs, args.threshold) if args.cut_correction else (None, "")
+    if args.cut_correction and "species_threshold" in table.attrs and cut_threshold is None:
+        print(f"note: {why}.", file=sys.stderr)
+    field = concentration_field(table, args.dz, z_range=z_range, width=args.width, volumetric=args.volumetric,
+                                slice_y=args.slice_y, cut_threshold=cut_threshold)
     if args.time_bin:
         from bedarmor.measure.concentration import bin_time
 
@@ -97,12 +82,17 @@ def cmd_analyze_concentration(args):
 
 
 def cmd_analyze_kinematics(args):
+    from bedarmor.measure import kinematics
+    from bedarmor.measure.concentration import bed_surface
     from bedarmor.measure.particles import read_particles
-    from bedarmor.report.kinematics import analyze_kinematics
+    from bedarmor.report.kinematics import write_kinematics
 
     tracks = read_particles(args.tracks, threshold=args.threshold)
-    summary = analyze_kinematics(tracks, args.output, dz=args.dz, depth_step=args.depth_step, max_lag=args.max_lag,
-                                 q_window=tuple(args.q_window) if args.q_window else None, z_s=args.z_s)
+    z_s = args.z_s if args.z_s is not None else bed_surface(tracks, args.dz)
+    result = kinematics.analyze(tracks, z_s, dz=args.dz, depth_step=args.depth_step, max_lag=args.max_lag,
+                                q_window=tuple(args.q_window) if args.q_window else None)
+    write_kinematics(result, args.output)
+    summary = result.summary()
     print(f"wrote {args.output}: z_s = {summary['z_s']:.4g} m, q = {summary['q']:.3g} +- {summary['q_stderr']:.2g} m/s, "
           f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} depths")
 
@@ -166,19 +156,12 @@ def cmd_images_detect(args):
 
 
 def cmd_images_track(args):
-    from bedarmor.imaging.calibration import Calibration
-    from bedarmor.imaging.motion import track
+    from bedarmor.imaging.motion import read_profile, track_detections
     from bedarmor.measure.particles import read_particles
-    import json
 
     detections = read_particles(args.detections)
-    if not {"column", "row"} <= set(detections):
-        raise InputError(f"{str(args.detections)!r} has no pixel columns 'column' and 'row'; give the output of `images detect`.")
-    profile = pd.read_csv(args.profile, index_col="z") if args.profile else None
-    calibration = Calibration(**json.loads(detections.attrs["calibration"])) if "calibration" in detections.attrs else None
-    interval = float(np.median(np.diff(np.unique(detections["t"])))) if detections["frame"].nunique() > 1 else 1.0
-    tracks = track(detections, args.search_range, profile, memory=args.memory, frame_interval=interval, calibration=calibration)
-    tracks.attrs = detections.attrs
+    profile = read_profile(args.profile) if args.profile else None
+    tracks = track_detections(detections, args.search_range, profile, memory=args.memory)
     tracks.to_parquet(args.output, index=False)
     lengths = tracks.groupby("particle").size()
     print(f"wrote {args.output}: {lengths.size} tracks, median length {lengths.median():.0f} frames")
@@ -223,6 +206,25 @@ def cmd_scale(args):
         print(f"h_bl = {n:g} d = {n * args.d:.3g} m: t_adv = {t:.4g} s = {t / 3600:.3g} h")
 
 
+def positive_int(text):
+    """A whole number of at least 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+def non_negative(text):
+    """A finite number >= 0 (argparse type)."""
+    value = float(text)
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number at least 0")
+    return value
+
+
 def positive(text):
     value = float(text)
     if not np.isfinite(value) or value <= 0:
@@ -265,13 +267,16 @@ def build_parser():
     p.add_argument("--z-range", type=float, nargs=2, metavar=("Z_MIN", "Z_MAX"), help="binned span [m]")
     p.add_argument("--time-bin", type=positive, help="average over consecutive time bins of this width [s]")
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m] (paper: 1.38e-3)")
+    p.add_argument("--no-cut-correction", dest="cut_correction", action="store_false",
+                   help="image detections: do not correct phi_l for large cuts classified small (applied by default "
+                        "when the threshold is at or above d_s)")
     p.set_defaults(func=cmd_analyze_concentration)
     p = analyze.add_parser("kinematics", help="velocity profiles, Z_CM separation and q, MSD by depth, beta and z_c")
     p.add_argument("tracks", type=Path, help="ParticleTable with 'particle' track ids (Parquet or CSV)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.add_argument("--dz", type=positive, default=7.5e-4, help="profile bin height [m] (default d_s/2)")
     p.add_argument("--depth-step", type=positive, default=1.5e-3, help="MSD depth-bin height [m] (default d_s)")
-    p.add_argument("--max-lag", type=int, default=100, help="largest MSD lag in frames (default 100)")
+    p.add_argument("--max-lag", type=positive_int, default=100, help="largest MSD lag in frames (default 100)")
     p.add_argument("--q-window", type=float, nargs=2, metavar=("T0", "T1"), help="time window of the q fit [s] (default: first quarter)")
     p.add_argument("--z-s", type=positive, help="bed surface [m] (default: packing 0.35 crossing)")
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
@@ -280,14 +285,14 @@ def build_parser():
     dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(dest="action", required=True)
     p = dem.add_parser("run", help="insert, settle and shear a bed in-process (mpirun -np N for N ranks)")
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
-    p.add_argument("--preset", choices=("tiny", "small", "paper"), help="start from a preset (default: small without a config)")
+    p.add_argument("--preset", choices=PRESETS, help="start from a preset (default: small without a config)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run from its last restart file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_dem_run)
     p = dem.add_parser("deck", help="write a standalone LAMMPS input + data file (lmp -in in.bedarmor)")
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
-    p.add_argument("--preset", choices=("tiny", "small", "paper"))
+    p.add_argument("--preset", choices=PRESETS)
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.set_defaults(func=cmd_dem_deck)
     p = dem.add_parser("read-dumps", help="a deck's text dumps as a ParticleTable (Parquet)")
@@ -300,7 +305,7 @@ def build_parser():
     p.add_argument("particles", type=Path, help="3-D ParticleTable (with y), e.g. a DEM run's frames")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.add_argument("--y0", type=float, required=True, help="sheet position [m]")
-    p.add_argument("--thickness", type=float, default=0.0, help="sheet thickness [m]")
+    p.add_argument("--thickness", type=non_negative, default=0.0, help="sheet thickness [m] (default 0)")
     p.add_argument("--shape", type=int, nargs=2, default=[600, 1200], metavar=("ROWS", "COLS"))
     p.add_argument("--look", choices=("clean", "realistic"), default="realistic")
     p.add_argument("--x-period", type=positive, help="periodic cell length [m] to tile in x")
@@ -313,8 +318,8 @@ def build_parser():
     add_calibration(p)
     add_times(p)
     p.add_argument("--threshold", type=positive, help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px; the paper: 1.38e-3)")
-    p.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
-    p.add_argument("--chunk", type=int, default=32, help="frames per resumable chunk (default 32)")
+    p.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
+    p.add_argument("--chunk", type=positive_int, default=32, help="frames per resumable chunk (default 32)")
     p.add_argument("--scheduler", help="dask.distributed scheduler address (e.g. tcp://host:8786)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_images_detect)

@@ -8,10 +8,11 @@ s^2 (J^T J)^-1 of the residuals.
 from dataclasses import dataclass, replace
 
 import numpy as np
+import pandas as pd
 from scipy.optimize import least_squares
 
 from bedarmor.continuum.model import run
-from bedarmor.continuum.profiles import bedload_scale
+from bedarmor.continuum.profiles import bedload_ratio
 from bedarmor.errors import InputError
 from bedarmor.measure.armor import armor_metrics
 
@@ -20,7 +21,7 @@ QUANTITIES = ("z_i", "thickness")
 
 @dataclass(frozen=True)
 class FitResult:
-    """Estimated D_r with its standard error; ratio = S_r beta / D_r with its own error."""
+    """Estimated D_r with its standard error; ratio = S_r beta_hat / D_r with its own error."""
 
     D_r: float
     D_r_stderr: float
@@ -62,12 +63,23 @@ def fit_diffusivity(config, t_obs, observed, quantity="z_i", D_r_guess=None):
     s2 = float(np.sum(solution.fun**2) / dof)
     jtj = float(solution.jac[:, 0] @ solution.jac[:, 0])
     log_stderr = np.sqrt(s2 / jtj) if jtj > 0 else np.inf
-    scale = bedload_scale(config.model.S_r, config.model.beta)
+    ratio = bedload_ratio(config.model.S_r, config.model.beta_hat, D_r)
     return FitResult(
         D_r=D_r,
         D_r_stderr=D_r * log_stderr,
-        ratio=scale / D_r,
-        ratio_stderr=scale / D_r * log_stderr,
+        ratio=ratio,
+        ratio_stderr=ratio * log_stderr,
         rms_residual=float(np.sqrt(np.mean(solution.fun**2))),
         n_points=int(t_obs.size),
     )
+
+
+def read_series(path, quantity):
+    """(t, value) from a CSV file with columns t and the quantity (e.g. the output of `analyze armor`)."""
+    try:
+        table = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise InputError(f"series file {str(path)!r} could not be read ({err}).") from None
+    if "t" not in table or quantity not in table:
+        raise InputError(f"series file {str(path)!r} needs columns 't' and {quantity!r}.")
+    return table["t"].to_numpy(float), table[quantity].to_numpy(float)

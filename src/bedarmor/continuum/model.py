@@ -1,12 +1,12 @@
 """One continuum run: a RunConfig in, a ConcentrationField (xarray Dataset) out."""
 
 import numpy as np
-import xarray as xr
 
-from bedarmor import __version__
-from bedarmor.config import RunConfig, read_initial_profile
-from bedarmor.continuum.profiles import diffusivity, segregation_velocity
+from bedarmor._version import __version__
+from bedarmor.continuum.settings import RunConfig, read_initial_profile
+from bedarmor.continuum.profiles import diffusivity_profile, segregation_profile
 from bedarmor.continuum.solver import cell_centres, cell_faces, solve
+from bedarmor.measure.field import make_field
 
 
 def initial_cells(phi0, n_cells):
@@ -36,8 +36,8 @@ def run(config: RunConfig, t_hat=None):
     """
     m, s = config.model, config.solver
     faces = cell_faces(s.n_cells)
-    S_faces = segregation_velocity(faces, m.beta, m.S_r, m.z_c)
-    D_faces = diffusivity(faces, m.beta, m.D_r, m.z_c, m.D_creep)
+    S_faces = segregation_profile(faces, m.beta_hat, m.S_r, m.z_c_hat)
+    D_faces = diffusivity_profile(faces, m.beta_hat, m.D_r, m.z_c_hat, m.D_creep)
     phi0 = initial_cells(m.phi0, s.n_cells)
     t_hat = s.output_times() if t_hat is None else np.asarray(t_hat, dtype=float)
     phi = solve(phi0, S_faces, D_faces, t_hat, rtol=s.rtol, atol=s.atol)
@@ -45,33 +45,24 @@ def run(config: RunConfig, t_hat=None):
 
 
 def concentration_field(phi, t_hat, config, S_faces, D_faces):
-    """Wrap a solution in the ConcentrationField layout (dims t, z; units in attrs)."""
+    """Wrap a solution in the ConcentrationField layout (`measure.field`), with S_rn and D_rn on faces."""
     n_cells = phi.shape[1]
     z_hat = cell_centres(n_cells)
     scales = config.scales
     t = t_hat * scales.T if scales else t_hat
     z = z_hat * scales.H if scales else z_hat
     z_face = cell_faces(n_cells) * (scales.H if scales else 1.0)
-    field = xr.Dataset(
-        {
-            "phi_l": (("t", "z"), phi, {"long_name": "large-grain concentration", "units": "1"}),
-            "S_rn": ("z_face", S_faces, {"long_name": "dimensionless segregation velocity on faces", "units": "1"}),
-            "D_rn": ("z_face", D_faces, {"long_name": "dimensionless diffusivity on faces", "units": "1"}),
-        },
-        coords={
-            "t": ("t", t, {"units": "s" if scales else "1", "long_name": "time"}),
-            "z": ("z", z, {"units": "m" if scales else "1", "long_name": "elevation above the channel bottom"}),
-            "t_hat": ("t", t_hat, {"units": "1", "long_name": "t <u_x> / L"}),
-            "z_hat": ("z", z_hat, {"units": "1", "long_name": "z / H"}),
-            "z_face": ("z_face", z_face, {"units": "m" if scales else "1"}),
-        },
+    units = "m" if scales else "1"
+    attrs = {"source": "continuum model", "bedarmor_version": __version__,
+             "scheme": "finite volume, MUSCL/van Leer + Godunov flux, central diffusion, LSODA banded",
+             "run_name": config.name, "z_s": float(z_face[-1]),
+             **{f"{section}.{key}": value for section, table in config.to_dict().items() for key, value in table.items()}}
+    field = make_field(phi, t, z, t_units="s" if scales else "1", z_units=units, attrs=attrs)
+    return field.assign(
+        S_rn=("z_face", S_faces, {"long_name": "dimensionless segregation velocity on faces", "units": "1"}),
+        D_rn=("z_face", D_faces, {"long_name": "dimensionless diffusivity on faces", "units": "1"}),
+    ).assign_coords(
+        t_hat=("t", t_hat, {"units": "1", "long_name": "t <u_x> / L"}),
+        z_hat=("z", z_hat, {"units": "1", "long_name": "z / H"}),
+        z_face=("z_face", z_face, {"units": units}),
     )
-    field.attrs.update(
-        source="continuum model",
-        bedarmor_version=__version__,
-        scheme="finite volume, MUSCL/van Leer + Godunov flux, central diffusion, LSODA banded",
-        run_name=config.name,
-        z_s=float(z_face[-1]),
-        **{f"{section}.{key}": value for section, table in config.to_dict().items() for key, value in table.items()},
-    )
-    return field

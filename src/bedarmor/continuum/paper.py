@@ -15,8 +15,8 @@ import pandas as pd
 from scipy.optimize import brentq, minimize_scalar
 
 from bedarmor import physics
-from bedarmor.config import ModelParams, RunConfig, Scales, SolverParams
-from bedarmor.continuum.profiles import bedload_shape
+from bedarmor.continuum.profiles import bedload_shape, creep_diffusivity, diffusivity_from_ratio
+from bedarmor.continuum.settings import ModelParams, RunConfig, Scales, SolverParams
 from bedarmor.errors import InputError
 
 
@@ -43,14 +43,14 @@ class PaperRun:
     config: RunConfig
 
 
-def creep_top(beta, u_mean, U_sf, a, ratio, D_creep, H, L):
-    """z_c where the bed-load diffusivity (Eq. 3, dimensional) equals D_creep, with q = a U_sf (1 - z_c)."""
+def creep_top(beta_hat, u_mean, U_sf, a, ratio, D_creep, H, L):
+    """z_c_hat where the bed-load diffusivity (Eq. 3, dimensional) equals D_creep [m^2/s], with q = a U_sf (1 - z_c)."""
     T = L / u_mean
 
     def mismatch(z_c):
         S_r = L * a * U_sf * (1 - z_c) / (H * u_mean)
-        D_r = S_r * beta / ratio
-        return math.log(D_r * H**2 / T * bedload_shape(z_c, beta)) - math.log(D_creep)
+        D_r = diffusivity_from_ratio(S_r, beta_hat, ratio)
+        return math.log(D_r * H**2 / T * bedload_shape(z_c, beta_hat)) - math.log(D_creep)
 
     # q -> 0 as z_c -> 1, so the mismatch rises then falls: take the lower (physical) root,
     # where the exponential decay of the bed-load diffusivity meets D_creep.
@@ -62,12 +62,17 @@ def creep_top(beta, u_mean, U_sf, a, ratio, D_creep, H, L):
     return brentq(mismatch, 0.0, peak)
 
 
+def run_name(shields_over_critical):
+    """The name of the model run at tau*_s / tau*_cs (its files are NAME.nc and NAME_armor.csv)."""
+    return f"shields_{shields_over_critical:.1f}"
+
+
 def paper_run(row, est, n_cells=None, duration=None, frame_interval=None):
     """PaperRun for one row of Table S1."""
     H, L = physics.BED_HEIGHT, physics.FLUME_LENGTH
-    beta, U_sf, u_mean = float(row.beta), float(row.U_sf), float(row.u_mean)
+    beta_hat, U_sf, u_mean = float(row.beta), float(row.U_sf), float(row.u_mean)
     a, ratio = est["a"], est["ratio"]
-    z_c = creep_top(beta, u_mean, U_sf, a, ratio, est["creep_diffusivity"], H, L)
+    z_c = creep_top(beta_hat, u_mean, U_sf, a, ratio, est["creep_diffusivity"], H, L)
     q = a * U_sf * (1 - z_c)
     S_r = L * q / (H * u_mean)
     scales = Scales(H=H, L=L, u_mean=u_mean)
@@ -80,8 +85,8 @@ def paper_run(row, est, n_cells=None, duration=None, frame_interval=None):
         rtol=est["rtol"],
         atol=est["atol"],
     )
-    model = ModelParams(beta=beta, S_r=S_r, D_r=S_r * beta / ratio, z_c=z_c, phi0=est["phi0"])
-    name = f"shields_{row.shields_over_critical:.1f}"
+    model = ModelParams(beta_hat=beta_hat, S_r=S_r, D_r=diffusivity_from_ratio(S_r, beta_hat, ratio), z_c_hat=z_c, phi0=est["phi0"])
+    name = run_name(row.shields_over_critical)
     h_bl = H * (1 - z_c)
     return PaperRun(float(row.shields_over_critical), U_sf, q, h_bl, physics.advection_time(h_bl, U_sf, a), RunConfig(model, solver, scales, name))
 
@@ -99,10 +104,10 @@ def summary(runs):
         m, s = run.config.model, run.config.scales
         rows.append(
             dict(
-                shields_over_critical=run.shields_over_critical, beta=m.beta, U_sf=run.U_sf, u_mean=s.u_mean,
-                q=run.q, S_r=m.S_r, D_r=m.D_r, ratio=m.ratio, z_c=m.z_c, h_bl=run.h_bl,
+                shields_over_critical=run.shields_over_critical, beta=m.beta_hat, U_sf=run.U_sf, u_mean=s.u_mean,
+                q=run.q, S_r=m.S_r, D_r=m.D_r, ratio=m.ratio, z_c=m.z_c_hat, h_bl=run.h_bl,
                 h_bl_over_ds=run.h_bl / physics.D_SMALL, t_adv=run.t_adv, T=s.T,
-                D_creep=float(m.D_r * bedload_shape(m.z_c, m.beta) * s.H**2 / s.T),
+                D_creep=creep_diffusivity(m.beta_hat, m.D_r, m.z_c_hat) * s.H**2 / s.T,
             )
         )
     return pd.DataFrame(rows)

@@ -1,4 +1,4 @@
-"""DEM settings: the [dem] TOML table, its presets (tiny, small, paper) and validation.
+"""DEM settings: the [dem] TOML table, its presets (tiny, small, column, paper) and validation.
 
 Material and geometry defaults are the paper's (Methods "Implementation of DEM", Table S2); the
 rest are documented choices (docs/dem.md, docs/parameters.md).
@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass
 from importlib import resources
 
 from bedarmor import physics
-from bedarmor.config import Key, check_section, read_toml, to_toml
+from bedarmor.settings import Key, check_section, read_toml, to_toml
 from bedarmor.errors import InputError
 
 DEM_KEYS = {
@@ -39,7 +39,7 @@ DEM_KEYS = {
     "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
 }
-PRESETS = ("tiny", "small", "paper")
+PRESETS = ("tiny", "small", "column", "paper")
 
 
 @dataclass(frozen=True)
@@ -50,27 +50,28 @@ class DemConfig:
     length_x: float
     width_y: float
     shear_time: float
-    d_small: float = physics.D_SMALL
-    d_large: float = physics.D_LARGE
-    volume_ratio: float = 2.0
-    density: float = physics.RHO_GRAIN
-    youngs_modulus: float = 5e6
-    poisson_ratio: float = 0.45
-    friction: float = 0.5
-    restitution: float = 0.01
-    gravity: float = physics.G
-    dt: float | None = None
-    dt_fraction: float | None = None
-    insert_fraction: float = 0.3
-    settle_time: float = 20.0
-    settle_speed: float = 1e-3
-    u_top: float = 0.08
-    output_interval: float = 0.05
-    restart_interval: float = 1.0
-    thermo_interval: float = 0.01
-    skin: float = 1.5e-4
-    neigh_every: int = 1
-    seed: int = 12345
+    d_small: float = DEM_KEYS["d_small"].default
+    d_large: float = DEM_KEYS["d_large"].default
+    volume_ratio: float = DEM_KEYS["volume_ratio"].default
+    density: float = DEM_KEYS["density"].default
+    youngs_modulus: float = DEM_KEYS["youngs_modulus"].default
+    poisson_ratio: float = DEM_KEYS["poisson_ratio"].default
+    friction: float = DEM_KEYS["friction"].default
+    restitution: float = DEM_KEYS["restitution"].default
+    gravity: float = DEM_KEYS["gravity"].default
+    dt: float | None = DEM_KEYS["dt"].default
+    dt_fraction: float | None = DEM_KEYS["dt_fraction"].default
+    insert_fraction: float = DEM_KEYS["insert_fraction"].default
+    settle_time: float = DEM_KEYS["settle_time"].default
+    settle_speed: float = DEM_KEYS["settle_speed"].default
+    u_top: float = DEM_KEYS["u_top"].default
+    output_interval: float = DEM_KEYS["output_interval"].default
+    restart_interval: float = DEM_KEYS["restart_interval"].default
+    thermo_interval: float = DEM_KEYS["thermo_interval"].default
+    skin: float = DEM_KEYS["skin"].default
+    neigh_every: int = DEM_KEYS["neigh_every"].default
+    seed: int = DEM_KEYS["seed"].default
+
 
     @property
     def rayleigh_time(self):
@@ -96,7 +97,7 @@ class DemConfig:
 
 
 def preset(name):
-    """The [dem] values of a named preset (tiny, small or paper)."""
+    """The [dem] values of a named preset (one of PRESETS)."""
     if name not in PRESETS:
         raise InputError(f"unknown DEM preset {name!r}; choose one of {', '.join(PRESETS)}.")
     text = resources.files("bedarmor.data").joinpath("dem_presets.toml").read_text()

@@ -1,5 +1,6 @@
 """Pixel <-> physical coordinates of a laser-sheet camera: image rows go down, z goes up from the bottom."""
 
+import json
 from dataclasses import asdict, dataclass
 
 from bedarmor.errors import InputError
@@ -39,3 +40,8 @@ class Calibration:
 
     def as_dict(self):
         return asdict(self)
+
+    @classmethod
+    def from_attrs(cls, attrs):
+        """The calibration an `images detect` table records in its attrs (None when it has none)."""
+        return cls(**json.loads(attrs["calibration"])) if "calibration" in attrs else None

@@ -18,6 +18,7 @@ from scipy import fft
 from skimage.draw import disk
 
 from bedarmor.errors import InputError
+from bedarmor.imaging.calibration import Calibration
 
 
 def binary_image(detections, shape):
@@ -140,3 +141,27 @@ def track(detections, search_range, profile=None, memory=0, bin_size=None, frame
         linked = predictor.link_df(features, search_range, memory=memory)
     linked = linked.rename(columns={"x": "column", "y": "row"}).rename(columns={f"{c}_m": c for c in physical})
     return linked.reset_index(drop=True)
+
+
+def read_profile(path):
+    """A u_x(z) profile CSV (columns z [m], u_x [m/s], as `images velocity` writes it)."""
+    try:
+        profile = pd.read_csv(path, index_col="z")
+    except (OSError, ValueError, pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise InputError(f"velocity profile {str(path)!r} could not be read ({err}).") from None
+    if "u_x" not in profile:
+        raise InputError(f"velocity profile {str(path)!r} needs columns 'z' and 'u_x' (the output of `images velocity`).")
+    return profile
+
+
+def track_detections(detections, search_range, profile=None, memory=0):
+    """Tracks of an `images detect` table: its own calibration and frame interval, `track` linking."""
+    if not {"column", "row"} <= set(detections):
+        raise InputError("the detections have no pixel columns 'column' and 'row'; give the output of `images detect`.")
+    calibration = Calibration.from_attrs(detections.attrs)
+    if profile is not None and calibration is None:
+        raise InputError("a velocity profile needs the detections' calibration; these detections carry none.")
+    interval = float(np.median(np.diff(np.unique(detections["t"])))) if detections["frame"].nunique() > 1 else 1.0
+    tracks = track(detections, search_range, profile, memory=memory, frame_interval=interval, calibration=calibration)
+    tracks.attrs = dict(detections.attrs)
+    return tracks

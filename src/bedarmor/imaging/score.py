@@ -9,6 +9,8 @@ import pandas as pd
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
+from bedarmor.measure.concentration import concentration_field
+
 
 def scored_region(table, shape, radius, r_min):
     """Rows whose disk lies wholly inside the frame and whose radius [px] is at least r_min."""
@@ -101,13 +103,14 @@ def velocity_errors(profile, truth_by_row, fraction=0.1):
     return float(np.median(relative)), float(np.percentile(relative, 90))
 
 
-def concentration_rms(found, truth, calibration, shape, dz, min_packing=0.2):
+def concentration_rms(found, truth, calibration, shape, dz, min_packing=0.2, cut_threshold=None):
     """(RMS of phi_l(z, t) of the detections against the truth's true species over bins packed above
-    min_packing, the detections' ConcentrationField); both binned over the whole frame."""
-    from bedarmor.measure.concentration import concentration_field
+    min_packing, the detections' ConcentrationField); both binned over the whole frame.
 
+    cut_threshold [m]: correct the detections' phi_l for the threshold they were classified with.
+    """
     width, z_range = shape[1] / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
     true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], dz, z_range=z_range, width=width)
-    field = concentration_field(found, dz, z_range=z_range, width=width)
+    field = concentration_field(found, dz, z_range=z_range, width=width, cut_threshold=cut_threshold)
     dense = true_field["packing"].values > min_packing
     return float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))), field

@@ -113,3 +113,15 @@ def armor_metrics(field, z_s=None, smooth=None, t_adv=None, level=ARMOR_LEVEL):
         metrics["t_over_t_adv"] = t / t_adv
     metrics.attrs.update(z_s=z_s, level=level, smooth=smooth or 0.0, t_adv=t_adv if t_adv is not None else np.nan)
     return metrics
+
+
+def depletion_below(field, metrics, layer):
+    """phi_l in the `layer` [units of z] just below the last armor interface z_i, at the start
+    (mean of the first three times) and at the end (last three): {phi_below_start, phi_below_end}."""
+    z_i = metrics["z_i"].dropna()
+    if z_i.empty:
+        return {"phi_below_start": np.nan, "phi_below_end": np.nan}
+    z = field["z"].values
+    below = (z < z_i.iloc[-1]) & (z > z_i.iloc[-1] - layer)
+    phi = field["phi_l"].values
+    return {"phi_below_start": float(np.nanmean(phi[:3, below])), "phi_below_end": float(np.nanmean(phi[-3:, below]))}

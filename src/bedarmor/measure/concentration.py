@@ -5,18 +5,18 @@
   phi_l = <A_l>_x / <A_l + A_s>_x and C = occupied area / (bin height x width).
 - 3-D (DEM): each sphere adds the exact volume of the sphere inside the slab;
   phi_l = V_l / (V_l + V_s) and C = solid volume / (slab height x width x depth).
-The surface z_s is where C crosses 0.35 (SI 2), after averaging C over the first 100 s.
+The surface z_s (`measure.surface`) is where C crosses 0.35 (SI 2), after averaging C over the
+first 100 s. Image detections can be corrected for large cuts classified small (`measure.stereology`).
 """
 
 import numba
 import numpy as np
-import xarray as xr
 
 from bedarmor.errors import InputError
+from bedarmor.measure.field import make_field
 from bedarmor.measure.particles import particle_table
-
-SURFACE_PACKING = 0.35
-SURFACE_WINDOW = 100.0
+from bedarmor.measure.stereology import check_threshold, corrected_concentration
+from bedarmor.measure.surface import surface
 
 
 @numba.njit(cache=True)
@@ -65,20 +65,22 @@ def _extent(low, high):
     return float(np.max(high) - np.min(low))
 
 
-def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None, cut_correction=None):
+def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None, cut_threshold=None):
     """ConcentrationField (xarray Dataset) phi_l(t, z) and packing(t, z) of a ParticleTable.
 
     dz [m]: bin height. z_range (z_min, z_max) [m]: binned span (default: the particles' extent).
     width [m]: streamwise span averaged over (default: the particles' x extent); depth [m]: the
     cross-stream span for volumetric packing (default: the y extent). volumetric: 3-D sphere
     volumes instead of 2-D disk areas. slice_y [m]: first cut by a laser sheet at y = slice_y.
-    cut_correction: divide the large-grain area by the share of large cuts that look larger than
-    the species threshold (imaging.classify); default: when the table's attrs give the threshold
-    used to classify image detections.
+    cut_threshold [m]: the species threshold the 2-D cuts were classified with; when given, phi_l is
+    corrected for the large cuts that look smaller than it (`stereology.corrected_concentration`).
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
-    threshold = table.attrs.get("species_threshold") if hasattr(table, "attrs") else None
+    if cut_threshold is not None:
+        if volumetric:
+            raise InputError("the cut correction is for 2-D cuts, not volumetric concentration.")
+        check_threshold(cut_threshold)
     table = particle_table(table)
     mode = "2-D disk areas"
     if slice_y is not None:
@@ -107,50 +109,19 @@ def concentration_field(table, dz, z_range=None, width=None, depth=None, volumet
         depth = depth if depth is not None else _extent(y - r, y + r)
         cross_section *= depth
     total = amounts.sum(axis=1)
-    correct = (threshold is not None) if cut_correction is None else cut_correction
-    if correct and threshold is None:
-        raise InputError("a cut correction needs the species threshold (the detections' attrs lack it).")
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = np.where(total > 0, amounts[:, 1] / total, np.nan)
-    if correct:
-        from bedarmor.imaging.classify import corrected_concentration
-
-        phi = corrected_concentration(phi, threshold)
-        mode += f", cut-corrected for threshold {threshold:.4g} m"
+    if cut_threshold is not None:
+        phi = corrected_concentration(phi, cut_threshold)
+        mode += f", cut-corrected for threshold {cut_threshold:.4g} m"
     t = table.groupby("frame", sort=True)["t"].first().to_numpy()
     z_centres = z_min + dz * (np.arange(n_bins) + 0.5)
-    field = xr.Dataset(
-        {"phi_l": (("t", "z"), phi, {"long_name": "large-grain concentration", "units": "1"}),
-         "packing": (("t", "z"), total / cross_section, {"long_name": "packing fraction C", "units": "1"})},
-        coords={"t": ("t", t, {"units": "s"}), "z": ("z", z_centres, {"units": "m"}), "frame": ("t", frames)},
-        attrs={"source": "particles", "mode": mode, "dz": dz, "width": width, **({"depth": depth} if volumetric else {})},
-    )
+    attrs = {"source": "particles", "mode": mode, "dz": dz, "width": width, **({"depth": depth} if volumetric else {})}
+    field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(frame=("t", frames))
     z_s = surface(field)
     if np.isfinite(z_s):
         field.attrs["z_s"] = z_s
     return field
-
-
-def surface_elevation(packing, z, threshold=SURFACE_PACKING):
-    """z_s per profile: the highest z where the packing falls through threshold going up (NaN if never)."""
-    packing = np.atleast_2d(np.asarray(packing, dtype=float))
-    z = np.asarray(z, dtype=float)
-    packed = np.nan_to_num(packing) >= threshold
-    crossing = packed[:, :-1] & ~packed[:, 1:]
-    has = crossing.any(axis=1)
-    k = z.size - 2 - np.argmax(crossing[:, ::-1], axis=1)
-    rows = np.arange(packing.shape[0])
-    lo, hi = packing[rows, k], packing[rows, k + 1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        z_s = z[k] + (lo - threshold) / (lo - hi) * (z[k + 1] - z[k])
-    return np.where(has, z_s, np.nan)
-
-
-def surface(field, threshold=SURFACE_PACKING, window=SURFACE_WINDOW):
-    """Bed surface z_s [m]: where the packing averaged over the first `window` seconds crosses threshold."""
-    t = field["t"].values
-    early = field["packing"].sel(t=t[t <= t[0] + window]).mean("t")
-    return float(surface_elevation(early.values, field["z"].values, threshold)[0])
 
 
 def bin_time(field, width):
@@ -165,3 +136,10 @@ def bin_time(field, width):
     centres = np.array([interval.mid for interval in binned["t_bins"].values])
     return binned.rename({"t_bins": "t"}).assign_coords(t=("t", centres, {"units": "s"})).transpose("t", "z")
 
+
+def bed_surface(particles, dz):
+    """z_s [m] of a ParticleTable: volumetric packing for 3-D particles (with y), disk areas for 2-D."""
+    field = concentration_field(particles, dz, volumetric="y" in particles)
+    if "z_s" not in field.attrs:
+        raise InputError("no bed surface found (the packing never crosses 0.35); give the surface z_s.")
+    return field.attrs["z_s"]

@@ -16,7 +16,7 @@ import xarray as xr
 from scipy import fft, optimize, stats
 
 from bedarmor.errors import InputError
-from bedarmor.physics import D_LARGE
+from bedarmor.physics import D_LARGE, D_SMALL
 
 
 def center_of_mass(table):
@@ -313,3 +313,114 @@ def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
     return VelocityFit(beta=float(beta), beta_stderr=float(np.sqrt(covariance[1, 1])), gamma=float(gamma), z_c=float(z_c),
                        U_c=float(np.exp(log_u_c)), U_s=float(np.exp(log_u_c + beta * (z_s - z_c))), H=float(H),
                        beta_hat=float(beta * H), z_c_hat=float(z_c / H), rms_log_residual=rms)
+
+
+def msd_exponents(msd, min_tracks=5):
+    """Local MSD exponents at the shortest and longest lags (mean of the last three) in the shallowest
+    and deepest depth bins holding at least min_tracks tracks, with those depths [m]."""
+    alpha = msd["local_exponent"].where(msd["n_tracks"] >= min_tracks)
+    populated = np.flatnonzero(np.isfinite(alpha.values[:, 0]))
+    if populated.size == 0:
+        raise InputError(f"no MSD depth bin holds {min_tracks} or more tracks.")
+    shallow, deep = alpha.isel(depth=populated[0]), alpha.isel(depth=populated[-1])
+    return {"alpha_shallow_short": float(shallow[0]), "alpha_deep_short": float(deep[0]),
+            "alpha_deep_long": float(np.nanmean(deep.values[-3:])), "depth_shallow": float(msd["depth"][populated[0]]),
+            "depth_deep": float(msd["depth"][populated[-1]])}
+
+
+def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
+    """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe, tracks."""
+    rows = []
+    for depth in msd["depth"].values:
+        curve = msd["msd"].sel(depth=depth)
+        if np.isfinite(curve.values).sum() >= 2:
+            fit = fit_msd(msd["lag"].values, curve.values, lag_range)
+            mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
+            rows.append({"depth": depth, "D_z": fit.D_z, "u_z_fit": fit.u_z, "u_z_mean": mean_uz,
+                         "Pe": peclet(abs(mean_uz), fit.D_z), "n_tracks": int(msd["n_tracks"].sel(depth=depth))})
+    return pd.DataFrame(rows, columns=["depth", "D_z", "u_z_fit", "u_z_mean", "Pe", "n_tracks"])
+
+
+@dataclass
+class BedloadKinematics:
+    """The bed-load zone (z_c < z < z_s) as one population: mean large-grain rise u_z [m/s], D_z
+    [m^2/s] of the pooled MSD of its depth bins, Pe = |u_z| d_l / D_z and S_rn/D_rn = Pe (H/d) beta_hat."""
+    u_z: float
+    D_z: float
+    Pe: float
+    ratio: float
+
+
+def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None):
+    """BedloadKinematics above the fitted creep-zone top fit.z_c [m] up to the surface z_s [m]."""
+    bedload = tracks[tracks["z"] > fit.z_c]
+    mean_rise = velocity_profiles(bedload, z_s - fit.z_c, (fit.z_c, z_s))["u_z_l"].iloc[0]
+    in_bedload = msd["depth"].values < z_s - fit.z_c
+    pooled = msd["msd"].where(msd["n_tracks"] > 0).isel(depth=np.flatnonzero(in_bedload)).mean("depth")
+    msd_fit = fit_msd(msd["lag"].values, pooled.values, lag_range)
+    pe = peclet(abs(mean_rise), msd_fit.D_z)
+    return BedloadKinematics(float(mean_rise), msd_fit.D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s))
+
+
+@dataclass
+class KinematicsResult:
+    """Everything `analyze` measures on a set of tracks (SI units).
+
+    z_s: bed surface [m]; profiles: `velocity_profiles`; com: `center_of_mass`; q: its initial
+    rate; fit: the two-exponential velocity fit (None when u_x has too few positive samples);
+    msd: `msd_by_depth`; msd_fits: `msd_fits_by_depth`; exponents: `msd_exponents` (None without
+    a populated bin); bedload: `bedload_kinematics` (None without a fit).
+    """
+    z_s: float
+    profiles: pd.DataFrame
+    com: pd.DataFrame
+    q: Rate
+    fit: VelocityFit | None
+    msd: xr.Dataset
+    msd_fits: pd.DataFrame
+    exponents: dict | None
+    bedload: BedloadKinematics | None
+
+    def summary(self):
+        """The scalar results as one flat dict (NaN where not measured)."""
+        out = {"z_s": self.z_s, "q": self.q.value, "q_stderr": self.q.stderr,
+               "separation_end": float(self.com["separation"].iloc[-1]), "n_depths": len(self.msd_fits)}
+        fit = self.fit.as_dict() if self.fit else dict.fromkeys(("beta", "beta_hat", "z_c", "rms_log_residual"), np.nan)
+        out.update({k: fit[k] for k in ("beta", "beta_hat", "z_c", "rms_log_residual")})
+        bedload = asdict(self.bedload) if self.bedload else dict.fromkeys(("u_z", "D_z", "Pe", "ratio"), np.nan)
+        out.update(u_z_bedload=bedload["u_z"], D_z_bedload=bedload["D_z"], Pe=bedload["Pe"], ratio=bedload["ratio"])
+        out.update(self.exponents or {})
+        return out
+
+
+def analyze(tracks, z_s, dz=D_SMALL / 2, depth_step=D_SMALL, max_lag=100, q_window=None, lag_range=None,
+            z_bottom=None, profile_start=None):
+    """All kinematics of tracks (a ParticleTable with `particle` ids, or with vx and vz): a KinematicsResult.
+
+    z_s [m]: the bed surface (`concentration.bed_surface` finds it from the packing); dz [m]:
+    profile bin height; depth_step [m]: MSD depth-bin height; max_lag: largest MSD lag [frames];
+    q_window (t0, t1) [s]: the q fit (default: the first quarter); lag_range (low, high) [s]:
+    the MSD fits (default: the last decade of lags); z_bottom [m]: lowest profile elevation
+    (default: the lowest grain); profile_start [s]: profiles from this time on (default: all).
+    """
+    if not max_lag >= 1:
+        raise InputError(f"the largest MSD lag must be at least 1 frame (got {max_lag}).")
+    z_bottom = float(tracks["z"].min()) if z_bottom is None else z_bottom
+    later = tracks if profile_start is None else tracks[tracks["t"] >= profile_start]
+    profiles = velocity_profiles(later, dz, (z_bottom, z_s))
+    com = center_of_mass(tracks)
+    q = segregation_velocity(com, q_window)
+    try:
+        fit = fit_velocity_profile(profiles.index.to_numpy(), profiles["u_x"].to_numpy(), z_s, profiles["u_x_se"].to_numpy())
+    except InputError:
+        fit = None
+    edges = np.arange(0.0, z_s - z_bottom + depth_step, depth_step)
+    msd = msd_by_depth(tracks, edges, max_lag=max_lag, z_s=z_s)
+    msd.attrs["depth_edges"] = list(edges)
+    msd_fits = msd_fits_by_depth(msd, profiles, z_s, lag_range)
+    try:
+        exponents = msd_exponents(msd)
+    except InputError:
+        exponents = None
+    bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range) if fit is not None else None
+    return KinematicsResult(z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload)

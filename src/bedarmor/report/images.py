@@ -54,7 +54,8 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
     paths = sorted((out / "frames").glob("*.tif"))
     found = pd.read_parquet(out / "detections.parquet") if (out / "detections.parquet").exists() else \
         detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
-    phi_rms, field = score.concentration_rms(found, truth, calibration, shape, config.d_small / 2)
+    phi_rms, field = score.concentration_rms(found, truth, calibration, shape, config.d_small / 2,
+                                             cut_threshold=found.attrs["species_threshold"])
     field.to_netcdf(out / "phi_l_images.nc")
     interval = float(np.median(np.diff(times)))
     binary = (motion.binary_image(found[found["frame"] == n], shape) for n in sorted(found["frame"].unique()))

@@ -1,4 +1,4 @@
-"""`analyze kinematics`: profiles, Z_CM separation and q, MSD by depth (Fig. 2B), the velocity fit."""
+"""Writing and drawing kinematics (`measure.kinematics.analyze`): files and the Fig. 2A/2B analogues."""
 
 import json
 from pathlib import Path
@@ -8,12 +8,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
-
-from bedarmor.errors import InputError
-from bedarmor.measure import kinematics as kin
-from bedarmor.measure.concentration import concentration_field
-from bedarmor.physics import D_SMALL
 
 
 def figure_msd(msd, path, z_c_depth=None):
@@ -69,43 +63,18 @@ def figure_profiles(profiles, fit, z_s, path):
     plt.close(fig)
 
 
-def bed_surface(tracks, dz):
-    """z_s [m] of a ParticleTable: packing 0.35 crossing (volumetric for 3-D, disk areas for 2-D)."""
-    field = concentration_field(tracks, dz, volumetric="y" in tracks)
-    if "z_s" not in field.attrs:
-        raise InputError("no bed surface found (the packing never crosses 0.35); give --z-s.")
-    return field.attrs["z_s"]
-
-
-def analyze_kinematics(tracks, out_dir, dz=D_SMALL / 2, depth_step=D_SMALL, max_lag=100, q_window=None, z_s=None, lag_range=None):
-    """Write profiles.csv, com.csv, msd.nc, msd_fit.csv, velocity_fit.json and two PNG figures; return a summary dict."""
+def write_kinematics(result, out_dir):
+    """Write a KinematicsResult: profiles.csv, com.csv, msd.nc, msd_fit.csv, velocity_fit.json,
+    summary.json and the Fig. 2A/2B analogues (profiles.png, msd.png); return the folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    z_s = z_s if z_s is not None else bed_surface(tracks, dz)
-    profiles = kin.velocity_profiles(tracks, dz, (float(tracks["z"].min()), z_s))
-    profiles.to_csv(out / "profiles.csv")
-    com = kin.center_of_mass(tracks)
-    com.to_csv(out / "com.csv")
-    q = kin.segregation_velocity(com, q_window)
-    try:
-        fit = kin.fit_velocity_profile(profiles.index.to_numpy(), profiles["u_x"].to_numpy(), z_s, profiles["u_x_se"].to_numpy())
-    except InputError:
-        fit = None
-    (out / "velocity_fit.json").write_text(json.dumps(fit.as_dict() if fit else None, indent=2))
-    edges = np.arange(0.0, z_s - float(tracks["z"].min()) + depth_step, depth_step)
-    msd = kin.msd_by_depth(tracks, edges, max_lag=max_lag, z_s=z_s)
-    msd.attrs["depth_edges"] = list(edges)
-    msd.to_netcdf(out / "msd.nc")
-    fits = []
-    for depth in msd["depth"].values:
-        curve = msd["msd"].sel(depth=depth)
-        if np.isfinite(curve.values).sum() >= 2:
-            f = kin.fit_msd(msd["lag"].values, curve.values, lag_range)
-            mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
-            fits.append({"depth": depth, "D_z": f.D_z, "u_z_fit": f.u_z, "u_z_mean": mean_uz,
-                         "Pe": kin.peclet(abs(mean_uz), f.D_z), "n_tracks": int(msd["n_tracks"].sel(depth=depth))})
-    pd.DataFrame(fits).to_csv(out / "msd_fit.csv", index=False)
-    figure_msd(msd, out / "msd.png", z_s - fit.z_c if fit else None)
-    figure_profiles(profiles, fit, z_s, out / "profiles.png")
-    return {"z_s": z_s, "q": q.value, "q_stderr": q.stderr, "beta_hat": fit.beta_hat if fit else np.nan,
-            "z_c": fit.z_c if fit else np.nan, "n_depths": len(fits)}
+    result.profiles.to_csv(out / "profiles.csv")
+    result.com.to_csv(out / "com.csv")
+    result.msd.to_netcdf(out / "msd.nc")
+    result.msd_fits.to_csv(out / "msd_fit.csv", index=False)
+    (out / "velocity_fit.json").write_text(json.dumps(result.fit.as_dict() if result.fit else None, indent=2))
+    (out / "summary.json").write_text(json.dumps(result.summary(), indent=2))
+    fit = result.fit
+    figure_msd(result.msd, out / "msd.png", result.z_s - fit.z_c if fit else None)
+    figure_profiles(result.profiles, fit, result.z_s, out / "profiles.png")
+    return out

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from bedarmor import __version__, physics
-from bedarmor.config import to_toml
+from bedarmor import physics
+from bedarmor._version import __version__
+from bedarmor.settings import to_toml
 from bedarmor.continuum.paper import estimates
 from bedarmor.report.continuum import reproduce_continuum
 
@@ -71,7 +72,7 @@ class Stages:
 
 def run_stages(out_dir, scale, progress=True):
     """Run the stages not yet done; returns the claims table in the paper's order (or None on ranks > 0)."""
-    from bedarmor.report.dem import reproduce_dem, run_dem_stage, stage_config
+    from bedarmor.report.dem import FAST, reproduce_dem, run_dem_stage, stage_config
     from bedarmor.report.images import reproduce_images
 
     out_dir = Path(out_dir)
@@ -93,7 +94,7 @@ def run_stages(out_dir, scale, progress=True):
         elif name == "dem":
             table, _ = reproduce_dem(out_dir, scale, out_dir / "continuum", progress=progress, parallel=not under_mpi)
         elif name == "images":
-            table, _ = reproduce_images(out_dir, out_dir / "dem" / "u_top_0.08", stage_config(scale, 0.08),
+            table, _ = reproduce_images(out_dir, out_dir / "dem" / FAST.name, stage_config(scale, FAST),
                                         max_frames=12 if scale == "tiny" else 48, progress=progress)
         else:
             table = field_scale_claim()
@@ -107,9 +108,9 @@ def used_settings(scale):
     from bedarmor.report import dem, images
 
     return {"scale": scale, "paper_estimates": estimates(),
-            "dem": {f"u_top_{round(u * 100)}cm_per_s": dem.stage_config(scale, u).to_dict()["dem"] for u in dem.SPEEDS},
+            "dem": {f"u_top_{round(case.u_top * 100)}cm_per_s": dem.stage_config(scale, case).to_dict()["dem"] for case in dem.CASES},
             "images": {"px_per_mm": images.PX_PER_MM, "width_px": images.WIDTH_PX, "look": "realistic",
-                       "sheet": "mid-width of the cell", "source_run": "dem/u_top_0.08"}}
+                       "sheet": "mid-width of the cell", "source_run": f"dem/{dem.FAST.name}"}}
 
 
 FINISHED = ".reproduce-finished"

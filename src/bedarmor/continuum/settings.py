@@ -1,41 +1,26 @@
-"""Typed, validated settings for a continuum-model run, loaded from TOML.
+"""Settings of a continuum-model run: the [model], [solver] and [scales] TOML tables (paper Eqs. 1-4).
 
-Every wrong value is reported as one sentence naming the section, the key and the allowed range
-(an ``InputError``); the command line prints it and exits with status 2.
+Dimensionless model quantities carry a hat: beta_hat = beta H, z_c_hat = z_c / H.
 """
 
-import math
-import tomllib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from bedarmor.continuum.profiles import BETA_MIN, bedload_scale, diffusivity_from_ratio
+from bedarmor.continuum.profiles import bedload_ratio, check_beta, diffusivity_from_ratio
 from bedarmor.errors import InputError
-
-
-@dataclass(frozen=True)
-class Key:
-    """One allowed TOML key: its type, its closed or open range, and what it means (with units)."""
-
-    help: str
-    kind: type = float
-    low: float = -math.inf
-    high: float = math.inf
-    low_open: bool = False
-    default: object = None
-    required: bool = False
-    choices: tuple = ()
-
+from bedarmor.settings import Key, check_section, check_value, read_toml
 
 MODEL_KEYS = {
-    "beta": Key("decay constant of the bed-load velocity profile in z_hat (Eq. 4), dimensionless; 0 = uniform coefficients", low=0.0, required=True),
+    "beta_hat": Key("decay constant of the bed-load velocity profile in z_hat (Eq. 4), beta H, dimensionless; "
+                    "0 = uniform coefficients", low=0.0, required=True),
     "S_r": Key("segregation-velocity scale S_r = L q / (H <u_x>), dimensionless", low=0.0, required=True),
     "D_r": Key("diffusive-remixing constant D_r = D L / (H^2 <u_x>), dimensionless (give D_r or ratio)", low=0.0, low_open=True),
-    "ratio": Key("bed-load ratio S_rn / D_rn = S_r beta / D_r (the paper's 318), dimensionless (give D_r or ratio)", low=0.0, low_open=True),
-    "z_c": Key("top of the creep zone, z_c / H, dimensionless; 0 = no creep zone", low=0.0, high=1.0, default=0.0),
+    "ratio": Key("bed-load ratio S_rn / D_rn = S_r beta_hat / D_r (the paper's 318), dimensionless (give D_r or ratio)",
+                 low=0.0, low_open=True),
+    "z_c_hat": Key("top of the creep zone, z_c / H, dimensionless; 0 = no creep zone", low=0.0, high=1.0, default=0.0),
     "D_creep": Key("constant creep-zone diffusivity, dimensionless; default makes D_rn continuous at z_c", low=0.0, low_open=True),
     "phi0": Key("initial large-grain concentration: a number in [0, 1], or a CSV file with header z_hat,phi", kind=object, required=True),
 }
@@ -54,61 +39,28 @@ SCALES_KEYS = {
     "u_mean": Key("depth-averaged streamwise grain velocity <u_x> [m/s]; time scale T = L / <u_x>", low=0.0, low_open=True, required=True),
 }
 SECTIONS = {"model": MODEL_KEYS, "solver": SOLVER_KEYS, "scales": SCALES_KEYS}
-
-
-def _check_value(section, name, key, value):
-    """Return value converted to key.kind, or raise one sentence saying what is wrong."""
-    where = f"[{section}] {name}"
-    if key.kind is object:
-        return value
-    if key.kind is str:
-        if not isinstance(value, str) or (key.choices and value not in key.choices):
-            raise InputError(f"{where} = {value!r} must be one of {', '.join(map(repr, key.choices))}.")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{where} = {value!r} is not a number; it is the {key.help}.")
-    if key.kind is int and value != int(value):
-        raise InputError(f"{where} = {value!r} must be a whole number.")
-    value = key.kind(value)
-    below = value <= key.low if key.low_open else value < key.low
-    if not math.isfinite(value) or below or value > key.high:
-        low = "(" if key.low_open else "["
-        raise InputError(f"{where} = {value!r} is outside the allowed range {low}{key.low:g}, {key.high:g}]; it is the {key.help}.")
-    return value
-
-
-def check_section(section, values, keys=None):
-    """Validate one TOML table against its allowed keys (default: SECTIONS[section]); fill defaults."""
-    keys = keys if keys is not None else SECTIONS[section]
-    unknown = sorted(set(values) - set(keys))
-    if unknown:
-        raise InputError(f"[{section}] has unknown key {unknown[0]!r}; allowed keys are {', '.join(keys)}.")
-    checked = {}
-    for name, key in keys.items():
-        if name in values:
-            checked[name] = _check_value(section, name, key, values[name])
-        elif key.required:
-            raise InputError(f"[{section}] is missing the required key {name!r} ({key.help}).")
-        else:
-            checked[name] = key.default
-    return checked
+ALIASES = {"beta": "beta_hat", "z_c": "z_c_hat"}  # the [model] names of bedarmor 0.1, still accepted
 
 
 @dataclass(frozen=True)
 class ModelParams:
-    """Dimensionless coefficients of Eqs. 1–3 (see docs/parameters.md for the paper's values)."""
+    """Dimensionless coefficients of Eqs. 1–3 (see docs/parameters.md for the paper's values).
 
-    beta: float
+    beta_hat = beta H; z_c_hat = z_c / H; D_creep: creep-zone D_rn (None: continuous at z_c);
+    phi0: a number, or a path to a z_hat,phi CSV.
+    """
+
+    beta_hat: float
     S_r: float
     D_r: float
-    z_c: float = 0.0
-    D_creep: float | None = None
-    phi0: object = 1.0 / 3.0  # a number, or a path to a z_hat,phi CSV
+    z_c_hat: float = MODEL_KEYS["z_c_hat"].default
+    D_creep: float | None = MODEL_KEYS["D_creep"].default
+    phi0: object = 1.0 / 3.0
 
     @property
     def ratio(self):
-        """Bed-load ratio S_rn / D_rn = S_r beta / D_r (S_r / D_r when beta = 0)."""
-        return bedload_scale(self.S_r, self.beta) / self.D_r
+        """Bed-load ratio S_rn / D_rn (`profiles.bedload_ratio`)."""
+        return bedload_ratio(self.S_r, self.beta_hat, self.D_r)
 
 
 @dataclass(frozen=True)
@@ -116,12 +68,12 @@ class SolverParams:
     """Grid, output times and tolerances; times in t_hat."""
 
     t_end: float
-    n_cells: int = 200
-    n_out: int = 201
-    spacing: str = "linear"
-    t_first: float | None = None
-    rtol: float = 1e-8
-    atol: float = 1e-10
+    n_cells: int = SOLVER_KEYS["n_cells"].default
+    n_out: int = SOLVER_KEYS["n_out"].default
+    spacing: str = SOLVER_KEYS["spacing"].default
+    t_first: float | None = SOLVER_KEYS["t_first"].default
+    rtol: float = SOLVER_KEYS["rtol"].default
+    atol: float = SOLVER_KEYS["atol"].default
 
     def output_times(self):
         """Output times in t_hat, from 0 to t_end inclusive."""
@@ -163,24 +115,36 @@ class RunConfig:
         return out
 
 
+def _renamed(values):
+    """The [model] table with the 0.1 names (beta, z_c) replaced by beta_hat, z_c_hat."""
+    if not isinstance(values, dict):
+        return values
+    out = dict(values)
+    for old, new in ALIASES.items():
+        if old in out:
+            if new in out:
+                raise InputError(f"[model] give {new!r} or its old name {old!r}, not both.")
+            out[new] = out.pop(old)
+    return out
+
+
 def model_from_dict(values, base_dir=None):
     """ModelParams from a [model] table; D_r is derived from 'ratio' when that is given instead."""
-    checked = check_section("model", values)
+    checked = check_section("model", _renamed(values), MODEL_KEYS)
     if (checked["D_r"] is None) == (checked["ratio"] is None):
-        raise InputError("[model] needs exactly one of 'D_r' or 'ratio' (S_rn/D_rn = S_r beta / D_r).")
-    if 0 < checked["beta"] < BETA_MIN:
-        raise InputError(f"[model] beta = {checked['beta']!r} must be 0 (uniform coefficients) or at least {BETA_MIN:g}.")
+        raise InputError("[model] needs exactly one of 'D_r' or 'ratio' (S_rn/D_rn = S_r beta_hat / D_r).")
+    check_beta(checked["beta_hat"], "[model] beta_hat")
     D_r = checked["D_r"]
     if D_r is None:
-        D_r = diffusivity_from_ratio(checked["S_r"], checked["beta"], checked["ratio"])
+        D_r = diffusivity_from_ratio(checked["S_r"], checked["beta_hat"], checked["ratio"])
     phi0 = checked["phi0"]
     if isinstance(phi0, str):
         path = Path(phi0)
         phi0 = str(path if path.is_absolute() or base_dir is None else Path(base_dir) / path)
         read_initial_profile(phi0)  # validate now, not mid-run
     else:
-        phi0 = _check_value("model", "phi0", Key("initial concentration", low=0.0, high=1.0), phi0)
-    return ModelParams(checked["beta"], checked["S_r"], D_r, checked["z_c"], checked["D_creep"], phi0)
+        phi0 = check_value("model", "phi0", Key("initial concentration", low=0.0, high=1.0), phi0)
+    return ModelParams(checked["beta_hat"], checked["S_r"], D_r, checked["z_c_hat"], checked["D_creep"], phi0)
 
 
 def config_from_dict(values, base_dir=None, name="run"):
@@ -191,20 +155,11 @@ def config_from_dict(values, base_dir=None, name="run"):
     if "model" not in values or "solver" not in values:
         raise InputError("a model config needs a [model] and a [solver] section.")
     model = model_from_dict(values["model"], base_dir)
-    solver_values = check_section("solver", values["solver"])
-    solver = SolverParams(**solver_values)
-    scales = Scales(**check_section("scales", values["scales"])) if "scales" in values else None
+    solver = SolverParams(**check_section("solver", values["solver"], SOLVER_KEYS))
+    if solver.spacing == "log" and solver.t_first is not None and solver.t_first >= solver.t_end:
+        raise InputError(f"[solver] t_first = {solver.t_first!r} must be below t_end = {solver.t_end!r} for log spacing.")
+    scales = Scales(**check_section("scales", values["scales"], SCALES_KEYS)) if "scales" in values else None
     return RunConfig(model, solver, scales, name)
-
-
-def read_toml(path):
-    """The tables of a TOML file (InputError, one sentence, when it is missing or malformed)."""
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise InputError(f"config file {str(path)!r} does not exist.") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"config file {str(path)!r} is not valid TOML ({err}).") from None
 
 
 def load_config(path):
@@ -232,15 +187,3 @@ def read_initial_profile(path):
     return z_hat, phi
 
 
-def to_toml(values, prefix=""):
-    """A nested dict of numbers, strings and booleans as TOML text (tables for nested dicts)."""
-    scalars = {k: v for k, v in values.items() if not isinstance(v, dict)}
-    lines = [f"[{prefix}]"] if prefix and scalars else []
-    for key, value in scalars.items():
-        text = ("true" if value else "false") if isinstance(value, bool) else repr(value) if isinstance(value, (int, float)) else f'"{value}"'
-        lines.append(f"{key} = {text}")
-    for key, value in values.items():
-        if isinstance(value, dict):
-            lines.append("")
-            lines.append(to_toml(value, f"{prefix}.{key}" if prefix else key))
-    return "\n".join(lines) + "\n"

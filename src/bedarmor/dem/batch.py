@@ -1,0 +1,47 @@
+"""Several DEM runs at once: local processes (one per run), or one after another on all MPI ranks."""
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from bedarmor.dem.run import run_dem
+
+
+def _run_one(job):
+    config, out, progress = job
+    run_dem(config, out, resume=(Path(out) / "state.json").exists(), progress=progress)
+    return str(out)
+
+
+def finished(out):
+    """Whether the run in folder out has ended (it writes performance.json last)."""
+    return (Path(out) / "performance.json").exists()
+
+
+def run_many(runs, progress=True, parallel=True):
+    """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to."""
+    todo = [(config, Path(out), progress and not parallel) for config, out in runs if not finished(out)]
+    if parallel and len(todo) > 1:
+        with ProcessPoolExecutor(len(todo)) as pool:
+            running = [pool.submit(_run_one, job) for job in todo]
+            watch_frames(todo, running, progress)
+    else:
+        for job in todo:
+            _run_one(job)
+
+
+def watch_frames(jobs, running, progress):
+    """A progress bar over the frames the parallel runs have written, until they finish (errors re-raised)."""
+    total = sum(int(round(config.shear_time / config.output_interval)) + 1 for config, _, _ in jobs)
+    with tqdm(total=total, unit="frame", desc="DEM runs", disable=not progress, mininterval=2.0) as bar:
+        while not all(future.done() for future in running):
+            written = sum(len(list((out / "particles").glob("frame-*.parquet"))) for _, out, _ in jobs
+                          if (out / "particles").exists())
+            bar.update(written - bar.n)
+            bar.set_postfix_str("inserting and settling" if written == 0 else "shearing")
+            time.sleep(2.0)
+        bar.update(total - bar.n)
+    for future in running:
+        future.result()

@@ -1,0 +1,62 @@
+"""ConcentrationField: phi_l(t, z) as an xarray Dataset, with one builder, one checker and one reader.
+
+Layout (ARCHITECTURE.md): `phi_l(t, z)` (1) and, where the source has it, `packing(t, z)` (1);
+coordinates `t` and `z` in s and m (or dimensionless, said in their `units`); provenance in
+attrs (`source`, and `z_s`, the bed surface, where known). Every source builds its field with
+`make_field`, and every reader of a field (the CLI, the armor metrics) gets it through
+`check_field`, so a model run, a DEM run and an experiment are measured alike.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from bedarmor.errors import InputError
+
+
+def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
+    """A ConcentrationField from phi_l (n_t, n_z) at times t and elevations z (increasing).
+
+    packing: the packing fraction C (n_t, n_z), optional; attrs: provenance (copied).
+    """
+    data = {"phi_l": (("t", "z"), np.asarray(phi, float), {"long_name": "large-grain concentration", "units": "1"})}
+    if packing is not None:
+        data["packing"] = (("t", "z"), np.asarray(packing, float), {"long_name": "packing fraction C", "units": "1"})
+    coords = {"t": ("t", np.asarray(t, float), {"units": t_units, "long_name": "time"}),
+              "z": ("z", np.asarray(z, float), {"units": z_units, "long_name": "elevation above the channel bottom"})}
+    return check_field(xr.Dataset(data, coords=coords, attrs=dict(attrs or {})))
+
+
+def check_field(field, name="concentration field"):
+    """The field, checked: phi_l(t, z) present, finite coordinates, t increasing; z sorted upwards.
+
+    A field whose z runs downward is returned with z increasing (the same field).
+    """
+    if not isinstance(field, xr.Dataset) or "phi_l" not in field or set(field["phi_l"].dims) != {"t", "z"}:
+        raise InputError(f"{name} needs a variable phi_l(t, z).")
+    t, z = field["t"].values, field["z"].values
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(z))):
+        raise InputError(f"{name}: its t and z coordinates must be finite numbers.")
+    if z.size < 2 or t.size < 1:
+        raise InputError(f"{name} needs at least one time and two elevations (has {t.size} and {z.size}).")
+    if np.any(np.diff(t) <= 0):
+        raise InputError(f"{name}: its times t must increase strictly.")
+    if np.any(np.diff(z) == 0):
+        raise InputError(f"{name}: its elevations z repeat.")
+    if np.any(np.diff(z) < 0):
+        field = field.sortby("z")
+        if np.any(np.diff(field["z"].values) <= 0):
+            raise InputError(f"{name}: its elevations z are not monotonic.")
+    return field.transpose("t", "z", ...)
+
+
+def read_field(path):
+    """Read and check a ConcentrationField from NetCDF."""
+    if Path(path).is_dir():
+        raise InputError(f"concentration field {str(path)!r} is a folder, not a NetCDF file.")
+    try:
+        field = xr.load_dataset(path)
+    except (OSError, ValueError) as err:
+        raise InputError(f"concentration field {str(path)!r} could not be read ({err}).") from None
+    return check_field(field, f"concentration field {str(path)!r}")
