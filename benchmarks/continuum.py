@@ -34,7 +34,9 @@ def l1(values, n):
 
 
 def bedarmor_solve(n, rtol):
-    return solve(np.full(n, PHI0), np.full(n + 1, S), np.full(n + 1, D), [0.0, T_END], rtol=rtol, atol=rtol * 1e-2)[-1]
+    return solve(
+        np.full(n, PHI0), np.full(n + 1, S), np.full(n + 1, D), [0.0, T_END], rtol=rtol, atol=rtol * 1e-2
+    )[-1]
 
 
 def fipy_solve(n, steps):
@@ -43,7 +45,9 @@ def fipy_solve(n, steps):
     mesh = fipy.Grid1D(nx=n, dx=1.0 / n)
     phi = fipy.CellVariable(mesh=mesh, value=PHI0, hasOld=True)
     velocity = (S * (1.0 - phi.faceValue)) * [[1.0]]
-    equation = fipy.TransientTerm() == fipy.DiffusionTerm(D) - fipy.CentralDifferenceConvectionTerm(coeff=velocity)
+    equation = fipy.TransientTerm() == fipy.DiffusionTerm(D) - fipy.CentralDifferenceConvectionTerm(
+        coeff=velocity
+    )
     dt = T_END / steps
     for _ in range(steps):
         phi.updateOld()
@@ -60,9 +64,20 @@ def pypde_solve(n, tolerance):
     # zero total flux, D c_z = S c (1 - c), as outward-normal derivative conditions on each end
     # (a zero-gradient condition would leave the uniform start unchanged forever)
     pe = S / D
-    bc = {"x-": {"derivative_expression": f"-{pe} * value * (1 - value)"}, "x+": {"derivative_expression": f"{pe} * value * (1 - value)"}}
+    bc = {
+        "x-": {"derivative_expression": f"-{pe} * value * (1 - value)"},
+        "x+": {"derivative_expression": f"{pe} * value * (1 - value)"},
+    }
     eq = pde.PDE({"c": f"{D} * laplace(c) - d_dx({S} * c * (1 - c))"}, bc=bc)
-    result = eq.solve(state, t_range=T_END, solver="scipy", method="LSODA", rtol=tolerance, atol=tolerance * 1e-2, tracker=None)
+    result = eq.solve(
+        state,
+        t_range=T_END,
+        solver="scipy",
+        method="LSODA",
+        rtol=tolerance,
+        atol=tolerance * 1e-2,
+        tracker=None,
+    )
     return np.array(result.data)
 
 
@@ -84,7 +99,10 @@ def sweep(name, attempts, budget):
         error = l1(values, n)
         mass = abs(float(np.mean(values)) - PHI0)
         rows.append((n, knob, elapsed, error, mass))
-        print(f"{name:9s} n={n:5d} {knob:>12s}: {elapsed:8.3f} s  L1 = {error:.2e}  |mass error| = {mass:.1e}", flush=True)
+        print(
+            f"{name:9s} n={n:5d} {knob:>12s}: {elapsed:8.3f} s  L1 = {error:.2e}  |mass error| = {mass:.1e}",
+            flush=True,
+        )
     return rows
 
 
@@ -95,37 +113,78 @@ def fastest(rows, target):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", type=float, default=100.0, help="seconds of solving per peer (default 100)")
+    parser.add_argument(
+        "--budget", type=float, default=100.0, help="seconds of solving per peer (default 100)"
+    )
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     results = {}
     results["bedarmor"] = sweep(
         "bedarmor",
-        [(n, f"rtol={r:.0e}", lambda n=n, r=r: bedarmor_solve(n, r)) for n, r in [(50, 1e-6), (100, 1e-7), (130, 1e-7), (200, 1e-8), (400, 1e-9), (800, 1e-10), (1600, 1e-11), (2000, 1e-11)]],
+        [
+            (n, f"rtol={r:.0e}", lambda n=n, r=r: bedarmor_solve(n, r))
+            for n, r in [
+                (50, 1e-6),
+                (100, 1e-7),
+                (130, 1e-7),
+                (200, 1e-8),
+                (400, 1e-9),
+                (800, 1e-10),
+                (1600, 1e-11),
+                (2000, 1e-11),
+            ]
+        ],
         args.budget,
     )
     try:
         import fipy  # noqa: F401
 
-        results["FiPy"] = sweep("FiPy", [(n, f"steps={k}", lambda n=n, k=k: fipy_solve(n, k)) for n, k in [(50, 50), (100, 200), (200, 800), (400, 3200), (800, 12800)]], args.budget)
+        results["FiPy"] = sweep(
+            "FiPy",
+            [
+                (n, f"steps={k}", lambda n=n, k=k: fipy_solve(n, k))
+                for n, k in [(50, 50), (100, 200), (200, 800), (400, 3200), (800, 12800)]
+            ],
+            args.budget,
+        )
     except ImportError:
         print("FiPy not installed: pip install -e .[bench]")
     try:
         import pde  # noqa: F401
 
-        results["py-pde"] = sweep("py-pde", [(n, f"rtol={r:.0e}", lambda n=n, r=r: pypde_solve(n, r)) for n, r in [(100, 1e-7), (400, 1e-8), (1600, 1e-9), (3200, 1e-10), (6400, 1e-10), (12800, 1e-10)]], args.budget)
+        results["py-pde"] = sweep(
+            "py-pde",
+            [
+                (n, f"rtol={r:.0e}", lambda n=n, r=r: pypde_solve(n, r))
+                for n, r in [
+                    (100, 1e-7),
+                    (400, 1e-8),
+                    (1600, 1e-9),
+                    (3200, 1e-10),
+                    (6400, 1e-10),
+                    (12800, 1e-10),
+                ]
+            ],
+            args.budget,
+        )
     except ImportError:
         print("py-pde not installed: pip install -e .[bench]")
 
     print("\nwall time [s] to reach an L1 error (— = not reached within the budget)")
     print(f"{'package':10s}" + "".join(f"{t:>12.0e}" for t in TARGETS))
     for name, rows in results.items():
-        print(f"{name:10s}" + "".join(f"{fastest(rows, t):12.3f}" if fastest(rows, t) else f"{'—':>12s}" for t in TARGETS))
+        print(
+            f"{name:10s}"
+            + "".join(f"{fastest(rows, t):12.3f}" if fastest(rows, t) else f"{'—':>12s}" for t in TARGETS)
+        )
     ours = fastest(results["bedarmor"], 1e-4)
     peers = [fastest(rows, 1e-4) for name, rows in results.items() if name != "bedarmor"]
     peers = [p for p in peers if p]
     if ours and peers:
-        print(f"\nat L1 = 1e-4 bedarmor is {min(peers) / ours:.0f} times faster than the fastest peer ({min(peers):.3f} s vs {ours:.4f} s)")
+        print(
+            f"\nat L1 = 1e-4 bedarmor is {min(peers) / ours:.0f} times faster than the fastest peer "
+            f"({min(peers):.3f} s vs {ours:.4f} s)"
+        )
 
     from bedarmor.continuum.model import run
     from bedarmor.continuum.paper import paper_runs
@@ -135,7 +194,10 @@ def main():
     start = time.perf_counter()
     for config in configs:
         run(config)
-    print(f"the five paper runs (24 h, {configs[0].solver.n_cells} cells, {configs[0].solver.n_out} outputs each): {time.perf_counter() - start:.2f} s")
+    print(
+        f"the five paper runs (24 h, {configs[0].solver.n_cells} cells, {configs[0].solver.n_out} outputs "
+        f"each): {time.perf_counter() - start:.2f} s"
+    )
 
 
 if __name__ == "__main__":

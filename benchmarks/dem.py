@@ -42,9 +42,19 @@ def prepare(n_grains):
     if (folder / "state.data").exists():
         return folder
     shutil.rmtree(folder, ignore_errors=True)
-    config = dem_config({"n_grains": n_grains, "length_x": footprint_length(n_grains), "width_y": 0.027, "dt": 1e-5,
-                         "settle_time": 1.0, "settle_speed": 2e-3, "shear_time": 0.05, "output_interval": 0.05,
-                         "restart_interval": 0.05})
+    config = dem_config(
+        {
+            "n_grains": n_grains,
+            "length_x": footprint_length(n_grains),
+            "width_y": 0.027,
+            "dt": 1e-5,
+            "settle_time": 1.0,
+            "settle_speed": 2e-3,
+            "shear_time": 0.05,
+            "output_interval": 0.05,
+            "restart_interval": 0.05,
+        }
+    )
     run = folder / "run"
     print(f"preparing a sheared bed of {n_grains} grains (cached in {folder}) ...", flush=True)
     run_dem(config, run, progress=True)
@@ -58,8 +68,15 @@ def prepare(n_grains):
 
 def lammps_command(ranks, script):
     python = sys.executable
-    code = f"from bedarmor.dem.engine import new_lammps; l = new_lammps('{script.with_suffix('.log')}'); l.file('{script}'); l.close()"
-    return ([str(Path(python).parent / "mpirun"), "-np", str(ranks)] if ranks > 1 else []) + [python, "-c", code]
+    code = (
+        "from bedarmor.dem.engine import new_lammps; "
+        f"l = new_lammps('{script.with_suffix('.log')}'); l.file('{script}'); l.close()"
+    )
+    return ([str(Path(python).parent / "mpirun"), "-np", str(ranks)] if ranks > 1 else []) + [
+        python,
+        "-c",
+        code,
+    ]
 
 
 def lammps_script(folder, config, tail, steps, skin=None):
@@ -68,7 +85,12 @@ def lammps_script(folder, config, tail, steps, skin=None):
 
     if skin is not None:
         config = replace(config, skin=skin)
-    lines = [*deck.restart_commands(replace(config, neigh_every=1), "state.restart"), "thermo 1000", f"run {steps}", tail]
+    lines = [
+        *deck.restart_commands(replace(config, neigh_every=1), "state.restart"),
+        "thermo 1000",
+        f"run {steps}",
+        tail,
+    ]
     name = "in.write" if steps == 0 else f"in.bench-{skin or config.skin}"
     (folder / name).write_text("\n".join(lines) + "\n")
     return folder / name
@@ -79,28 +101,49 @@ def liggghts_script(folder, config, steps):
     e = max(config.restitution, 0.06)
     pairs = " ".join([repr(e)] * 9)
     friction = " ".join([repr(config.friction)] * 9)
-    lines = ["atom_style granular", "atom_modify map array", "boundary p f fm", "newton off", "communicate single vel yes",
-             "units si", "processors * 1 1", "read_data state.data",
-             f"neighbor {config.skin!r} bin", "neigh_modify delay 0",
-             f"fix m1 all property/global youngsModulus peratomtype {config.youngs_modulus!r} {config.youngs_modulus!r} {config.youngs_modulus!r}",
-             f"fix m2 all property/global poissonsRatio peratomtype {config.poisson_ratio!r} {config.poisson_ratio!r} {config.poisson_ratio!r}",
-             f"fix m3 all property/global coefficientRestitution peratomtypepair 3 {pairs}",
-             f"fix m4 all property/global coefficientFriction peratomtypepair 3 {friction}",
-             "pair_style gran model hertz tangential history", "pair_coeff * *", f"timestep {config.timestep!r}",
-             f"fix gravity all gravity {config.gravity!r} vector 0.0 0.0 -1.0",
-             "fix wall_y0 all wall/gran model hertz tangential history primitive type 1 yplane 0.0",
-             f"fix wall_y1 all wall/gran model hertz tangential history primitive type 1 yplane {config.width_y!r}",
-             "fix wall_z0 all wall/gran model hertz tangential history primitive type 1 zplane 0.0",
-             "group bed type 1 2", "group top type 3", "fix integrate bed nve/sphere",
-             "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve",
-             f"velocity top set {config.u_top!r} 0.0 0.0", "thermo 1000", f"run {steps}"]
+    lines = [
+        "atom_style granular",
+        "atom_modify map array",
+        "boundary p f fm",
+        "newton off",
+        "communicate single vel yes",
+        "units si",
+        "processors * 1 1",
+        "read_data state.data",
+        f"neighbor {config.skin!r} bin",
+        "neigh_modify delay 0",
+        f"fix m1 all property/global youngsModulus peratomtype {config.youngs_modulus!r} "
+        f"{config.youngs_modulus!r} {config.youngs_modulus!r}",
+        f"fix m2 all property/global poissonsRatio peratomtype {config.poisson_ratio!r} "
+        f"{config.poisson_ratio!r} {config.poisson_ratio!r}",
+        f"fix m3 all property/global coefficientRestitution peratomtypepair 3 {pairs}",
+        f"fix m4 all property/global coefficientFriction peratomtypepair 3 {friction}",
+        "pair_style gran model hertz tangential history",
+        "pair_coeff * *",
+        f"timestep {config.timestep!r}",
+        f"fix gravity all gravity {config.gravity!r} vector 0.0 0.0 -1.0",
+        "fix wall_y0 all wall/gran model hertz tangential history primitive type 1 yplane 0.0",
+        "fix wall_y1 all wall/gran model hertz tangential history primitive type 1 yplane "
+        f"{config.width_y!r}",
+        "fix wall_z0 all wall/gran model hertz tangential history primitive type 1 zplane 0.0",
+        "group bed type 1 2",
+        "group top type 3",
+        "fix integrate bed nve/sphere",
+        "fix drive top setforce 0.0 0.0 NULL",
+        "fix integrate_top top nve",
+        f"velocity top set {config.u_top!r} 0.0 0.0",
+        "thermo 1000",
+        f"run {steps}",
+    ]
     (folder / "in.liggghts").write_text("\n".join(lines) + "\n")
     return folder / "in.liggghts"
 
 
 def loop_rate(log_text):
     """particle-steps/s from a LAMMPS/LIGGGHTS 'Loop time of T on P procs for N steps with M atoms' line."""
-    match = re.findall(r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", log_text)[-1]
+    match = re.findall(
+        r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", log_text
+    )[-1]
     seconds, _, steps, atoms = float(match[0]), int(match[1]), int(match[2]), int(match[3])
     return steps * atoms / seconds
 
@@ -116,7 +159,13 @@ def time_liggghts(folder, config, ranks, steps):
     if binary is None:
         return None
     script = liggghts_script(folder, config, steps)
-    launcher = ["mpirun.openmpi", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)]  # Debian's liggghts links Open MPI
+    launcher = [
+        "mpirun.openmpi",
+        "--allow-run-as-root",
+        "--oversubscribe",
+        "-np",
+        str(ranks),
+    ]  # Debian's liggghts links Open MPI
     command = (launcher if ranks > 1 else []) + [binary, "-in", script.name, "-log", "log.liggghts"]
     result = subprocess.run(command, cwd=folder, capture_output=True, text=True)
     if result.returncode != 0:
@@ -126,16 +175,21 @@ def time_liggghts(folder, config, ranks, steps):
 
 
 def paper_hours(rate, dt):
-    """Wall hours of the paper's run (38,812 grains, 80 s simulated) at `rate` particle-steps/s and step dt."""
+    """Wall hours of the paper's run (38,812 grains, 80 s simulated) at `rate` particle-steps/s and step
+    dt."""
     return 38812 * PAPER_STEPS_SECONDS / dt / rate / 3600
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--grains", type=int, nargs="+", default=[5000, 38812])
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--dt", type=float, nargs="+", default=[2e-6, 1e-5], help="time steps of the timed runs [s]")
+    parser.add_argument(
+        "--dt", type=float, nargs="+", default=[2e-6, 1e-5], help="time steps of the timed runs [s]"
+    )
     args = parser.parse_args()
     from bedarmor.dem.settings import load_dem_config
 
@@ -146,19 +200,34 @@ def main():
         for dt in args.dt:
             config = type(prepared)(**{**prepared.__dict__, "dt": dt})
             for ranks in args.ranks:
-                row = {"grains": n, "ranks": ranks, "dt": dt,
-                       "bedarmor": time_lammps(folder, config, ranks, args.steps),
-                       "lammps_default_skin": time_lammps(folder, config, ranks, args.steps, skin=1e-3),
-                       "liggghts": time_liggghts(folder, config, ranks, args.steps)}
+                row = {
+                    "grains": n,
+                    "ranks": ranks,
+                    "dt": dt,
+                    "bedarmor": time_lammps(folder, config, ranks, args.steps),
+                    "lammps_default_skin": time_lammps(folder, config, ranks, args.steps, skin=1e-3),
+                    "liggghts": time_liggghts(folder, config, ranks, args.steps),
+                }
                 results.append(row)
-                ratio = f"x{row['bedarmor'] / row['liggghts']:.2f} of LIGGGHTS ({row['liggghts']:.3g})" if row["liggghts"] else "LIGGGHTS not installed"
-                print(f"{n} grains, dt {dt:.0e} s, {ranks} rank(s): bedarmor {row['bedarmor']:.3g} particle-steps/s "
-                      f"(LAMMPS default skin {row['lammps_default_skin']:.3g}); {ratio}", flush=True)
+                ratio = (
+                    f"x{row['bedarmor'] / row['liggghts']:.2f} of LIGGGHTS ({row['liggghts']:.3g})"
+                    if row["liggghts"]
+                    else "LIGGGHTS not installed"
+                )
+                print(
+                    f"{n} grains, dt {dt:.0e} s, {ranks} rank(s): bedarmor {row['bedarmor']:.3g} "
+                    "particle-steps/s "
+                    f"(LAMMPS default skin {row['lammps_default_skin']:.3g}); {ratio}",
+                    flush=True,
+                )
     print("\nThe paper's run (38,812 grains, 20 s + 60 s) at the full bed's measured rates:")
     for row in results:
         if row["grains"] == max(args.grains):
-            print(f"  {row['ranks']} rank(s), dt = {row['dt']:.0e} s: bedarmor {paper_hours(row['bedarmor'], row['dt']):.1f} h"
-                  + (f"; LIGGGHTS {paper_hours(row['liggghts'], row['dt']):.1f} h" if row["liggghts"] else ""))
+            print(
+                f"  {row['ranks']} rank(s), dt = {row['dt']:.0e} s: bedarmor "
+                f"{paper_hours(row['bedarmor'], row['dt']):.1f} h"
+                + (f"; LIGGGHTS {paper_hours(row['liggghts'], row['dt']):.1f} h" if row["liggghts"] else "")
+            )
     (STATE / "results.json").write_text(json.dumps(results, indent=2))
 
 

@@ -25,20 +25,33 @@ STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 
 
 def measure(out, config):
-    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m] of a run."""
+    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m] of a
+    run."""
     frames = read_frames(out)
     bed = frames[~frames["driven"]]
     com = kin.center_of_mass(bed)
     q = kin.segregation_velocity(com, (0.0, com.index.max()))
-    field = concentration_field(bed, config.d_small / 2, z_range=(0.0, float(bed["z"].max())), width=config.length_x,
-                                depth=config.width_y, volumetric=True)
+    field = concentration_field(
+        bed,
+        config.d_small / 2,
+        z_range=(0.0, float(bed["z"].max())),
+        width=config.length_x,
+        depth=config.width_y,
+        volumetric=True,
+    )
     metrics = armor_metrics(field, z_s=field.attrs.get("z_s"))
-    return {"q": q.value, "q_stderr": q.stderr, "separation": float(com["separation"].iloc[-1]),
-            "thickness": float(metrics["thickness"].iloc[-5:].mean())}
+    return {
+        "q": q.value,
+        "q_stderr": q.stderr,
+        "separation": float(com["separation"].iloc[-1]),
+        "thickness": float(metrics["thickness"].iloc[-5:].mean()),
+    }
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--dt", type=float, nargs="+", default=[2e-6, 5e-6, 1e-5])
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--shear-time", type=float, default=2.0)
@@ -53,10 +66,19 @@ def main():
                     run_dem(config, out, resume=(out / "state.json").exists(), progress=False)
                 else:
                     run_dem(config, out, progress=False)
-            result = {"dt": dt, "seed": seed, **measure(out, config), **json.loads((out / "performance.json").read_text())}
+            result = {
+                "dt": dt,
+                "seed": seed,
+                **measure(out, config),
+                **json.loads((out / "performance.json").read_text()),
+            }
             rows.append(result)
-            print(f"dt {dt:.0e} s seed {seed}: q = {result['q'] * 1e3:.3f} mm/s, separation {result['separation'] * 1e3:.3f} mm, "
-                  f"armor {result['thickness'] * 1e3:.2f} mm ({result['steps_per_second']:.0f} steps/s)", flush=True)
+            print(
+                f"dt {dt:.0e} s seed {seed}: q = {result['q'] * 1e3:.3f} mm/s, separation "
+                f"{result['separation'] * 1e3:.3f} mm, "
+                f"armor {result['thickness'] * 1e3:.2f} mm ({result['steps_per_second']:.0f} steps/s)",
+                flush=True,
+            )
     table = pd.DataFrame(rows)
     table.to_csv(STUDY / "results.csv", index=False)
     summary = table.groupby("dt")[["q", "separation", "thickness"]].agg(["mean", "std", "count"])
@@ -67,8 +89,10 @@ def main():
             continue
         se = np.sqrt(group["q"].var(ddof=1) / len(group) + reference.var(ddof=1) / len(reference))
         gap = abs(group["q"].mean() - reference.mean())
-        print(f"dt {dt:.0e} s: mean q differs from dt {min(args.dt):.0e} s by {gap * 1e3:.3f} mm/s "
-              f"({gap / se:.1f} standard errors): {'consistent' if gap < 2 * se else 'NOT consistent'}")
+        print(
+            f"dt {dt:.0e} s: mean q differs from dt {min(args.dt):.0e} s by {gap * 1e3:.3f} mm/s "
+            f"({gap / se:.1f} standard errors): {'consistent' if gap < 2 * se else 'NOT consistent'}"
+        )
 
 
 if __name__ == "__main__":

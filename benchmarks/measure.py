@@ -38,13 +38,23 @@ def dense_bed(rows, frames=100, seed=0):
     rng = np.random.default_rng(seed)
     per_frame = rows // frames
     large = rng.random(rows) < 1 / 3
-    return pd.DataFrame({"frame": np.repeat(np.arange(frames), per_frame), "t": np.repeat(np.arange(frames) * 15.0, per_frame),
-                         "x": rng.uniform(0, 0.2, rows), "y": rng.uniform(0, 0.027, rows), "z": rng.uniform(0, 0.033, rows),
-                         "d": np.where(large, 3e-3, 1.5e-3), "species": pd.Categorical(np.where(large, "large", "small"))})
+    return pd.DataFrame(
+        {
+            "frame": np.repeat(np.arange(frames), per_frame),
+            "t": np.repeat(np.arange(frames) * 15.0, per_frame),
+            "x": rng.uniform(0, 0.2, rows),
+            "y": rng.uniform(0, 0.027, rows),
+            "z": rng.uniform(0, 0.033, rows),
+            "d": np.where(large, 3e-3, 1.5e-3),
+            "species": pd.Categorical(np.where(large, "large", "small")),
+        }
+    )
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--rows", type=int, default=10_000_000)
     parser.add_argument("--tracks", type=int, default=10_000)
     parser.add_argument("--frames", type=int, default=1000)
@@ -53,10 +63,17 @@ def main():
 
     concentration_field(dense_bed(10_000, 2), 2.5e-4)  # compile the numba kernel outside the timing
     bed = dense_bed(args.rows)
-    for label, options in (("2-D disk areas", {}), ("3-D volumes", {"volumetric": True}), ("laser sheet", {"slice_y": 0.0135})):
+    for label, options in (
+        ("2-D disk areas", {}),
+        ("3-D volumes", {"volumetric": True}),
+        ("laser sheet", {"slice_y": 0.0135}),
+    ):
         field, seconds, peak = measured(concentration_field, bed, 2.5e-4, **options)
-        print(f"concentration ({label}), {args.rows:.3g} rows -> {field.sizes['t']} x {field.sizes['z']}: "
-              f"{seconds:.2f} s ({args.rows / seconds:.3g} rows/s), peak {peak:.0f} MB (input table {bed.memory_usage().sum() / 1e6:.0f} MB)")
+        print(
+            f"concentration ({label}), {args.rows:.3g} rows -> {field.sizes['t']} x {field.sizes['z']}: "
+            f"{seconds:.2f} s ({args.rows / seconds:.3g} rows/s), peak {peak:.0f} MB (input table "
+            f"{bed.memory_usage().sum() / 1e6:.0f} MB)"
+        )
     del bed
 
     tracks = random_walk_tracks(args.tracks, args.frames, 1 / 24, D=3.38e-6, u_z=1.51e-3, seed=1)
@@ -73,10 +90,14 @@ def main():
     diff_i = np.nanmax(np.abs(ours.to_numpy() - theirs.to_numpy()) / theirs.to_numpy())
     diff_e = np.max(np.abs(pooled["msd"].values[0] - theirs_e.to_numpy()) / theirs_e.to_numpy())
     print(f"MSD, {args.tracks} tracks x {args.frames} frames, lags 1..{args.max_lag}:")
-    print(f"  per track: bedarmor {seconds_i:.2f} s (peak {peak_i:.0f} MB), trackpy.imsd {trackpy_imsd:.2f} s; "
-          f"speed-up x{trackpy_imsd / seconds_i:.1f}; max relative difference {diff_i:.1e}")
-    print(f"  ensemble:  bedarmor {seconds_e:.2f} s (peak {peak_e:.0f} MB), trackpy.emsd {trackpy_emsd:.2f} s; "
-          f"speed-up x{trackpy_emsd / seconds_e:.1f}; max relative difference {diff_e:.1e}")
+    print(
+        f"  per track: bedarmor {seconds_i:.2f} s (peak {peak_i:.0f} MB), trackpy.imsd {trackpy_imsd:.2f} s; "
+        f"speed-up x{trackpy_imsd / seconds_i:.1f}; max relative difference {diff_i:.1e}"
+    )
+    print(
+        f"  ensemble:  bedarmor {seconds_e:.2f} s (peak {peak_e:.0f} MB), trackpy.emsd {trackpy_emsd:.2f} s; "
+        f"speed-up x{trackpy_emsd / seconds_e:.1f}; max relative difference {diff_e:.1e}"
+    )
 
 
 if __name__ == "__main__":

@@ -39,8 +39,18 @@ def test_model_run_then_analyze_armor(tmp_path):
 def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
     (tmp_path / "bad.toml").write_text(CONFIG.replace("z_c_hat = 0.58", "z_c_hat = 1.5"))
     done = subprocess.run(
-        [sys.executable, "-m", "bedarmor.cli", "model", "run", str(tmp_path / "bad.toml"), "-o", str(tmp_path / "x.nc")],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "bedarmor.cli",
+            "model",
+            "run",
+            str(tmp_path / "bad.toml"),
+            "-o",
+            str(tmp_path / "x.nc"),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1

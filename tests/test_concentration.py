@@ -11,7 +11,14 @@ from bedarmor.measure.surface import surface_elevation
 
 def particles(x, z, d, species, frame=0, y=None):
     n = len(x)
-    data = {"frame": np.full(n, frame), "t": np.full(n, float(frame)), "x": x, "z": z, "d": d, "species": species}
+    data = {
+        "frame": np.full(n, frame),
+        "t": np.full(n, float(frame)),
+        "x": x,
+        "z": z,
+        "d": d,
+        "species": species,
+    }
     if y is not None:
         data["y"] = y
     return pd.DataFrame(data)
@@ -20,12 +27,20 @@ def particles(x, z, d, species, frame=0, y=None):
 def chord_area(r, zc, low, high):
     """Area of a disk between two heights, by quadrature of its chord (independent of the code)."""
     a, b = max(low, zc - r), min(high, zc + r)
-    return integrate.quad(lambda s: 2 * np.sqrt(max(r * r - (s - zc) ** 2, 0.0)), a, b, epsabs=0, epsrel=1e-12, limit=200)[0] if b > a else 0.0
+    return (
+        integrate.quad(
+            lambda s: 2 * np.sqrt(max(r * r - (s - zc) ** 2, 0.0)), a, b, epsabs=0, epsrel=1e-12, limit=200
+        )[0]
+        if b > a
+        else 0.0
+    )
 
 
 def test_disk_areas_per_bin_equal_the_chord_integral():
     r, zc, dz, width = 1.5e-3, 2.37e-3, 4e-4, 0.01
-    field = concentration_field(particles([0.005], [zc], [2 * r], ["large"]), dz, z_range=(0.0, 0.006), width=width)
+    field = concentration_field(
+        particles([0.005], [zc], [2 * r], ["large"]), dz, z_range=(0.0, 0.006), width=width
+    )
     edges = np.arange(0, 0.006 + 1e-12, dz)
     truth = [chord_area(r, zc, lo, hi) / (width * dz) for lo, hi in zip(edges[:-1], edges[1:])]
     np.testing.assert_allclose(field["packing"].values[0], truth, atol=1e-12)
@@ -40,7 +55,7 @@ def test_sphere_slab_volumes_equal_the_cap_formula():
     below = lambda z: cap(np.clip(z - (zc - r), 0, 2 * r))
     edges = np.arange(0, 0.006 + 1e-12, dz)
     np.testing.assert_allclose(field["packing"].values[0] * dz, np.diff(below(edges)), atol=1e-15)
-    assert field["packing"].values[0].sum() * dz == pytest.approx(4 / 3 * np.pi * r ** 3, rel=1e-12)
+    assert field["packing"].values[0].sum() * dz == pytest.approx(4 / 3 * np.pi * r**3, rel=1e-12)
 
 
 def test_mixed_row_concentration_is_the_area_ratio():
@@ -58,10 +73,12 @@ def test_mixed_row_concentration_is_the_area_ratio():
 
 
 def test_laser_sheet_gives_the_cut_circle():
-    table = particles([0.0, 0.0, 0.0], [0.01, 0.02, 0.03], [3e-3, 3e-3, 3e-3], ["large"] * 3, y=[0.001, 0.0, 0.0016])
+    table = particles(
+        [0.0, 0.0, 0.0], [0.01, 0.02, 0.03], [3e-3, 3e-3, 3e-3], ["large"] * 3, y=[0.001, 0.0, 0.0016]
+    )
     section = laser_sheet(table, 0.0)
     assert len(section) == 2  # the third sphere (dy = 1.6 mm > R) is not cut
-    np.testing.assert_allclose(section["d"], [2 * np.sqrt(1.5e-3 ** 2 - 1e-6), 3e-3])
+    np.testing.assert_allclose(section["d"], [2 * np.sqrt(1.5e-3**2 - 1e-6), 3e-3])
     assert list(section["species"]) == ["large", "large"]
 
 
@@ -70,12 +87,19 @@ def test_laser_sheet_matches_volume_fractions_by_stereology():
     rng = np.random.default_rng(4)
     n = 40000
     d = np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3)
-    table = particles(rng.uniform(0, 0.1, n), rng.uniform(0, 0.02, n), d, np.where(d > 2e-3, "large", "small"),
-                      y=rng.uniform(-0.05, 0.05, n))
+    table = particles(
+        rng.uniform(0, 0.1, n),
+        rng.uniform(0, 0.02, n),
+        d,
+        np.where(d > 2e-3, "large", "small"),
+        y=rng.uniform(-0.05, 0.05, n),
+    )
     dz = 2e-3
     volume = concentration_field(table, dz, z_range=(0.004, 0.016), width=0.1, depth=0.1, volumetric=True)
-    sheets = [concentration_field(table, dz, z_range=(0.004, 0.016), width=0.1, slice_y=y0)["phi_l"].values[0]
-              for y0 in np.linspace(-0.04, 0.04, 17)]
+    sheets = [
+        concentration_field(table, dz, z_range=(0.004, 0.016), width=0.1, slice_y=y0)["phi_l"].values[0]
+        for y0 in np.linspace(-0.04, 0.04, 17)
+    ]
     np.testing.assert_allclose(np.mean(sheets, axis=0), volume["phi_l"].values[0], atol=0.02)
 
 
@@ -88,7 +112,7 @@ def test_square_lattice_packing_and_surface():
     np.testing.assert_allclose(field["packing"].values[0][:8], np.pi / 4, rtol=1e-12)
     # with dz = r/5 the top layer's packing crosses 0.35 at |dz| from the centre where chord/(2r) = 0.35
     fine = concentration_field(table, r / 50, z_range=(0.0, 0.02), width=0.1)
-    h = np.sqrt(1 - 0.35 ** 2) * r
+    h = np.sqrt(1 - 0.35**2) * r
     assert fine.attrs["z_s"] == pytest.approx(15 * r + h, abs=r / 50)
 
 
@@ -99,7 +123,10 @@ def test_surface_elevation_interpolates_the_crossing():
 
 
 def test_time_bins_average_frames():
-    frames = [particles([0.0], [0.002], [2e-3], [s], frame=k) for k, s in enumerate(["large", "small", "large", "small"])]
+    frames = [
+        particles([0.0], [0.002], [2e-3], [s], frame=k)
+        for k, s in enumerate(["large", "small", "large", "small"])
+    ]
     field = concentration_field(pd.concat(frames), 1e-3, z_range=(0.0, 0.004), width=0.01)
     binned = bin_time(field, 2.0)
     assert binned.sizes["t"] == 2

@@ -3,11 +3,14 @@
 import numpy as np
 import pytest
 
-from bedarmor.continuum.settings import config_from_dict, load_config
 from bedarmor.continuum.model import initial_cells
+from bedarmor.continuum.settings import config_from_dict, load_config
 from bedarmor.errors import InputError
 
-GOOD = {"model": {"beta_hat": 13.0, "S_r": 0.8, "ratio": 318.0, "z_c_hat": 0.5, "phi0": 0.3}, "solver": {"t_end": 1.0}}
+GOOD = {
+    "model": {"beta_hat": 13.0, "S_r": 0.8, "ratio": 318.0, "z_c_hat": 0.5, "phi0": 0.3},
+    "solver": {"t_end": 1.0},
+}
 
 
 def with_value(section, key, value):
@@ -47,7 +50,10 @@ def test_exactly_one_of_diffusivity_or_ratio():
 
 
 def test_the_old_names_beta_and_z_c_still_read_and_clash_with_the_new():
-    old = {"model": {"beta": 13.0, "S_r": 0.8, "ratio": 318.0, "z_c": 0.5, "phi0": 0.3}, "solver": {"t_end": 1.0}}
+    old = {
+        "model": {"beta": 13.0, "S_r": 0.8, "ratio": 318.0, "z_c": 0.5, "phi0": 0.3},
+        "solver": {"t_end": 1.0},
+    }
     assert config_from_dict(old) == config_from_dict(GOOD)
     with pytest.raises(InputError, match="not both"):
         config_from_dict(with_value("model", "beta", 10.0))

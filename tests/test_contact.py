@@ -63,7 +63,9 @@ def test_without_the_attractive_tail_the_sliding_impulse_is_exactly_coulomb(rest
     out = contact.impact(config, V_WALL, 4 * V_WALL, model=model)
     effective_e = out.normal / V_WALL
     assert effective_e > restitution + 0.1  # the price of limit_damping: a livelier bounce (0.17-0.22)
-    assert 4 * V_WALL - out.tangential == pytest.approx(config.friction * (1 + effective_e) * V_WALL, rel=0.005)
+    assert 4 * V_WALL - out.tangential == pytest.approx(
+        config.friction * (1 + effective_e) * V_WALL, rel=0.005
+    )
 
 
 @pytest.mark.parametrize("restitution", [0.01, 0.06, 0.5])

@@ -48,7 +48,9 @@ def test_streamwise_velocity_decays_with_depth(tiny):
     bed = frames[~frames["driven"] & (frames["frame"] >= frames["frame"].max() // 2)]
     z_s = concentration_field(frames[frames["frame"] == 0], config.d_small / 2, volumetric=True).attrs["z_s"]
     profile = kin.velocity_profiles(bed, config.d_small, (0.0, z_s))
-    fit = kin.fit_velocity_profile(profile.index.to_numpy(), profile["u_x"].to_numpy(), z_s, profile["u_x_se"].to_numpy())
+    fit = kin.fit_velocity_profile(
+        profile.index.to_numpy(), profile["u_x"].to_numpy(), z_s, profile["u_x_se"].to_numpy()
+    )
     assert fit.beta > 0 and fit.beta_hat > 3
     upper, lower = profile["u_x"].iloc[-3], profile["u_x"].iloc[1]
     assert upper > 10 * lower
@@ -66,10 +68,12 @@ def test_laser_sheet_shows_near_surface_enrichment(tiny):
     bed = frames[~frames["driven"]]
     last = bed[bed["frame"] == bed["frame"].max()]
     z_s = float(last["z"].max())
-    sheets = [concentration_field(last, config.d_small, z_range=(0.0, z_s), slice_y=y)["phi_l"].values[0]
-              for y in np.linspace(config.d_small, config.width_y - config.d_small, 5)]
+    sheets = [
+        concentration_field(last, config.d_small, z_range=(0.0, z_s), slice_y=y)["phi_l"].values[0]
+        for y in np.linspace(config.d_small, config.width_y - config.d_small, 5)
+    ]
     phi = np.nanmean(sheets, axis=0)
-    bulk = np.nanmean(phi[1:len(phi) // 2])
+    bulk = np.nanmean(phi[1 : len(phi) // 2])
     assert np.nanmax(phi[-3:]) > 0.8 and bulk < 0.5
 
 
@@ -77,9 +81,21 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
     config_file = tmp_path / "run.toml"
     config_file.write_text("[dem]\nshear_time = 0.6\nrestart_interval = 0.06\noutput_interval = 0.02\n")
     out = tmp_path / "run"
-    command = [sys.executable, "-m", "bedarmor.cli", "dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--quiet"]
+    command = [
+        sys.executable,
+        "-m",
+        "bedarmor.cli",
+        "dem",
+        "run",
+        str(config_file),
+        "--preset",
+        "tiny",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
+    deadline = time.time() + 300  # generous: a loaded machine settles slowly
     while time.time() < deadline:  # wait until a restart beyond t = 0 exists, then kill mid-run
         state = out / "state.json"
         if state.exists() and json.loads(state.read_text())["step"] >= 12000:
@@ -90,7 +106,10 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
     process.wait()
     killed_frames = len(list((out / "particles").glob("frame-*.parquet")))
     assert 0 < killed_frames < 31
-    assert main(["dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--resume", "--quiet"]) == 0
+    assert (
+        main(["dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--resume", "--quiet"])
+        == 0
+    )
     frames = read_frames(out)
     assert sorted(frames["frame"].unique()) == list(range(31))
     assert frames.groupby("frame").size().nunique() == 1  # every frame whole
@@ -110,7 +129,9 @@ def test_standalone_deck_runs_with_lmp_and_reads_back(tmp_path):
     config_file.write_text("[dem]\nshear_time = 0.04\noutput_interval = 0.02\n")
     assert main(["dem", "deck", str(config_file), "--preset", "tiny", "-o", str(tmp_path / "deck")]) == 0
     lmp = os.path.join(os.path.dirname(sys.executable), "lmp")
-    subprocess.run([lmp, "-in", "in.bedarmor", "-screen", "none"], cwd=tmp_path / "deck", check=True, timeout=300)
+    subprocess.run(
+        [lmp, "-in", "in.bedarmor", "-screen", "none"], cwd=tmp_path / "deck", check=True, timeout=300
+    )
     table = read_dumps(tmp_path / "deck")
     assert sorted(table["frame"].unique()) == [0, 1, 2]
     assert (table.groupby("frame").size() > 600).all()
@@ -129,21 +150,24 @@ def test_insertion_is_mixed_without_overlap_and_two_to_one_by_volume():
     config = dem_config({"n_grains": 900}, preset_name="tiny")
     positions, d, types = deck.random_bed(config)
     n_small, n_large = (types == deck.SMALL).sum(), (types == deck.LARGE).sum()
-    assert n_small * config.d_small ** 3 / (n_large * config.d_large ** 3) == pytest.approx(2.0, rel=0.05)
+    assert n_small * config.d_small**3 / (n_large * config.d_large**3) == pytest.approx(2.0, rel=0.05)
     gap = positions[:, None, :] - positions[None, :, :]
     gap[..., 0] -= config.length_x * np.round(gap[..., 0] / config.length_x)
-    distance = np.sqrt((gap ** 2).sum(-1)) + np.eye(len(d))
+    distance = np.sqrt((gap**2).sum(-1)) + np.eye(len(d))
     assert np.all(distance >= (d[:, None] + d[None, :]) / 2 - 1e-12)
     assert np.all(positions[:, 1] >= d / 2) and np.all(positions[:, 1] <= config.width_y - d / 2)
 
 
-@pytest.mark.parametrize("values, words", [
-    ({"dt": 5e-5}, "exceeds 0.2 x the Rayleigh time"),
-    ({"dt": 1e-6, "dt_fraction": 0.03}, "dt or dt_fraction"),
-    ({"restart_interval": 0.05}, "whole multiple"),
-    ({"frobnicate": 1}, "unknown key 'frobnicate'"),
-    ({"restitution": 0.0}, "outside the allowed range"),
-])
+@pytest.mark.parametrize(
+    "values, words",
+    [
+        ({"dt": 5e-5}, "exceeds 0.2 x the Rayleigh time"),
+        ({"dt": 1e-6, "dt_fraction": 0.03}, "dt or dt_fraction"),
+        ({"restart_interval": 0.05}, "whole multiple"),
+        ({"frobnicate": 1}, "unknown key 'frobnicate'"),
+        ({"restitution": 0.0}, "outside the allowed range"),
+    ],
+)
 def test_bad_settings_are_one_sentence(values, words):
     with pytest.raises(InputError, match=words):
         dem_config(values, preset_name="tiny")
@@ -159,8 +183,22 @@ def test_the_same_command_runs_on_two_mpi_ranks(tmp_path):
     config_file = tmp_path / "run.toml"
     config_file.write_text("[dem]\nshear_time = 0.06\noutput_interval = 0.02\nrestart_interval = 0.06\n")
     mpirun = os.path.join(os.path.dirname(sys.executable), "mpirun")
-    command = [mpirun, "-np", "2", sys.executable, "-m", "bedarmor.cli", "dem", "run", str(config_file), "--preset", "tiny",
-               "--out", str(tmp_path / "run"), "--quiet"]
+    command = [
+        mpirun,
+        "-np",
+        "2",
+        sys.executable,
+        "-m",
+        "bedarmor.cli",
+        "dem",
+        "run",
+        str(config_file),
+        "--preset",
+        "tiny",
+        "--out",
+        str(tmp_path / "run"),
+        "--quiet",
+    ]
     subprocess.run(command, check=True, timeout=300, capture_output=True)
     assert json.loads((tmp_path / "run" / "performance.json").read_text())["ranks"] == 2
     frames = read_frames(tmp_path / "run")

@@ -5,8 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bedarmor.continuum.settings import ModelParams, RunConfig, Scales, SolverParams
 from bedarmor.continuum.fit import fit_diffusivity, model_series
+from bedarmor.continuum.settings import ModelParams, RunConfig, Scales, SolverParams
 
 
 def test_recovers_a_known_diffusivity_from_a_noisy_interface_series():

@@ -9,8 +9,6 @@ import tifffile
 from bedarmor.cli import main
 from bedarmor.errors import InputError
 from bedarmor.imaging import classify as cl
-from bedarmor.measure import stereology as st
-from bedarmor.physics import D_SMALL
 from bedarmor.imaging import motion, score
 from bedarmor.imaging.background import grain_map
 from bedarmor.imaging.calibration import Calibration
@@ -18,6 +16,8 @@ from bedarmor.imaging.detect import detect_frame
 from bedarmor.imaging.frames import FrameSource, frame_times
 from bedarmor.imaging.pipeline import FrameErrors, detect_record, detections_table, settings_for
 from bedarmor.imaging.render import Look, illumination, render, render_frame
+from bedarmor.measure import stereology as st
+from bedarmor.physics import D_SMALL
 
 CAL = Calibration(px_per_mm=20.0, bottom_row=330.0)
 SHAPE = (340, 1200)
@@ -37,14 +37,17 @@ def rendered(bed, look):
 def detect_all(frames, truth):
     settings = settings_for(CAL)
     numbers = sorted(truth["frame"].unique())
-    return pd.concat([detect_frame(image, settings).assign(frame=n) for n, image in zip(numbers, frames)], ignore_index=True)
+    return pd.concat(
+        [detect_frame(image, settings).assign(frame=n) for n, image in zip(numbers, frames)],
+        ignore_index=True,
+    )
 
 
 def test_rendered_disks_have_their_exact_area():
     section = pd.DataFrame({"x": [0.01, 0.03], "z": [0.008, 0.008], "d": [3e-3, 1.5e-3]})
     image = render_frame(section, CAL, SHAPE, Look(blur=0.0, contrast=1.0))
     covered = (1 - image).sum()
-    assert covered == pytest.approx(np.pi * (30 ** 2 + 15 ** 2), rel=2e-3)
+    assert covered == pytest.approx(np.pi * (30**2 + 15**2), rel=2e-3)
 
 
 def test_calibration_round_trip_and_refusal():
@@ -61,7 +64,7 @@ def test_background_removal_recovers_the_clean_grain_map(bed):
     clean, _ = rendered(bed, Look(blur=look.blur, contrast=look.contrast))
     truth = (1 - clean[0]) / look.contrast
     error = grain_map(noisy[0], 60) - truth
-    assert np.sqrt(np.mean(error ** 2)) < 0.1  # mostly shot noise (about 0.07 at 400 photons)
+    assert np.sqrt(np.mean(error**2)) < 0.1  # mostly shot noise (about 0.07 at 400 photons)
     assert abs(np.mean(error)) < 0.02
     assert np.ptp(illumination(SHAPE, look)) > 0.5  # the illumination really did vary
 
@@ -70,7 +73,9 @@ def test_background_removal_recovers_the_clean_grain_map(bed):
 def test_detection_meets_its_accuracy_goals(bed, look, recall, centre):
     frames, truth = rendered(bed, look)
     found = detect_all(frames[:3], truth[truth["frame"] <= truth["frame"].min() + 2])
-    scores, _, _ = score.detection_scores(truth[truth["frame"] <= truth["frame"].min() + 2], found, SHAPE, CAL.px_per_m, 4.0)
+    scores, _, _ = score.detection_scores(
+        truth[truth["frame"] <= truth["frame"].min() + 2], found, SHAPE, CAL.px_per_m, 4.0
+    )
     assert scores["n_truth"] > 600
     assert scores["recall"] >= recall and scores["precision"] >= recall
     assert scores["centre_rms_px"] <= centre
@@ -78,13 +83,17 @@ def test_detection_meets_its_accuracy_goals(bed, look, recall, centre):
 
 
 def test_cut_statistics_match_the_closed_form():
-    assert st.cut_number_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(1 - 0.392, abs=1e-3)  # 39 % look larger
+    assert st.cut_number_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(
+        1 - 0.392, abs=1e-3
+    )  # 39 % look larger
     assert 1 - st.cut_area_fraction_below(1.5e-3, 1.38e-3) == pytest.approx(0.558, abs=1e-3)
     rng = np.random.default_rng(0)
     y = rng.uniform(0, 1.5e-3, 200000)  # cuts of a large sphere at uniform distance from its centre
-    apparent = 2 * np.sqrt(1.5e-3 ** 2 - y ** 2)
-    area = apparent ** 2
-    assert st.cut_area_fraction_below(3e-3, 1.6e-3) == pytest.approx(area[apparent < 1.6e-3].sum() / area.sum(), abs=2e-3)
+    apparent = 2 * np.sqrt(1.5e-3**2 - y**2)
+    area = apparent**2
+    assert st.cut_area_fraction_below(3e-3, 1.6e-3) == pytest.approx(
+        area[apparent < 1.6e-3].sum() / area.sum(), abs=2e-3
+    )
 
 
 def test_concentration_from_detections_matches_the_true_species(bed):
@@ -92,7 +101,9 @@ def test_concentration_from_detections_matches_the_true_species(bed):
     found = detect_all(frames, truth)
 
     def rms(threshold):
-        table = pd.concat([detections_table(part, n, float(n), CAL, threshold) for n, part in found.groupby("frame")])
+        table = pd.concat(
+            [detections_table(part, n, float(n), CAL, threshold) for n, part in found.groupby("frame")]
+        )
         table.attrs["species_threshold"] = threshold
         correct = threshold if threshold >= D_SMALL else None  # the correction holds only at or above d_s
         return score.concentration_rms(table, truth, CAL, SHAPE, 7.5e-4, cut_threshold=correct)[0]
@@ -105,7 +116,9 @@ def test_tracking_recovers_the_true_links(bed):
     frames, truth = rendered(bed, Look.realistic())
     found = detect_all(frames, truth)
     interval = float(np.median(np.diff(np.unique(truth["t"]))))
-    binary = np.stack([motion.binary_image(found[found["frame"] == n], SHAPE) for n in sorted(found["frame"].unique())])
+    binary = np.stack(
+        [motion.binary_image(found[found["frame"] == n], SHAPE) for n in sorted(found["frame"].unique())]
+    )
     profile = motion.velocity_profile(binary, interval, CAL)
     tracks = motion.track(found, 8.0, profile, frame_interval=interval, calibration=CAL)
     scores, matches, scored = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, 4.0)
@@ -116,11 +129,25 @@ def test_tracking_recovers_the_true_links(bed):
 def test_velocimetry_recovers_a_known_shear_profile():
     rng = np.random.default_rng(3)
     n = 900
-    section = pd.DataFrame({"x": rng.uniform(-0.01, 0.07, n), "z": rng.uniform(0.0, 0.016, n), "d": np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3)})
+    section = pd.DataFrame(
+        {
+            "x": rng.uniform(-0.01, 0.07, n),
+            "z": rng.uniform(0.0, 0.016, n),
+            "d": np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3),
+        }
+    )
     speed = lambda z: 0.02 * np.exp(150 * (z - 0.016))  # m/s, a gentle bed-load profile
     interval = 0.02
-    frames = [render_frame(section.assign(x=section["x"] + speed(section["z"]) * interval * k), CAL, SHAPE, Look.realistic(), seed=k)
-              for k in range(12)]
+    frames = [
+        render_frame(
+            section.assign(x=section["x"] + speed(section["z"]) * interval * k),
+            CAL,
+            SHAPE,
+            Look.realistic(),
+            seed=k,
+        )
+        for k in range(12)
+    ]
     profile = motion.velocity_profile([grain_map(f, 60) for f in frames], interval, CAL)
     rows = (profile.index > 0.004) & (profile.index < 0.015)
     truth = speed(profile.index.to_numpy()[rows])
@@ -172,17 +199,97 @@ def test_images_cli_end_to_end(tmp_path, bed):
     config, particles = bed
     particles[particles["frame"] <= 23].to_parquet(tmp_path / "bed.parquet")
     calibration = ["--px-per-mm", "20", "--bottom-row", "330"]
-    assert main(["images", "render", str(tmp_path / "bed.parquet"), "-o", str(tmp_path / "r"), "--y0", str(config.width_y / 2),
-                 "--shape", "340", "600", "--x-period", str(config.length_x), *calibration]) == 0
+    assert (
+        main(
+            [
+                "images",
+                "render",
+                str(tmp_path / "bed.parquet"),
+                "-o",
+                str(tmp_path / "r"),
+                "--y0",
+                str(config.width_y / 2),
+                "--shape",
+                "340",
+                "600",
+                "--x-period",
+                str(config.length_x),
+                *calibration,
+            ]
+        )
+        == 0
+    )
     frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
     times = ["--times", str(tmp_path / "r" / "times.csv")]
-    assert main(["images", "detect", *frames, "-o", str(tmp_path / "det.parquet"), *calibration, *times, "--quiet", "--workers", "1"]) == 0
-    assert main(["images", "velocity", *frames, "-o", str(tmp_path / "u.csv"), *calibration, *times,
-                 "--detections", str(tmp_path / "det.parquet")]) == 0
-    assert main(["images", "track", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "tracks.parquet"), "--profile", str(tmp_path / "u.csv")]) == 0
-    assert main(["analyze", "concentration", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "phi.nc")]) == 0
+    assert (
+        main(
+            [
+                "images",
+                "detect",
+                *frames,
+                "-o",
+                str(tmp_path / "det.parquet"),
+                *calibration,
+                *times,
+                "--quiet",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "images",
+                "velocity",
+                *frames,
+                "-o",
+                str(tmp_path / "u.csv"),
+                *calibration,
+                *times,
+                "--detections",
+                str(tmp_path / "det.parquet"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "images",
+                "track",
+                str(tmp_path / "det.parquet"),
+                "-o",
+                str(tmp_path / "tracks.parquet"),
+                "--profile",
+                str(tmp_path / "u.csv"),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(["analyze", "concentration", str(tmp_path / "det.parquet"), "-o", str(tmp_path / "phi.nc")]) == 0
+    )
     assert pd.read_parquet(tmp_path / "tracks.parquet")["particle"].nunique() > 50
-    assert main(["images", "detect", *frames, "-o", str(tmp_path / "x.parquet"), "--px-per-mm", "2", "--bottom-row", "0", "--fps", "24"]) == 2
+    assert (
+        main(
+            [
+                "images",
+                "detect",
+                *frames,
+                "-o",
+                str(tmp_path / "x.parquet"),
+                "--px-per-mm",
+                "2",
+                "--bottom-row",
+                "0",
+                "--fps",
+                "24",
+            ]
+        )
+        == 2
+    )
 
 
 def test_detect_record_on_a_dask_cluster(tmp_path, bed):
@@ -192,7 +299,16 @@ def test_detect_record_on_a_dask_cluster(tmp_path, bed):
     for k, image in enumerate(frames[:3]):
         paths.append(tmp_path / f"frame-{k:03d}.tif")
         tifffile.imwrite(paths[-1], (image * 30000).astype(np.uint16))
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        table = detect_record(paths, CAL, frame_times(3, fps=50.0), tmp_path / "det.parquet", chunk=1,
-                              scheduler=cluster.scheduler_address, progress=False)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        table = detect_record(
+            paths,
+            CAL,
+            frame_times(3, fps=50.0),
+            tmp_path / "det.parquet",
+            chunk=1,
+            scheduler=cluster.scheduler_address,
+            progress=False,
+        )
     assert sorted(table["frame"].unique()) == [0, 1, 2] and len(table) > 500

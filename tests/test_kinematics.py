@@ -38,17 +38,23 @@ def test_msd_recovers_drift_and_diffusivity():
 def test_local_exponent_is_one_for_diffusion_and_two_for_advection():
     diffusive = kin.msd_by_depth(random_walk_tracks(300, 600, DT, D=1e-6, seed=5), [-1, 1], max_lag=100)
     assert np.nanmean(diffusive["local_exponent"].values[0, 5:]) == pytest.approx(1.0, abs=0.05)
-    ballistic = kin.msd_by_depth(random_walk_tracks(50, 600, DT, D=1e-12, u_z=1e-3, seed=5), [-1, 1], max_lag=100)
+    ballistic = kin.msd_by_depth(
+        random_walk_tracks(50, 600, DT, D=1e-12, u_z=1e-3, seed=5), [-1, 1], max_lag=100
+    )
     assert np.nanmean(ballistic["local_exponent"].values[0, 5:]) == pytest.approx(2.0, abs=0.02)
 
 
 def test_depth_bins_separate_populations():
     shallow = random_walk_tracks(100, 120, DT, D=1e-6, z0=0.021, seed=6)
-    deep = random_walk_tracks(100, 120, DT, D=1e-8, z0=0.005, seed=7).assign(particle=lambda t: t["particle"] + 1000)
+    deep = random_walk_tracks(100, 120, DT, D=1e-8, z0=0.005, seed=7).assign(
+        particle=lambda t: t["particle"] + 1000
+    )
     msd = kin.msd_by_depth(pd.concat([shallow, deep]), [-0.02, 0.009, 0.03], max_lag=30, z_s=0.022)
     assert list(msd["n_tracks"].values) == [100, 100]
     for k, D in enumerate([1e-6, 1e-8]):
-        assert kin.fit_msd(msd["lag"].values, msd["msd"].values[k], (DT, 2.0)).D_z == pytest.approx(D, rel=0.06)
+        assert kin.fit_msd(msd["lag"].values, msd["msd"].values[k], (DT, 2.0)).D_z == pytest.approx(
+            D, rel=0.06
+        )
 
 
 def test_velocity_profiles_recover_a_known_shear_flow():
@@ -61,9 +67,17 @@ def test_velocity_profiles_recover_a_known_shear_flow():
     t = np.arange(frames) * DT
     z = z0[:, None] + u_z[:, None] * t + rng.normal(0, 2e-6, (n, frames))
     x = u_x(z0)[:, None] * t
-    tracks = pd.DataFrame({"frame": np.tile(np.arange(frames), n), "t": np.tile(t, n), "x": x.ravel(), "z": z.ravel(),
-                           "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
-                           "species": np.repeat(np.where(large, "large", "small"), frames), "particle": np.repeat(np.arange(n), frames)})
+    tracks = pd.DataFrame(
+        {
+            "frame": np.tile(np.arange(frames), n),
+            "t": np.tile(t, n),
+            "x": x.ravel(),
+            "z": z.ravel(),
+            "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
+            "species": np.repeat(np.where(large, "large", "small"), frames),
+            "particle": np.repeat(np.arange(n), frames),
+        }
+    )
     profiles = kin.velocity_profiles(tracks, 2e-3, (0.0, 0.02))
     inside = profiles["n_u_x"] > 0
     # the bin mean of u_x over uniformly spread grains is the bin average of the exponential
@@ -99,7 +113,8 @@ def test_velocity_fit_recovers_beta_within_two_percent():
 
 
 def test_paper_peclet_and_bulk_ratio():
-    # paper: u_z = 1.51 mm/s, D_z = 3.38 mm^2/s give Pe = 1.3 and S_rn/D_rn = 140 (with beta = 13, H = 15.5 d_s)
+    # paper: u_z = 1.51 mm/s, D_z = 3.38 mm^2/s give Pe = 1.3 and S_rn/D_rn = 140 (with beta = 13, H = 15.5
+    # d_s)
     pe = kin.peclet(1.51e-3, 3.38e-6)
     assert pe == pytest.approx(1.3, abs=0.05)
     assert kin.bedload_ratio(pe, 13.0, 15.5 * 1.5e-3) == pytest.approx(140, rel=0.05)
@@ -111,15 +126,49 @@ def test_analyze_kinematics_cli_writes_everything(tmp_path):
     z0 = rng.uniform(0.0015, 0.02, n)
     large = rng.random(n) < 0.4
     t = np.arange(frames) * DT
-    z = z0[:, None] + np.where(large, 1e-4, -5e-5)[:, None] * t + np.cumsum(rng.normal(0, 1e-5, (n, frames)), axis=1)
+    z = (
+        z0[:, None]
+        + np.where(large, 1e-4, -5e-5)[:, None] * t
+        + np.cumsum(rng.normal(0, 1e-5, (n, frames)), axis=1)
+    )
     x = (0.05 * np.exp(300 * (z0 - 0.02)))[:, None] * t + rng.uniform(0, 0.1, n)[:, None]
-    tracks = pd.DataFrame({"frame": np.tile(np.arange(frames), n), "t": np.tile(t, n), "x": x.ravel(), "z": z.ravel(),
-                           "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
-                           "species": np.repeat(np.where(large, "large", "small"), frames), "particle": np.repeat(np.arange(n), frames)})
+    tracks = pd.DataFrame(
+        {
+            "frame": np.tile(np.arange(frames), n),
+            "t": np.tile(t, n),
+            "x": x.ravel(),
+            "z": z.ravel(),
+            "d": np.repeat(np.where(large, 3e-3, 1.5e-3), frames),
+            "species": np.repeat(np.where(large, "large", "small"), frames),
+            "particle": np.repeat(np.arange(n), frames),
+        }
+    )
     tracks.to_parquet(tmp_path / "tracks.parquet")
-    assert main(["analyze", "kinematics", str(tmp_path / "tracks.parquet"), "-o", str(tmp_path / "out"), "--z-s", "0.02",
-                 "--max-lag", "40"]) == 0
-    for name in ("profiles.csv", "com.csv", "msd.nc", "msd_fit.csv", "velocity_fit.json", "msd.png", "profiles.png"):
+    assert (
+        main(
+            [
+                "analyze",
+                "kinematics",
+                str(tmp_path / "tracks.parquet"),
+                "-o",
+                str(tmp_path / "out"),
+                "--z-s",
+                "0.02",
+                "--max-lag",
+                "40",
+            ]
+        )
+        == 0
+    )
+    for name in (
+        "profiles.csv",
+        "com.csv",
+        "msd.nc",
+        "msd_fit.csv",
+        "velocity_fit.json",
+        "msd.png",
+        "profiles.png",
+    ):
         assert (tmp_path / "out" / name).stat().st_size > 0
     com = pd.read_csv(tmp_path / "out" / "com.csv")
     assert com["separation"].iloc[-1] == pytest.approx(1.5e-4 * t[-1], rel=0.1)

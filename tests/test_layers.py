@@ -11,6 +11,7 @@ Every import is walked, function-level ones included.
 """
 
 import ast
+import inspect
 import subprocess
 import sys
 from pathlib import Path
@@ -43,7 +44,9 @@ def layer_of(module):
         return "cli", None
     if top in ("_version", "errors", "physics", "settings", "data"):
         return "base", None
-    raise AssertionError(f"{module} belongs to no layer; add it to tests/test_layers.py and docs/architecture.md")
+    raise AssertionError(
+        f"{module} belongs to no layer; add it to tests/test_layers.py and docs/architecture.md"
+    )
 
 
 def imported_modules(path):
@@ -74,7 +77,9 @@ def violations(files):
             upward = LAYERS[other] > LAYERS[layer]
             across = layer == other == "sources" and group != other_group
             if upward or across:
-                bad.append(f"{path.relative_to(PACKAGE.parent)}:{line} ({layer}) imports {imported} ({other})")
+                bad.append(
+                    f"{path.relative_to(PACKAGE.parent)}:{line} ({layer}) imports {imported} ({other})"
+                )
     return bad
 
 
@@ -90,24 +95,32 @@ def test_the_checker_catches_an_upward_and_a_sideways_import(tmp_path, monkeypat
     (fake / "dem").mkdir()
     (fake / "measure" / "bad.py").write_text("def f():\n    from bedarmor.report import dem\n")
     (fake / "dem" / "bad.py").write_text("from bedarmor.imaging import render\n")
-    (fake / "dem" / "good.py").write_text("from bedarmor.measure import armor\nfrom bedarmor import physics\n")
+    (fake / "dem" / "good.py").write_text(
+        "from bedarmor.measure import armor\nfrom bedarmor import physics\n"
+    )
     monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
     found = violations(sorted(fake.rglob("*.py")))
     assert len(found) == 2 and "report" in found[0] + found[1] and "imaging" in found[0] + found[1]
 
 
 def test_import_bedarmor_is_light_and_exposes_the_verbs():
-    code = ("import sys, time; t = time.perf_counter(); import bedarmor as ba; dt = time.perf_counter() - t; "
-            "heavy = [m for m in ('numba', 'lammps', 'xarray', 'matplotlib', 'trackpy') if m in sys.modules]; "
-            "print(dt, heavy, len(ba.__all__))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    code = (
+        "import sys, time; t = time.perf_counter(); import bedarmor as ba; dt = time.perf_counter() - t; "
+        "heavy = [m for m in ('numba', 'lammps', 'xarray', 'matplotlib', 'trackpy') if m in sys.modules]; "
+        "print(dt, heavy, len(ba.__all__))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert float(out[0]) < 1.0 and out[1] == "[]"
     assert int(out[2]) >= 20
 
 
-@pytest.mark.parametrize("name", bedarmor.__all__)
-def test_every_public_name_resolves_and_says_what_it_does(name):
+@pytest.mark.parametrize("name", [n for n in bedarmor.__all__ if n != "__version__"])
+def test_every_public_verb_resolves_with_numpydoc_and_type_hints(name):
     value = getattr(bedarmor, name)
-    assert value is not None
-    if callable(value):
-        assert (value.__doc__ or "").strip(), f"bedarmor.{name} has no docstring"
+    doc = value.__doc__ or ""
+    assert doc.strip(), f"bedarmor.{name} has no docstring"
+    if inspect.isfunction(value):
+        assert "Parameters\n" in inspect.cleandoc(doc) and "Returns\n" in inspect.cleandoc(doc), name
+        assert inspect.signature(value).return_annotation is not inspect.Signature.empty, name

@@ -6,12 +6,24 @@ import pytest
 
 from bedarmor.cli import main
 from bedarmor.errors import InputError
-from bedarmor.measure.particles import PAPER_THRESHOLD, assign_species, particle_table, read_particles, write_particles
+from bedarmor.measure.particles import (
+    PAPER_THRESHOLD,
+    assign_species,
+    particle_table,
+    read_particles,
+    write_particles,
+)
 
 
 def table(**changes):
-    data = {"frame": [0, 0, 1], "t": [0.0, 0.0, 0.5], "x": [0.0, 0.01, 0.0], "z": [0.01, 0.02, 0.01],
-            "d": [1.5e-3, 3e-3, 1.5e-3], "species": ["small", "large", "small"]}
+    data = {
+        "frame": [0, 0, 1],
+        "t": [0.0, 0.0, 0.5],
+        "x": [0.0, 0.01, 0.0],
+        "z": [0.01, 0.02, 0.01],
+        "d": [1.5e-3, 3e-3, 1.5e-3],
+        "species": ["small", "large", "small"],
+    }
     data.update(changes)
     return pd.DataFrame(data)
 
@@ -23,15 +35,18 @@ def test_valid_table_keeps_schema_order_and_types():
     assert out["frame"].dtype == np.int64
 
 
-@pytest.mark.parametrize("change, words", [
-    ({"z": [0.01, np.nan, 0.0]}, "'z' has 1 NaN"),
-    ({"x": [0.0, np.inf, 0.0]}, "'x' has 1 NaN, infinite"),
-    ({"d": [1.5e-3, 0.0, 1e-3]}, "diameters must be positive"),
-    ({"species": ["small", "medium", "small"]}, "unknown species 'medium'"),
-    ({"t": [1.0, 1.0, 0.5]}, "out of time order"),
-    ({"t": [0.0, 0.1, 0.5]}, "frame 0 has more than one time"),
-    ({"frame": [0.0, 0.0, 1.5]}, "whole numbers"),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"z": [0.01, np.nan, 0.0]}, "'z' has 1 NaN"),
+        ({"x": [0.0, np.inf, 0.0]}, "'x' has 1 NaN, infinite"),
+        ({"d": [1.5e-3, 0.0, 1e-3]}, "diameters must be positive"),
+        ({"species": ["small", "medium", "small"]}, "unknown species 'medium'"),
+        ({"t": [1.0, 1.0, 0.5]}, "out of time order"),
+        ({"t": [0.0, 0.1, 0.5]}, "frame 0 has more than one time"),
+        ({"frame": [0.0, 0.0, 1.5]}, "whole numbers"),
+    ],
+)
 def test_each_bad_input_is_one_sentence(change, words):
     with pytest.raises(InputError, match=words):
         particle_table(table(**change))
@@ -57,6 +72,8 @@ def test_parquet_round_trip(tmp_path):
 
 def test_cli_reports_a_bad_table_without_traceback(tmp_path, capsys):
     table(z=[0.01, np.nan, 0.0]).to_parquet(tmp_path / "bad.parquet")
-    assert main(["analyze", "concentration", str(tmp_path / "bad.parquet"), "-o", str(tmp_path / "f.nc")]) == 2
+    assert (
+        main(["analyze", "concentration", str(tmp_path / "bad.parquet"), "-o", str(tmp_path / "f.nc")]) == 2
+    )
     err = capsys.readouterr().err
     assert err.startswith("bedarmor: error:") and "Traceback" not in err and err.count("\n") == 1

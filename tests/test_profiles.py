@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from bedarmor.continuum.profiles import diffusivity_profile, diffusivity_from_ratio, normalized_velocity, segregation_profile
+from bedarmor.continuum.profiles import (
+    diffusivity_from_ratio,
+    diffusivity_profile,
+    normalized_velocity,
+    segregation_profile,
+)
 
 
 @pytest.mark.parametrize("beta", [0.0, 1e-6, 1.0, 13.0, 300.0])

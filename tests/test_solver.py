@@ -3,16 +3,19 @@ bounds, and the steady state, over random parameters (hypothesis)."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bedarmor.continuum.exact import exact_cell_averages
-from bedarmor.continuum.profiles import diffusivity_profile, diffusivity_from_ratio, segregation_profile
+from bedarmor.continuum.profiles import diffusivity_from_ratio, diffusivity_profile, segregation_profile
 from bedarmor.continuum.solver import cell_faces, godunov_flux, solve
 
 
 def l1_error(S, D, n, t, phi0=1 / 3):
     faces = cell_faces(n)
-    numeric = solve(np.full(n, phi0), np.full(n + 1, S), np.full(n + 1, D), [0, t], rtol=1e-10, atol=1e-12)[-1]
+    numeric = solve(np.full(n, phi0), np.full(n + 1, S), np.full(n + 1, D), [0, t], rtol=1e-10, atol=1e-12)[
+        -1
+    ]
     return np.mean(np.abs(numeric - exact_cell_averages(S, D, phi0, t, faces)))
 
 
@@ -58,7 +61,6 @@ def test_long_runs_reach_the_closed_form_steady_state():
 
     n, S, D = 100, 1.0, 0.05
     phi = solve(np.full(n, 0.4), np.full(n + 1, S), np.full(n + 1, D), [0, 40.0], rtol=1e-11, atol=1e-13)[-1]
-    faces = cell_faces(n)
     fine = np.linspace(0, 1, 100 * n + 1)
     steady = logistic_steady_state(S / D, 0.4, fine)
     cell_means = np.add.reduceat(steady[:-1], np.arange(0, 100 * n, 100)) / 100

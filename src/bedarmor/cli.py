@@ -20,7 +20,9 @@ def _keys_help():
 
     lines = ["config keys (TOML):"]
     for section, keys in SECTIONS.items():
-        lines.append(f"  [{section}]" + ("  (optional: gives t in s and z in m)" if section == "scales" else ""))
+        lines.append(
+            f"  [{section}]" + ("  (optional: gives t in s and z in m)" if section == "scales" else "")
+        )
         for name, key in keys.items():
             default = "" if key.default is None else f" (default {key.default})"
             lines.append(f"    {name}: {key.help}{default}{' [required]' if key.required else ''}")
@@ -28,8 +30,8 @@ def _keys_help():
 
 
 def cmd_model_run(args):
-    from bedarmor.continuum.settings import load_config
     from bedarmor.continuum.model import run
+    from bedarmor.continuum.settings import load_config
 
     field = run(load_config(args.config))
     field.to_netcdf(args.output)
@@ -43,8 +45,11 @@ def cmd_model_fit(args):
     config = load_config(args.config)
     t, values = read_series(args.series, args.quantity)
     result = fit_diffusivity(config, t, values, args.quantity)
-    print(f"D_r = {result.D_r:.6g} +- {result.D_r_stderr:.2g}   S_rn/D_rn = {result.ratio:.6g} +- {result.ratio_stderr:.2g}   "
-          f"(rms residual {result.rms_residual:.3g}, {result.n_points} points)")
+    print(
+        f"D_r = {result.D_r:.6g} +- {result.D_r_stderr:.2g}   S_rn/D_rn = {result.ratio:.6g} +- "
+        f"{result.ratio_stderr:.2g}   "
+        f"(rms residual {result.rms_residual:.3g}, {result.n_points} points)"
+    )
     if args.output:
         pd.DataFrame([result.as_dict()]).to_csv(args.output, index=False)
 
@@ -67,18 +72,30 @@ def cmd_analyze_concentration(args):
 
     table = read_particles(args.particles, threshold=args.threshold)
     z_range = tuple(args.z_range) if args.z_range else None
-    cut_threshold, why = applicable_cut_threshold(table.attrs, args.threshold) if args.cut_correction else (None, "")
+    cut_threshold, why = (
+        applicable_cut_threshold(table.attrs, args.threshold) if args.cut_correction else (None, "")
+    )
     if args.cut_correction and "species_threshold" in table.attrs and cut_threshold is None:
         print(f"note: {why}.", file=sys.stderr)
-    field = concentration_field(table, args.dz, z_range=z_range, width=args.width, volumetric=args.volumetric,
-                                slice_y=args.slice_y, cut_threshold=cut_threshold)
+    field = concentration_field(
+        table,
+        args.dz,
+        z_range=z_range,
+        width=args.width,
+        volumetric=args.volumetric,
+        slice_y=args.slice_y,
+        cut_threshold=cut_threshold,
+    )
     if args.time_bin:
         from bedarmor.measure.concentration import bin_time
 
         field = bin_time(field, args.time_bin).assign_attrs(field.attrs)
     field.to_netcdf(args.output)
     z_s = field.attrs.get("z_s", float("nan"))
-    print(f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} bins ({field.attrs['mode']}); z_s = {z_s:.4g} m")
+    print(
+        f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} bins "
+        f"({field.attrs['mode']}); z_s = {z_s:.4g} m"
+    )
 
 
 def cmd_analyze_kinematics(args):
@@ -89,20 +106,33 @@ def cmd_analyze_kinematics(args):
 
     tracks = read_particles(args.tracks, threshold=args.threshold)
     z_s = args.z_s if args.z_s is not None else bed_surface(tracks, args.dz)
-    result = kinematics.analyze(tracks, z_s, dz=args.dz, depth_step=args.depth_step, max_lag=args.max_lag,
-                                q_window=tuple(args.q_window) if args.q_window else None)
+    result = kinematics.analyze(
+        tracks,
+        z_s,
+        dz=args.dz,
+        depth_step=args.depth_step,
+        max_lag=args.max_lag,
+        q_window=tuple(args.q_window) if args.q_window else None,
+    )
     write_kinematics(result, args.output)
     summary = result.summary()
-    print(f"wrote {args.output}: z_s = {summary['z_s']:.4g} m, q = {summary['q']:.3g} +- {summary['q_stderr']:.2g} m/s, "
-          f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} depths")
+    print(
+        f"wrote {args.output}: z_s = {summary['z_s']:.4g} m, q = {summary['q']:.3g} +- "
+        f"{summary['q_stderr']:.2g} m/s, "
+        f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} "
+        "depths"
+    )
 
 
 def dem_settings(args):
     from bedarmor.dem.settings import load_dem_config
 
     config = load_dem_config(args.config, args.preset)
-    print(f"Rayleigh time of the small grains {config.rayleigh_time:.3g} s; dt = {config.timestep:.3g} s "
-          f"= {config.timestep / config.rayleigh_time:.3f} of it", file=sys.stderr)
+    print(
+        f"Rayleigh time of the small grains {config.rayleigh_time:.3g} s; dt = {config.timestep:.3g} s "
+        f"= {config.timestep / config.rayleigh_time:.3f} of it",
+        file=sys.stderr,
+    )
     return config
 
 
@@ -117,7 +147,9 @@ def cmd_dem_deck(args):
     from bedarmor.dem.deck import write_deck
 
     path = write_deck(dem_settings(args), args.output)
-    print(f"wrote {path} and {path.parent / 'bed.data'}; run it with: lmp -in {path.name} (from {path.parent})")
+    print(
+        f"wrote {path} and {path.parent / 'bed.data'}; run it with: lmp -in {path.name} (from {path.parent})"
+    )
 
 
 def cmd_dem_read_dumps(args):
@@ -139,8 +171,17 @@ def cmd_images_render(args):
     from bedarmor.measure.particles import read_particles
 
     particles = read_particles(args.particles)
-    out = write_rendering(particles, args.output, args.y0, calibration_of(args), tuple(args.shape), args.look,
-                          thickness=args.thickness, x_period=args.x_period, seed=args.seed)
+    out = write_rendering(
+        particles,
+        args.output,
+        args.y0,
+        calibration_of(args),
+        tuple(args.shape),
+        args.look,
+        thickness=args.thickness,
+        x_period=args.x_period,
+        seed=args.seed,
+    )
     print(f"wrote {out}: frames/*.tif (16-bit), truth.parquet, times.csv, calibration.json")
 
 
@@ -150,8 +191,17 @@ def cmd_images_detect(args):
 
     source = FrameSource(args.frames)
     times = frame_times(len(source), args.fps, args.times)
-    table = detect_record(source, calibration_of(args), times, args.output, threshold=args.threshold,
-                          workers=args.workers, chunk=args.chunk, scheduler=args.scheduler, progress=not args.quiet)
+    table = detect_record(
+        source,
+        calibration_of(args),
+        times,
+        args.output,
+        threshold=args.threshold,
+        workers=args.workers,
+        chunk=args.chunk,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
     print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
 
 
@@ -173,14 +223,21 @@ def cmd_images_velocity(args):
 
     source = FrameSource(args.frames)
     times = frame_times(len(source), args.fps, args.times)
-    profile = record_velocity_profile(source, times, calibration_of(args), detections=args.detections, max_shift=args.max_shift)
+    profile = record_velocity_profile(
+        source, times, calibration_of(args), detections=args.detections, max_shift=args.max_shift
+    )
     profile.to_csv(args.output)
-    print(f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max {np.nanmax(profile['u_x']):.3g} m/s")
+    print(
+        f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max "
+        f"{np.nanmax(profile['u_x']):.3g} m/s"
+    )
 
 
 def add_calibration(p):
     p.add_argument("--px-per-mm", type=positive, required=True, help="image scale [px/mm]")
-    p.add_argument("--bottom-row", type=float, required=True, help="image row of the channel bottom z = 0 [px]")
+    p.add_argument(
+        "--bottom-row", type=float, required=True, help="image row of the channel bottom z = 0 [px]"
+    )
     p.add_argument("--x0", type=float, default=0.0, help="streamwise position of column 0 [m]")
 
 
@@ -233,11 +290,20 @@ def positive(text):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="bedarmor", description="River-bed armoring as granular segregation.")
+    parser = argparse.ArgumentParser(
+        prog="bedarmor", description="River-bed armoring as granular segregation."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    model = sub.add_parser("model", help="the continuum segregation model").add_subparsers(dest="action", required=True)
-    p = model.add_parser("run", help="solve Eq. 1 for a TOML config", epilog=_keys_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    model = sub.add_parser("model", help="the continuum segregation model").add_subparsers(
+        dest="action", required=True
+    )
+    p = model.add_parser(
+        "run",
+        help="solve Eq. 1 for a TOML config",
+        epilog=_keys_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("config", type=Path)
     p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF file for phi_l(t, z)")
     p.set_defaults(func=cmd_model_run)
@@ -248,7 +314,9 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, help="CSV for the estimate")
     p.set_defaults(func=cmd_model_fit)
 
-    analyze = sub.add_parser("analyze", help="measurements on any source: concentration, armor, kinematics").add_subparsers(dest="action", required=True)
+    analyze = sub.add_parser(
+        "analyze", help="measurements on any source: concentration, armor, kinematics"
+    ).add_subparsers(dest="action", required=True)
     p = analyze.add_parser("armor", help="armor top, interface, thickness, J/A and J/J(0) of a field")
     p.add_argument("field", type=Path, help="NetCDF ConcentrationField with phi_l(t, z)")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV of the metrics")
@@ -262,27 +330,51 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF ConcentrationField")
     p.add_argument("--dz", type=positive, default=2.5e-4, help="bin height [m] (default 2.5e-4)")
     p.add_argument("--slice-y", type=float, help="cut 3-D particles by a virtual laser sheet at y [m]")
-    p.add_argument("--volumetric", action="store_true", help="3-D sphere volumes per slab instead of disk areas")
-    p.add_argument("--width", type=positive, help="streamwise width averaged over [m] (default: the particles' extent)")
+    p.add_argument(
+        "--volumetric", action="store_true", help="3-D sphere volumes per slab instead of disk areas"
+    )
+    p.add_argument(
+        "--width", type=positive, help="streamwise width averaged over [m] (default: the particles' extent)"
+    )
     p.add_argument("--z-range", type=float, nargs=2, metavar=("Z_MIN", "Z_MAX"), help="binned span [m]")
     p.add_argument("--time-bin", type=positive, help="average over consecutive time bins of this width [s]")
-    p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m] (paper: 1.38e-3)")
-    p.add_argument("--no-cut-correction", dest="cut_correction", action="store_false",
-                   help="image detections: do not correct phi_l for large cuts classified small (applied by default "
-                        "when the threshold is at or above d_s)")
+    p.add_argument(
+        "--threshold", type=positive, help="assign species by diameter: large above this [m] (paper: 1.38e-3)"
+    )
+    p.add_argument(
+        "--no-cut-correction",
+        dest="cut_correction",
+        action="store_false",
+        help="image detections: do not correct phi_l for large cuts classified small (applied by default "
+        "when the threshold is at or above d_s)",
+    )
     p.set_defaults(func=cmd_analyze_concentration)
-    p = analyze.add_parser("kinematics", help="velocity profiles, Z_CM separation and q, MSD by depth, beta and z_c")
+    p = analyze.add_parser(
+        "kinematics", help="velocity profiles, Z_CM separation and q, MSD by depth, beta and z_c"
+    )
     p.add_argument("tracks", type=Path, help="ParticleTable with 'particle' track ids (Parquet or CSV)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.add_argument("--dz", type=positive, default=7.5e-4, help="profile bin height [m] (default d_s/2)")
-    p.add_argument("--depth-step", type=positive, default=1.5e-3, help="MSD depth-bin height [m] (default d_s)")
-    p.add_argument("--max-lag", type=positive_int, default=100, help="largest MSD lag in frames (default 100)")
-    p.add_argument("--q-window", type=float, nargs=2, metavar=("T0", "T1"), help="time window of the q fit [s] (default: first quarter)")
+    p.add_argument(
+        "--depth-step", type=positive, default=1.5e-3, help="MSD depth-bin height [m] (default d_s)"
+    )
+    p.add_argument(
+        "--max-lag", type=positive_int, default=100, help="largest MSD lag in frames (default 100)"
+    )
+    p.add_argument(
+        "--q-window",
+        type=float,
+        nargs=2,
+        metavar=("T0", "T1"),
+        help="time window of the q fit [s] (default: first quarter)",
+    )
     p.add_argument("--z-s", type=positive, help="bed surface [m] (default: packing 0.35 crossing)")
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     p.set_defaults(func=cmd_analyze_kinematics)
 
-    dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(dest="action", required=True)
+    dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(
+        dest="action", required=True
+    )
     p = dem.add_parser("run", help="insert, settle and shear a bed in-process (mpirun -np N for N ranks)")
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
     p.add_argument("--preset", choices=PRESETS, help="start from a preset (default: small without a config)")
@@ -300,7 +392,9 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, required=True)
     p.set_defaults(func=cmd_dem_read_dumps)
 
-    images = sub.add_parser("images", help="the laser-sheet image pipeline").add_subparsers(dest="action", required=True)
+    images = sub.add_parser("images", help="the laser-sheet image pipeline").add_subparsers(
+        dest="action", required=True
+    )
     p = images.add_parser("render", help="synthetic laser-sheet frames of 3-D particles, with ground truth")
     p.add_argument("particles", type=Path, help="3-D ParticleTable (with y), e.g. a DEM run's frames")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
@@ -317,7 +411,11 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, required=True, help="Parquet ParticleTable of detections")
     add_calibration(p)
     add_times(p)
-    p.add_argument("--threshold", type=positive, help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px; the paper: 1.38e-3)")
+    p.add_argument(
+        "--threshold",
+        type=positive,
+        help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px; the paper: 1.38e-3)",
+    )
     p.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
     p.add_argument("--chunk", type=positive_int, default=32, help="frames per resumable chunk (default 32)")
     p.add_argument("--scheduler", help="dask.distributed scheduler address (e.g. tcp://host:8786)")
@@ -335,14 +433,23 @@ def build_parser():
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV with z [m], u_x [m/s]")
     add_calibration(p)
     add_times(p)
-    p.add_argument("--detections", type=Path, help="correlate binary images of these detections (the paper's way) instead of grain maps")
+    p.add_argument(
+        "--detections",
+        type=Path,
+        help="correlate binary images of these detections (the paper's way) instead of grain maps",
+    )
     p.add_argument("--max-shift", type=int, help="largest displacement searched [px]")
     p.set_defaults(func=cmd_images_velocity)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))
-    p.add_argument("--scale", choices=("small", "paper", "tiny"), default="small",
-                   help="small: minutes on 2 cores (default); paper: the paper's sizes (long; resumable); tiny: a smoke test")
+    p.add_argument(
+        "--scale",
+        choices=("small", "paper", "tiny"),
+        default="small",
+        help="small: minutes on 2 cores (default); paper: the paper's sizes (long; resumable); tiny: a "
+        "smoke test",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 
@@ -350,7 +457,9 @@ def build_parser():
     p.add_argument("--d", type=positive, default=0.01, help="grain diameter [m] (default 0.01)")
     p.add_argument("--u-sf", type=positive, default=0.01, help="surface grain velocity [m/s] (default 0.01)")
     p.add_argument("--a", type=positive, default=1e-3, help="<u_z,l>/U_sf (default 1e-3)")
-    p.add_argument("--h-bl", type=positive, nargs="+", default=[3.0, 5.0], help="bed-load thickness in grain diameters")
+    p.add_argument(
+        "--h-bl", type=positive, nargs="+", default=[3.0, 5.0], help="bed-load thickness in grain diameters"
+    )
     p.set_defaults(func=cmd_scale)
     return parser
 

@@ -44,7 +44,10 @@ def check_value(section, name, key, value):
     below = value <= key.low if key.low_open else value < key.low
     if not math.isfinite(value) or below or value > key.high:
         low = "(" if key.low_open else "["
-        raise InputError(f"{where} = {value!r} is outside the allowed range {low}{key.low:g}, {key.high:g}]; it is the {key.help}.")
+        raise InputError(
+            f"{where} = {value!r} is outside the allowed range {low}{key.low:g}, {key.high:g}]; it is the "
+            f"{key.help}."
+        )
     return value
 
 
@@ -86,7 +89,13 @@ def to_toml(values, prefix=""):
     scalars = {k: v for k, v in values.items() if not isinstance(v, dict)}
     lines = [f"[{prefix}]"] if prefix and scalars else []
     for key, value in scalars.items():
-        text = ("true" if value else "false") if isinstance(value, bool) else repr(value) if isinstance(value, (int, float)) else f'"{value}"'
+        text = (
+            ("true" if value else "false")
+            if isinstance(value, bool)
+            else repr(value)
+            if isinstance(value, (int, float))
+            else f'"{value}"'
+        )
         lines.append(f"{key} = {text}")
     for key, value in values.items():
         if isinstance(value, dict):

@@ -75,7 +75,9 @@ class _ColeHopf:
             m = len(self.coefficients) + 1
             total = mpmath.mpf(0)
             for j, slope in enumerate(self.slopes):
-                total += mpmath.exp(self.offsets[j]) * _sine_integral(slope, self.breaks[j], self.breaks[j + 1], m)
+                total += mpmath.exp(self.offsets[j]) * _sine_integral(
+                    slope, self.breaks[j], self.breaks[j + 1], m
+                )
             total -= self.A * _sine_integral(self.k, 0, 1, m) + self.B * _sine_integral(-self.k, 0, 1, m)
             self.coefficients.append(2 * total)
         return self.coefficients[n - 1]
@@ -150,7 +152,8 @@ def _checked(S, D, initial, t, z, want):
     worst = float(np.max(np.abs(first - second)))
     if not worst <= AGREEMENT:
         raise InputError(
-            f"the exact series did not converge at S/D = {S / D:g}, t = {t:g} (precisions differ by {worst:.1e})."
+            f"the exact series did not converge at S/D = {S / D:g}, t = {t:g} (precisions differ by "
+            f"{worst:.1e})."
         )
     return second
 
@@ -175,8 +178,25 @@ def exact_cell_averages(S, D, initial, t, faces):
     return _checked(S, D, initial, t, faces, "cells")
 
 
-def exact_profile(S, D, initial, t, z):
-    """Exact point values phi(z, t) (dimensionless), for t > 0."""
+def exact_profile(S: float, D: float, initial, t: float, z) -> np.ndarray:
+    """Exact point values of the constant-coefficient problem (Eq. 1 with uniform S and D).
+
+    Parameters
+    ----------
+    S, D : float
+        Uniform dimensionless segregation velocity and diffusivity.
+    initial : float or sequence of (z_top, phi) layers
+        The initial concentration (see `exact_cell_averages`).
+    t : float
+        Dimensionless time, > 0.
+    z : array_like
+        Dimensionless elevations in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray
+        phi(z, t), dimensionless.
+    """
     if t <= 0:
         raise InputError(f"point values need t > 0 (got t = {t}); use exact_cell_averages at t = 0.")
     return _checked(S, D, initial, t, z, "points")

@@ -44,17 +44,36 @@ def model_series(config, D_r, t_obs, quantity):
     return np.where(np.isfinite(values), values, 0.0)
 
 
-def fit_diffusivity(config, t_obs, observed, quantity="z_i", D_r_guess=None):
-    """Least-squares D_r from observed armor interface z_i (or thickness) at times t_obs.
+def fit_diffusivity(
+    config, t_obs, observed, quantity: str = "z_i", D_r_guess: float | None = None
+) -> FitResult:
+    """Least-squares D_r (and so S_rn/D_rn) from an observed armor series.
 
-    t_obs in seconds and observed in metres when the config has [scales], else dimensionless.
+    Parameters
+    ----------
+    config : RunConfig
+        The model run; its D_r is the starting guess.
+    t_obs, observed : array_like
+        Times and values of the armor interface z_i (or thickness): s and m when the config has
+        [scales], else dimensionless.
+    quantity : {"z_i", "thickness"}
+        What `observed` is.
+    D_r_guess : float, optional
+        Starting D_r instead of the config's.
+
+    Returns
+    -------
+    FitResult
+        D_r and S_rn/D_rn with standard errors from the Gauss-Newton covariance.
     """
     if quantity not in QUANTITIES:
         raise InputError(f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}.")
     t_obs = np.asarray(t_obs, dtype=float)
     observed = np.asarray(observed, dtype=float)
     if t_obs.size < 3 or t_obs.shape != observed.shape or np.any(np.diff(t_obs) <= 0) or t_obs[0] <= 0:
-        raise InputError("the observed series needs at least three points at strictly increasing times t > 0.")
+        raise InputError(
+            "the observed series needs at least three points at strictly increasing times t > 0."
+        )
     guess = D_r_guess or config.model.D_r
     residuals = lambda log_D: model_series(config, np.exp(log_D[0]), t_obs, quantity) - observed
     solution = least_squares(residuals, [np.log(guess)], diff_step=0.03, x_scale=[1.0])

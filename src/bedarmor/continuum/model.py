@@ -1,10 +1,11 @@
 """One continuum run: a RunConfig in, a ConcentrationField (xarray Dataset) out."""
 
 import numpy as np
+import xarray as xr
 
 from bedarmor._version import __version__
-from bedarmor.continuum.settings import RunConfig, read_initial_profile
 from bedarmor.continuum.profiles import diffusivity_profile, segregation_profile
+from bedarmor.continuum.settings import RunConfig, read_initial_profile
 from bedarmor.continuum.solver import cell_centres, cell_faces, solve
 from bedarmor.measure.field import make_field
 
@@ -29,10 +30,21 @@ def initial_cells(phi0, n_cells):
     return np.diff(integral) * n_cells
 
 
-def run(config: RunConfig, t_hat=None):
-    """Solve Eq. 1 for one config; return phi_l(t, z) with dimensionless and (if scaled) SI coords.
+def run(config: RunConfig, t_hat=None) -> xr.Dataset:
+    """Solve the segregation equation (Eq. 1) for one config.
 
-    t_hat: output times (dimensionless, starting at 0) instead of the config's own.
+    Parameters
+    ----------
+    config : RunConfig
+        Model, solver and (optional) scales (`load_config`).
+    t_hat : array_like, optional
+        Output times (dimensionless, starting at 0) instead of the config's own.
+
+    Returns
+    -------
+    xarray.Dataset
+        A ConcentrationField phi_l(t, z), in s and m when the config has [scales] (t_hat, z_hat
+        coordinates too), with S_rn and D_rn on the cell faces.
     """
     m, s = config.model, config.solver
     faces = cell_faces(s.n_cells)
@@ -53,10 +65,18 @@ def concentration_field(phi, t_hat, config, S_faces, D_faces):
     z = z_hat * scales.H if scales else z_hat
     z_face = cell_faces(n_cells) * (scales.H if scales else 1.0)
     units = "m" if scales else "1"
-    attrs = {"source": "continuum model", "bedarmor_version": __version__,
-             "scheme": "finite volume, MUSCL/van Leer + Godunov flux, central diffusion, LSODA banded",
-             "run_name": config.name, "z_s": float(z_face[-1]),
-             **{f"{section}.{key}": value for section, table in config.to_dict().items() for key, value in table.items()}}
+    attrs = {
+        "source": "continuum model",
+        "bedarmor_version": __version__,
+        "scheme": "finite volume, MUSCL/van Leer + Godunov flux, central diffusion, LSODA banded",
+        "run_name": config.name,
+        "z_s": float(z_face[-1]),
+        **{
+            f"{section}.{key}": value
+            for section, table in config.to_dict().items()
+            for key, value in table.items()
+        },
+    }
     field = make_field(phi, t, z, t_units="s" if scales else "1", z_units=units, attrs=attrs)
     return field.assign(
         S_rn=("z_face", S_faces, {"long_name": "dimensionless segregation velocity on faces", "units": "1"}),

@@ -44,7 +44,8 @@ class PaperRun:
 
 
 def creep_top(beta_hat, u_mean, U_sf, a, ratio, D_creep, H, L):
-    """z_c_hat where the bed-load diffusivity (Eq. 3, dimensional) equals D_creep [m^2/s], with q = a U_sf (1 - z_c)."""
+    """z_c_hat where the bed-load diffusivity (Eq. 3, dimensional) equals D_creep [m^2/s], with q = a U_sf (1
+    - z_c)."""
     T = L / u_mean
 
     def mismatch(z_c):
@@ -56,7 +57,9 @@ def creep_top(beta_hat, u_mean, U_sf, a, ratio, D_creep, H, L):
     # where the exponential decay of the bed-load diffusivity meets D_creep.
     peak = minimize_scalar(lambda z: -mismatch(z), bounds=(0.0, 1.0 - 1e-9), method="bounded").x
     if mismatch(peak) < 0:
-        raise InputError(f"creep_diffusivity = {D_creep:g} m^2/s exceeds the bed-load diffusivity at every depth.")
+        raise InputError(
+            f"creep_diffusivity = {D_creep:g} m^2/s exceeds the bed-load diffusivity at every depth."
+        )
     if mismatch(0.0) >= 0:
         return 0.0
     return brentq(mismatch, 0.0, peak)
@@ -85,10 +88,23 @@ def paper_run(row, est, n_cells=None, duration=None, frame_interval=None):
         rtol=est["rtol"],
         atol=est["atol"],
     )
-    model = ModelParams(beta_hat=beta_hat, S_r=S_r, D_r=diffusivity_from_ratio(S_r, beta_hat, ratio), z_c_hat=z_c, phi0=est["phi0"])
+    model = ModelParams(
+        beta_hat=beta_hat,
+        S_r=S_r,
+        D_r=diffusivity_from_ratio(S_r, beta_hat, ratio),
+        z_c_hat=z_c,
+        phi0=est["phi0"],
+    )
     name = run_name(row.shields_over_critical)
     h_bl = H * (1 - z_c)
-    return PaperRun(float(row.shields_over_critical), U_sf, q, h_bl, physics.advection_time(h_bl, U_sf, a), RunConfig(model, solver, scales, name))
+    return PaperRun(
+        float(row.shields_over_critical),
+        U_sf,
+        q,
+        h_bl,
+        physics.advection_time(h_bl, U_sf, a),
+        RunConfig(model, solver, scales, name),
+    )
 
 
 def paper_runs(**overrides):
@@ -104,9 +120,19 @@ def summary(runs):
         m, s = run.config.model, run.config.scales
         rows.append(
             dict(
-                shields_over_critical=run.shields_over_critical, beta=m.beta_hat, U_sf=run.U_sf, u_mean=s.u_mean,
-                q=run.q, S_r=m.S_r, D_r=m.D_r, ratio=m.ratio, z_c=m.z_c_hat, h_bl=run.h_bl,
-                h_bl_over_ds=run.h_bl / physics.D_SMALL, t_adv=run.t_adv, T=s.T,
+                shields_over_critical=run.shields_over_critical,
+                beta=m.beta_hat,
+                U_sf=run.U_sf,
+                u_mean=s.u_mean,
+                q=run.q,
+                S_r=m.S_r,
+                D_r=m.D_r,
+                ratio=m.ratio,
+                z_c=m.z_c_hat,
+                h_bl=run.h_bl,
+                h_bl_over_ds=run.h_bl / physics.D_SMALL,
+                t_adv=run.t_adv,
+                T=s.T,
                 D_creep=creep_diffusivity(m.beta_hat, m.D_r, m.z_c_hat) * s.H**2 / s.T,
             )
         )

@@ -8,7 +8,9 @@ import numpy as np
 
 from bedarmor.errors import InputError
 
-BETA_MIN = 1e-6  # below this (but above 0) D_rn = D_r exp(beta_hat z)/(exp(beta_hat) - 1) is numerically meaningless
+BETA_MIN = (
+    1e-6  # below this (but above 0) D_rn = D_r exp(beta_hat z)/(exp(beta_hat) - 1) is numerically meaningless
+)
 
 
 def check_beta(beta_hat, name="beta_hat"):
@@ -20,7 +22,8 @@ def check_beta(beta_hat, name="beta_hat"):
 def normalized_velocity(z_hat, beta_hat):
     """u_x(z_hat) / <u_x> = beta_hat exp(beta_hat z_hat) / (exp(beta_hat) - 1) (Eq. 4); 1 when beta_hat = 0.
 
-    Written as beta_hat exp(beta_hat (z_hat - 1)) / (1 - exp(-beta_hat)) so that large beta_hat does not overflow.
+    Written as beta_hat exp(beta_hat (z_hat - 1)) / (1 - exp(-beta_hat)) so that large beta_hat does not
+    overflow.
     """
     z_hat = np.asarray(z_hat, dtype=float)
     check_beta(beta_hat)
@@ -66,7 +69,8 @@ def _bedload_numerator(S_r, beta_hat):
 
 
 def bedload_ratio(S_r, beta_hat, D_r):
-    """S_rn / D_rn in the bed-load zone = S_r beta_hat / D_r (S_r / D_r when beta_hat = 0): the paper's 318."""
+    """S_rn / D_rn in the bed-load zone = S_r beta_hat / D_r (S_r / D_r when beta_hat = 0): the paper's
+    318."""
     return _bedload_numerator(S_r, beta_hat) / D_r
 
 

@@ -14,21 +14,50 @@ from bedarmor.errors import InputError
 from bedarmor.settings import Key, check_section, check_value, read_toml
 
 MODEL_KEYS = {
-    "beta_hat": Key("decay constant of the bed-load velocity profile in z_hat (Eq. 4), beta H, dimensionless; "
-                    "0 = uniform coefficients", low=0.0, required=True),
+    "beta_hat": Key(
+        "decay constant of the bed-load velocity profile in z_hat (Eq. 4), beta H, dimensionless; "
+        "0 = uniform coefficients",
+        low=0.0,
+        required=True,
+    ),
     "S_r": Key("segregation-velocity scale S_r = L q / (H <u_x>), dimensionless", low=0.0, required=True),
-    "D_r": Key("diffusive-remixing constant D_r = D L / (H^2 <u_x>), dimensionless (give D_r or ratio)", low=0.0, low_open=True),
-    "ratio": Key("bed-load ratio S_rn / D_rn = S_r beta_hat / D_r (the paper's 318), dimensionless (give D_r or ratio)",
-                 low=0.0, low_open=True),
-    "z_c_hat": Key("top of the creep zone, z_c / H, dimensionless; 0 = no creep zone", low=0.0, high=1.0, default=0.0),
-    "D_creep": Key("constant creep-zone diffusivity, dimensionless; default makes D_rn continuous at z_c", low=0.0, low_open=True),
-    "phi0": Key("initial large-grain concentration: a number in [0, 1], or a CSV file with header z_hat,phi", kind=object, required=True),
+    "D_r": Key(
+        "diffusive-remixing constant D_r = D L / (H^2 <u_x>), dimensionless (give D_r or ratio)",
+        low=0.0,
+        low_open=True,
+    ),
+    "ratio": Key(
+        "bed-load ratio S_rn / D_rn = S_r beta_hat / D_r (the paper's 318), dimensionless (give D_r or "
+        "ratio)",
+        low=0.0,
+        low_open=True,
+    ),
+    "z_c_hat": Key(
+        "top of the creep zone, z_c / H, dimensionless; 0 = no creep zone", low=0.0, high=1.0, default=0.0
+    ),
+    "D_creep": Key(
+        "constant creep-zone diffusivity, dimensionless; default makes D_rn continuous at z_c",
+        low=0.0,
+        low_open=True,
+    ),
+    "phi0": Key(
+        "initial large-grain concentration: a number in [0, 1], or a CSV file with header z_hat,phi",
+        kind=object,
+        required=True,
+    ),
 }
 SOLVER_KEYS = {
     "n_cells": Key("number of uniform finite-volume cells", kind=int, low=4, high=1_000_000, default=200),
     "t_end": Key("end time in t_hat = t <u_x> / L", low=0.0, low_open=True, required=True),
-    "n_out": Key("number of output times from 0 to t_end inclusive", kind=int, low=2, high=1_000_000, default=201),
-    "spacing": Key("output-time spacing: 'linear', or 'log' (0, then logarithmic from t_first)", kind=str, default="linear", choices=("linear", "log")),
+    "n_out": Key(
+        "number of output times from 0 to t_end inclusive", kind=int, low=2, high=1_000_000, default=201
+    ),
+    "spacing": Key(
+        "output-time spacing: 'linear', or 'log' (0, then logarithmic from t_first)",
+        kind=str,
+        default="linear",
+        choices=("linear", "log"),
+    ),
     "t_first": Key("first non-zero output time for log spacing, in t_hat", low=0.0, low_open=True),
     "rtol": Key("relative tolerance of the time integrator", low=1e-14, high=1e-2, default=1e-8),
     "atol": Key("absolute tolerance of the time integrator", low=1e-16, high=1e-2, default=1e-10),
@@ -36,7 +65,12 @@ SOLVER_KEYS = {
 SCALES_KEYS = {
     "H": Key("height of the granular pack [m]", low=0.0, low_open=True, required=True),
     "L": Key("length of the flume centreline [m]", low=0.0, low_open=True, required=True),
-    "u_mean": Key("depth-averaged streamwise grain velocity <u_x> [m/s]; time scale T = L / <u_x>", low=0.0, low_open=True, required=True),
+    "u_mean": Key(
+        "depth-averaged streamwise grain velocity <u_x> [m/s]; time scale T = L / <u_x>",
+        low=0.0,
+        low_open=True,
+        required=True,
+    ),
 }
 SECTIONS = {"model": MODEL_KEYS, "solver": SOLVER_KEYS, "scales": SCALES_KEYS}
 ALIASES = {"beta": "beta_hat", "z_c": "z_c_hat"}  # the [model] names of bedarmor 0.1, still accepted
@@ -147,8 +181,22 @@ def model_from_dict(values, base_dir=None):
     return ModelParams(checked["beta_hat"], checked["S_r"], D_r, checked["z_c_hat"], checked["D_creep"], phi0)
 
 
-def config_from_dict(values, base_dir=None, name="run"):
-    """RunConfig from nested dicts shaped like the TOML file."""
+def config_from_dict(values: dict, base_dir=None, name: str = "run") -> RunConfig:
+    """A validated RunConfig from nested dicts shaped like the TOML file.
+
+    Parameters
+    ----------
+    values : dict
+        {"model": {...}, "solver": {...}, "scales": {...} (optional)}; keys in `SECTIONS`.
+    base_dir : path, optional
+        Folder that a relative phi0 CSV path is taken from.
+    name : str
+        Name of the run (written into its field's attrs).
+
+    Returns
+    -------
+    RunConfig
+    """
     unknown = sorted(set(values) - set(SECTIONS))
     if unknown:
         raise InputError(f"unknown section [{unknown[0]}]; allowed sections are [model], [solver], [scales].")
@@ -157,13 +205,26 @@ def config_from_dict(values, base_dir=None, name="run"):
     model = model_from_dict(values["model"], base_dir)
     solver = SolverParams(**check_section("solver", values["solver"], SOLVER_KEYS))
     if solver.spacing == "log" and solver.t_first is not None and solver.t_first >= solver.t_end:
-        raise InputError(f"[solver] t_first = {solver.t_first!r} must be below t_end = {solver.t_end!r} for log spacing.")
+        raise InputError(
+            f"[solver] t_first = {solver.t_first!r} must be below t_end = {solver.t_end!r} for log spacing."
+        )
     scales = Scales(**check_section("scales", values["scales"], SCALES_KEYS)) if "scales" in values else None
     return RunConfig(model, solver, scales, name)
 
 
-def load_config(path):
-    """Read and validate a TOML run config; relative CSV paths are taken from the file's folder."""
+def load_config(path) -> RunConfig:
+    """Read and validate a TOML run config of the continuum model.
+
+    Parameters
+    ----------
+    path : path
+        TOML file with [model], [solver] and optional [scales]; a relative phi0 CSV path is taken
+        from the file's folder.
+
+    Returns
+    -------
+    RunConfig
+    """
     path = Path(path)
     return config_from_dict(read_toml(path), base_dir=path.parent, name=path.stem)
 
@@ -185,5 +246,3 @@ def read_initial_profile(path):
     if np.any((phi < 0) | (phi > 1)):
         raise InputError(f"initial profile {str(path)!r}: phi must lie in [0, 1].")
     return z_hat, phi
-
-

@@ -37,8 +37,11 @@ def watch_frames(jobs, running, progress):
     total = sum(int(round(config.shear_time / config.output_interval)) + 1 for config, _, _ in jobs)
     with tqdm(total=total, unit="frame", desc="DEM runs", disable=not progress, mininterval=2.0) as bar:
         while not all(future.done() for future in running):
-            written = sum(len(list((out / "particles").glob("frame-*.parquet"))) for _, out, _ in jobs
-                          if (out / "particles").exists())
+            written = sum(
+                len(list((out / "particles").glob("frame-*.parquet")))
+                for _, out, _ in jobs
+                if (out / "particles").exists()
+            )
             bar.update(written - bar.n)
             bar.set_postfix_str("inserting and settling" if written == 0 else "shearing")
             time.sleep(2.0)

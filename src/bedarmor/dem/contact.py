@@ -30,8 +30,10 @@ def contact_model(config, tangential=TANGENTIAL_LAW, extra=""):
     the other LAMMPS forms would do; runs use the defaults.
     """
     x_gt = tangential_damping_ratio(config.poisson_ratio)
-    return (f"hertz/material {config.youngs_modulus!r} {config.restitution!r} {config.poisson_ratio!r} "
-            f"damping coeff_restitution tangential {tangential} NULL {x_gt!r} {config.friction!r}{extra}")
+    return (
+        f"hertz/material {config.youngs_modulus!r} {config.restitution!r} {config.poisson_ratio!r} "
+        f"damping coeff_restitution tangential {tangential} NULL {x_gt!r} {config.friction!r}{extra}"
+    )
 
 
 def effective_moduli(config):
@@ -76,9 +78,19 @@ def _state(lmp, name):
 
 
 def _box(model, z_low):
-    return ["units si", "atom_style sphere", "atom_modify map array", "boundary p p f", "newton off",
-            "comm_modify vel yes", f"region box block -0.05 0.05 -0.05 0.05 {z_low!r} 0.05", "create_box 1 box",
-            "pair_style granular", f"pair_coeff * * {model}", "neighbor 0.001 bin"]
+    return [
+        "units si",
+        "atom_style sphere",
+        "atom_modify map array",
+        "boundary p p f",
+        "newton off",
+        "comm_modify vel yes",
+        f"region box block -0.05 0.05 -0.05 0.05 {z_low!r} 0.05",
+        "create_box 1 box",
+        "pair_style granular",
+        f"pair_coeff * * {model}",
+        "neighbor 0.001 bin",
+    ]
 
 
 def collision_time(config, speed, diameter):
@@ -104,12 +116,21 @@ def impact(config, v_normal, v_tangential, diameter=None, wall=True, model=None,
     dt = t_c / steps_per_contact
     commands = _box(model, -0.05)
     if wall:
-        commands += [f"create_atoms 1 single 0 0 {r!r} units box", f"fix wall all wall/gran granular {model} zplane 0.0 NULL"]
+        commands += [
+            f"create_atoms 1 single 0 0 {r!r} units box",
+            f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
+        ]
     else:
         commands += ["create_atoms 1 single 0 0 0 units box", f"create_atoms 1 single 0 0 {d!r} units box"]
-    commands += [f"set group all diameter {d!r}", f"set group all density {config.density!r}",
-                 "velocity all set 0 0 0 units box", f"set atom {1 if wall else 2} vx {v_tangential!r} vz {-v_normal!r}",
-                 f"timestep {dt!r}", "fix integrate all nve/sphere", f"run {4 * steps_per_contact}"]
+    commands += [
+        f"set group all diameter {d!r}",
+        f"set group all density {config.density!r}",
+        "velocity all set 0 0 0 units box",
+        f"set atom {1 if wall else 2} vx {v_tangential!r} vz {-v_normal!r}",
+        f"timestep {dt!r}",
+        "fix integrate all nve/sphere",
+        f"run {4 * steps_per_contact}",
+    ]
     lmp = _lammps(commands)
     v, omega = _state(lmp, "v"), _state(lmp, "omega")
     lmp.close()
@@ -129,15 +150,20 @@ def sticking_stiffness(config, normal_force, tangential_force, diameter=None, se
     steps = int(settle_time / dt)
     model = contact_model(config)
     commands = _box(model, 0.0) + [
-        f"create_atoms 1 single 0 0 {r - overlap!r} units box", f"set group all diameter {d!r}",
+        f"create_atoms 1 single 0 0 {r - overlap!r} units box",
+        f"set group all diameter {d!r}",
         f"set group all density {config.density!r}",
         f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
-        f"fix push all addforce 0.0 0.0 {-normal_force!r}", f"timestep {dt!r}",
-        "fix integrate all nve", f"run {steps}",  # point-particle integration: omega stays 0
+        f"fix push all addforce 0.0 0.0 {-normal_force!r}",
+        f"timestep {dt!r}",
+        "fix integrate all nve",
+        f"run {steps}",  # point-particle integration: omega stays 0
     ]
     lmp = _lammps(commands)
     x_before = _state(lmp, "x")[0]
-    lmp.commands_list(["unfix push", f"fix push all addforce {tangential_force!r} 0.0 {-normal_force!r}", f"run {steps}"])
+    lmp.commands_list(
+        ["unfix push", f"fix push all addforce {tangential_force!r} 0.0 {-normal_force!r}", f"run {steps}"]
+    )
     x_after = _state(lmp, "x")[0]
     lmp.close()
     return tangential_force / (x_after[0] - x_before[0]), r - x_before[2]

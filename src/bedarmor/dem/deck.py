@@ -20,7 +20,8 @@ SMALL, LARGE, DRIVEN = 1, 2, 3
 
 
 def grain_counts(config):
-    """(n_small, n_large) with total small:large volume as close to config.volume_ratio as whole grains allow."""
+    """(n_small, n_large) with total small:large volume as close to config.volume_ratio as whole grains
+    allow."""
     per_large = config.volume_ratio * (config.d_large / config.d_small) ** 3  # small grains per large grain
     n_large = max(int(round(config.n_grains / (1 + per_large))), 1)
     return config.n_grains - n_large, n_large
@@ -29,7 +30,7 @@ def grain_counts(config):
 def insertion_height(config):
     """Height [m] of the insertion region that holds the grains at config.insert_fraction."""
     n_small, n_large = grain_counts(config)
-    solid = math.pi / 6 * (n_small * config.d_small ** 3 + n_large * config.d_large ** 3)
+    solid = math.pi / 6 * (n_small * config.d_small**3 + n_large * config.d_large**3)
     return solid / (config.insert_fraction * config.length_x * config.width_y) + config.d_large
 
 
@@ -49,7 +50,11 @@ def _random_sequential_addition(radii, lx, ly, lz, cell, seed, max_tries):
             x = np.random.random() * lx
             y = r + np.random.random() * (ly - 2 * r)
             z = r + np.random.random() * (lz - 2 * r)
-            cx, cy, cz = min(int(x / lx * nx), nx - 1), min(int(y / ly * ny), ny - 1), min(int(z / lz * nz), nz - 1)
+            cx, cy, cz = (
+                min(int(x / lx * nx), nx - 1),
+                min(int(y / ly * ny), ny - 1),
+                min(int(z / lz * nz), nz - 1),
+            )
             clear = True
             for dx in range(-1, 2):
                 for dy in range(max(cy - 1, 0), min(cy + 2, ny)):
@@ -82,10 +87,17 @@ def random_bed(config):
     diameters = np.concatenate([np.full(n_large, config.d_large), np.full(n_small, config.d_small)])
     types = np.concatenate([np.full(n_large, LARGE), np.full(n_small, SMALL)])
     height = insertion_height(config)
-    positions = _random_sequential_addition(diameters / 2, config.length_x, config.width_y, height, config.d_large, config.seed, 10_000)
+    positions = _random_sequential_addition(
+        diameters / 2, config.length_x, config.width_y, height, config.d_large, config.seed, 10_000
+    )
     if len(positions) < len(diameters):
-        raise InputError(f"[dem] random insertion placed only {len(positions)} of {len(diameters)} grains; lower insert_fraction.")
-    order = np.random.default_rng(config.seed).permutation(len(diameters))  # ids in random order, species mixed
+        raise InputError(
+            f"[dem] random insertion placed only {len(positions)} of {len(diameters)} grains; lower "
+            "insert_fraction."
+        )
+    order = np.random.default_rng(config.seed).permutation(
+        len(diameters)
+    )  # ids in random order, species mixed
     return positions[order], diameters[order], types[order]
 
 
@@ -93,22 +105,44 @@ def write_data_file(path, config):
     """Write the LAMMPS data file (atom_style sphere) of the random insertion; return the box height [m]."""
     positions, diameters, types = random_bed(config)
     height = insertion_height(config)
-    lines = ["bedarmor: random insertion of a bidisperse bed", "", f"{len(diameters)} atoms", "3 atom types", "",
-             f"0.0 {config.length_x!r} xlo xhi", f"0.0 {config.width_y!r} ylo yhi", f"0.0 {height!r} zlo zhi", "", "Atoms # sphere", ""]
-    lines += [f"{i + 1} {t} {d:.17g} {config.density!r} {x:.17g} {y:.17g} {z:.17g}" for i, ((x, y, z), d, t) in enumerate(zip(positions, diameters, types))]
+    lines = [
+        "bedarmor: random insertion of a bidisperse bed",
+        "",
+        f"{len(diameters)} atoms",
+        "3 atom types",
+        "",
+        f"0.0 {config.length_x!r} xlo xhi",
+        f"0.0 {config.width_y!r} ylo yhi",
+        f"0.0 {height!r} zlo zhi",
+        "",
+        "Atoms # sphere",
+        "",
+    ]
+    lines += [
+        f"{i + 1} {t} {d:.17g} {config.density!r} {x:.17g} {y:.17g} {z:.17g}"
+        for i, ((x, y, z), d, t) in enumerate(zip(positions, diameters, types))
+    ]
     Path(path).write_text("\n".join(lines) + "\n")
     return height
 
 
 def setup_commands(config, data_file):
-    """Commands that build the system from the data file: units, box, contacts, walls, gravity, integrators."""
+    """Commands that build the system from the data file: units, box, contacts, walls, gravity,
+    integrators."""
     model = contact_model(config)
     return [
-        "units si", "atom_style sphere", "atom_modify map array", "boundary p f fm", "newton off",
-        "comm_modify vel yes", "processors * 1 1",
+        "units si",
+        "atom_style sphere",
+        "atom_modify map array",
+        "boundary p f fm",
+        "newton off",
+        "comm_modify vel yes",
+        "processors * 1 1",
         f"read_data {data_file}",
-        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
-        "pair_style granular", f"pair_coeff * * {model}",
+        f"neighbor {config.skin!r} bin",
+        f"neigh_modify delay 0 every {config.neigh_every} check yes",
+        "pair_style granular",
+        f"pair_coeff * * {model}",
         f"timestep {config.timestep!r}",
         *system_fixes(config),
         "thermo_modify lost error",
@@ -121,10 +155,18 @@ def restart_commands(config, restart_file):
     The same fix IDs as the first run, so the pair and wall contact histories come back.
     """
     return [
-        "atom_modify map array", "processors * 1 1", f"read_restart {restart_file}", "comm_modify vel yes",
-        f"neighbor {config.skin!r} bin", f"neigh_modify delay 0 every {config.neigh_every} check yes",
-        "pair_style granular", f"pair_coeff * * {contact_model(config)}", f"timestep {config.timestep!r}",
-        *system_fixes(config), "thermo_modify lost error", *drive_commands(config, set_velocity=False),
+        "atom_modify map array",
+        "processors * 1 1",
+        f"read_restart {restart_file}",
+        "comm_modify vel yes",
+        f"neighbor {config.skin!r} bin",
+        f"neigh_modify delay 0 every {config.neigh_every} check yes",
+        "pair_style granular",
+        f"pair_coeff * * {contact_model(config)}",
+        f"timestep {config.timestep!r}",
+        *system_fixes(config),
+        "thermo_modify lost error",
+        *drive_commands(config, set_velocity=False),
     ]
 
 
@@ -156,7 +198,8 @@ def settle_commands(config, check_every=1000):
 
 
 def top_layer_commands(config):
-    """Deposit one square layer of large grains just above the bed and drive it at u_top in x (z free, no spin)."""
+    """Deposit one square layer of large grains just above the bed and drive it at u_top in x (z free, no
+    spin)."""
     spacing = 1.02 * config.d_large
     n_x = max(int(config.length_x / spacing), 1)
     n_y = max(int((config.width_y - config.d_large) / spacing) + 1, 1)
@@ -169,7 +212,8 @@ def top_layer_commands(config):
             y = config.d_large / 2 + j * gap_y if n_y > 1 else config.width_y / 2
             commands.append(f"create_atoms {DRIVEN} single {x!r} {y!r} ${{z_layer}} units box")
     return commands + [
-        f"set type {DRIVEN} diameter {config.d_large!r}", f"set type {DRIVEN} density {config.density!r}",
+        f"set type {DRIVEN} diameter {config.d_large!r}",
+        f"set type {DRIVEN} density {config.density!r}",
         *drive_commands(config),
     ]
 
@@ -177,14 +221,33 @@ def top_layer_commands(config):
 def drive_commands(config, set_velocity=True):
     """Driven layer: vx = u_top held by zero x/y force; point-particle integration keeps omega = 0."""
     velocity = [f"velocity top set {config.u_top!r} 0.0 0.0 units box"] if set_velocity else []
-    return [f"group top type {DRIVEN}", *velocity, "fix drive top setforce 0.0 0.0 NULL", "fix integrate_top top nve"]
+    return [
+        f"group top type {DRIVEN}",
+        *velocity,
+        "fix drive top setforce 0.0 0.0 NULL",
+        "fix integrate_top top nve",
+    ]
 
 
-def write_deck(config, out_dir, dump_dir="dumps"):
-    """Write in.bedarmor + bed.data: a standalone input any LAMMPS with GRANULAR runs (lmp -in in.bedarmor).
+def write_deck(config, out_dir, dump_dir: str = "dumps") -> Path:
+    """Write a standalone LAMMPS input (in.bedarmor + bed.data) of the run: `lmp -in in.bedarmor`.
 
     It settles, adds the driven layer and shears, dumping particles every output_interval as text
     dumps (id type radius xu y z vx vz) that `bedarmor dem read-dumps` turns into a ParticleTable.
+
+    Parameters
+    ----------
+    config : DemConfig
+        The run.
+    out_dir : path
+        Folder for in.bedarmor, bed.data, config.toml and the dump folder.
+    dump_dir : str
+        Name of the dump folder.
+
+    Returns
+    -------
+    Path
+        The input file.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -192,7 +255,8 @@ def write_deck(config, out_dir, dump_dir="dumps"):
     (out / dump_dir).mkdir(exist_ok=True)
     every = config.steps(config.output_interval)
     commands = [
-        f"# bedarmor DEM deck: dt = {config.timestep:.4g} s, {config.n_grains} bed grains, u_top = {config.u_top} m/s",
+        f"# bedarmor DEM deck: dt = {config.timestep:.4g} s, {config.n_grains} bed grains, u_top = "
+        f"{config.u_top} m/s",
         *setup_commands(config, "bed.data"),
         f"thermo {config.steps(config.thermo_interval)}",
         *settle_commands(config),

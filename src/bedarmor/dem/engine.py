@@ -15,7 +15,9 @@ INSTALL_HINT = "LAMMPS is not installed; install it with: pip install 'lammps[mp
 
 def _preload_mpi():
     """Load libmpi.so.12 from this environment's lib/ (if it is there) with global symbols."""
-    for prefix in dict.fromkeys([sys.prefix, sys.base_prefix, str(Path(sys.executable).resolve().parents[1])]):
+    for prefix in dict.fromkeys(
+        [sys.prefix, sys.base_prefix, str(Path(sys.executable).resolve().parents[1])]
+    ):
         library = Path(prefix) / "lib" / "libmpi.so.12"
         if library.exists():
             ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
@@ -37,9 +39,15 @@ def new_lammps(log_file=None):
     """A LAMMPS instance on MPI_COMM_WORLD (one rank, or all ranks under mpirun), screen output off."""
     lammps = lammps_module()
     try:
-        instance = lammps.lammps(cmdargs=["-log", str(log_file) if log_file else "none", "-screen", "none", "-nocite"])
+        instance = lammps.lammps(
+            cmdargs=["-log", str(log_file) if log_file else "none", "-screen", "none", "-nocite"]
+        )
     except OSError as err:
-        raise InputError(f"LAMMPS could not be loaded ({err}); reinstall it with: pip install 'lammps[mpi]'") from None
+        raise InputError(
+            f"LAMMPS could not be loaded ({err}); reinstall it with: pip install 'lammps[mpi]'"
+        ) from None
     if not instance.has_package("GRANULAR"):
-        raise InputError("this LAMMPS build lacks the GRANULAR package; install the wheel: pip install 'lammps[mpi]'")
+        raise InputError(
+            "this LAMMPS build lacks the GRANULAR package; install the wheel: pip install 'lammps[mpi]'"
+        )
     return instance

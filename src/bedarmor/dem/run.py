@@ -42,22 +42,50 @@ def snapshot(lmp, config, frame, t):
     types = _as_array(lmp.gather_atoms("type", 0, 1))
     image = _as_array(lmp.gather_atoms("image", 0, 1)).astype(np.int64)
     image_x = (image & ((1 << IMAGE_BITS) - 1)) - IMAGE_MAX
-    return frame_table(np.arange(1, types.size + 1), types, 2 * radius, x[:, 0] + image_x * config.length_x,
-                       x[:, 1], x[:, 2], v[:, 0], v[:, 2], frame, t)
+    return frame_table(
+        np.arange(1, types.size + 1),
+        types,
+        2 * radius,
+        x[:, 0] + image_x * config.length_x,
+        x[:, 1],
+        x[:, 2],
+        v[:, 0],
+        v[:, 2],
+        frame,
+        t,
+    )
 
 
 def frame_table(ids, types, d, x, y, z, vx, vz, frame, t):
     """One frame of DEM particles as ParticleTable rows (types 2 and 3 are large; 3 is the driven layer)."""
     species = np.where(types == deck.SMALL, "small", "large")
-    return pd.DataFrame({"frame": np.full(ids.size, frame, dtype=np.int64), "t": float(t), "x": x, "y": y, "z": z, "d": d,
-                         "species": pd.Categorical(species, dtype=SPECIES), "particle": ids.astype(np.int64),
-                         "vx": vx, "vz": vz, "driven": types == deck.DRIVEN})
+    return pd.DataFrame(
+        {
+            "frame": np.full(ids.size, frame, dtype=np.int64),
+            "t": float(t),
+            "x": x,
+            "y": y,
+            "z": z,
+            "d": d,
+            "species": pd.Categorical(species, dtype=SPECIES),
+            "particle": ids.astype(np.int64),
+            "vx": vx,
+            "vz": vz,
+            "driven": types == deck.DRIVEN,
+        }
+    )
 
 
 def bed_packing(table, config):
     """(packing fraction in the bed's interior, bed surface z_s [m]) from 3-D sphere volumes."""
-    field = concentration_field(table, config.d_small / 2, z_range=(0.0, float(table["z"].max()) + config.d_large),
-                                width=config.length_x, depth=config.width_y, volumetric=True)
+    field = concentration_field(
+        table,
+        config.d_small / 2,
+        z_range=(0.0, float(table["z"].max()) + config.d_large),
+        width=config.length_x,
+        depth=config.width_y,
+        volumetric=True,
+    )
     z_s = field.attrs.get("z_s", np.nan)
     interior = (field["z"] > config.d_large) & (field["z"] < z_s - config.d_large)
     return float(field["packing"].isel(t=0).where(interior).mean()), float(z_s)
@@ -116,8 +144,14 @@ class Outputs:
 
 def thermo_row(lmp, config):
     step = int(lmp.get_thermo("step"))
-    return {"step": step, "t": step * config.timestep, "atoms": int(lmp.get_natoms()), "ke": lmp.get_thermo("ke"),
-            "rms_speed": lmp.extract_variable("rms_speed"), "z_max": lmp.extract_compute("zmax", 0, 0)}
+    return {
+        "step": step,
+        "t": step * config.timestep,
+        "atoms": int(lmp.get_natoms()),
+        "ke": lmp.get_thermo("ke"),
+        "rms_speed": lmp.extract_variable("rms_speed"),
+        "z_max": lmp.extract_compute("zmax", 0, 0),
+    }
 
 
 def settle(lmp, config, outputs, progress):
@@ -125,7 +159,14 @@ def settle(lmp, config, outputs, progress):
     total = config.steps(config.settle_time)
     chunk = max(min(1000, total // 20), 1)
     done, started = 0, time.perf_counter()
-    with tqdm(total=config.settle_time, unit="s", desc="settling", disable=not progress, mininterval=1.0, bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]") as bar:
+    with tqdm(
+        total=config.settle_time,
+        unit="s",
+        desc="settling",
+        disable=not progress,
+        mininterval=1.0,
+        bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]",
+    ) as bar:
         while done < total:
             n = min(chunk, total - done)
             lmp.command(f"run {n} post no")
@@ -137,8 +178,14 @@ def settle(lmp, config, outputs, progress):
                 break
     table = snapshot(lmp, config, 0, 0.0)
     packing, z_s = bed_packing(table, config)
-    summary = {"settle_time": done * config.timestep, "steps": done, "rms_speed": rms, "packing": packing,
-               "bed_height": z_s, "wall_seconds": time.perf_counter() - started}
+    summary = {
+        "settle_time": done * config.timestep,
+        "steps": done,
+        "rms_speed": rms,
+        "packing": packing,
+        "bed_height": z_s,
+        "wall_seconds": time.perf_counter() - started,
+    }
     if outputs.rank == 0:
         (outputs.root / "settle.json").write_text(json.dumps(summary, indent=2))
     return summary
@@ -162,7 +209,13 @@ def prepare(lmp, config, outputs, progress):
 
 def restore(lmp, config, restart_file):
     """Rebuild the system from a restart file (atoms, groups, pair coefficients, contact history)."""
-    lmp.commands_list([*deck.restart_commands(config, restart_file), f"thermo {config.steps(config.thermo_interval)}", "run 0 post no"])
+    lmp.commands_list(
+        [
+            *deck.restart_commands(config, restart_file),
+            f"thermo {config.steps(config.thermo_interval)}",
+            "run 0 post no",
+        ]
+    )
 
 
 def write_restart(lmp, outputs, step):
@@ -179,8 +232,14 @@ def shear(lmp, config, outputs, start_step, progress):
     end = config.steps(config.shear_time)
     step = start_step
     started, n_atoms = time.perf_counter(), lmp.get_natoms()
-    with tqdm(total=config.shear_time, initial=start_step * config.timestep, unit="s", desc="shearing", disable=not progress,
-              bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]") as bar:
+    with tqdm(
+        total=config.shear_time,
+        initial=start_step * config.timestep,
+        unit="s",
+        desc="shearing",
+        disable=not progress,
+        bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}{postfix}]",
+    ) as bar:
         while step < end:
             target = min((step // per_frame + 1) * per_frame, end)
             rows = []
@@ -201,8 +260,25 @@ def shear(lmp, config, outputs, start_step, progress):
     return (step - start_step) / max(time.perf_counter() - started, 1e-9)
 
 
-def run_dem(config, out_dir, resume=False, progress=True):
-    """Run (or resume) one DEM simulation into out_dir; return the output folder."""
+def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Path:
+    """Run (or resume) one DEM simulation on LAMMPS, on one rank or all ranks of mpirun.
+
+    Parameters
+    ----------
+    config : DemConfig
+        Geometry, materials, protocol (`dem_config`).
+    out_dir : path
+        Output folder (the layout is in this module's docstring).
+    resume : bool
+        Continue a killed run from its last restart file.
+    progress : bool
+        Show a progress bar (rank 0).
+
+    Returns
+    -------
+    Path
+        The output folder.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lmp = new_lammps(out / "log.lammps")
@@ -211,9 +287,13 @@ def run_dem(config, out_dir, resume=False, progress=True):
     progress = progress and rank == 0
     saved = outputs.latest_restart() if resume else None
     if resume and saved is None:
-        raise InputError(f"there is nothing to resume in {str(out)!r} (no restart file); run without --resume.")
+        raise InputError(
+            f"there is nothing to resume in {str(out)!r} (no restart file); run without --resume."
+        )
     if not resume and outputs.latest_restart() is not None:
-        raise InputError(f"{str(out)!r} already holds a run; use --resume to continue it or choose another --out.")
+        raise InputError(
+            f"{str(out)!r} already holds a run; use --resume to continue it or choose another --out."
+        )
     if rank == 0:
         (out / "config.toml").write_text(config.to_toml())
     if saved is None:
@@ -225,14 +305,36 @@ def run_dem(config, out_dir, resume=False, progress=True):
         restore(lmp, config, restart_file)
     rate = shear(lmp, config, outputs, start, progress)
     if rank == 0:
-        (out / "performance.json").write_text(json.dumps({"ranks": lmp.extract_setting("world_size"), "steps_per_second": rate,
-                                                          "atoms": lmp.get_natoms(), "particle_steps_per_second": rate * lmp.get_natoms()}))
+        (out / "performance.json").write_text(
+            json.dumps(
+                {
+                    "ranks": lmp.extract_setting("world_size"),
+                    "steps_per_second": rate,
+                    "atoms": lmp.get_natoms(),
+                    "particle_steps_per_second": rate * lmp.get_natoms(),
+                }
+            )
+        )
     lmp.close()
     return out
 
 
-def read_frames(out_dir, frames=None):
-    """The ParticleTable of a DEM run (all frames, or those listed), sorted by frame and particle."""
+def read_frames(out_dir, frames=None) -> pd.DataFrame:
+    """The ParticleTable of a DEM run.
+
+    Parameters
+    ----------
+    out_dir : path
+        The run's output folder.
+    frames : iterable of int, optional
+        Frame numbers to read (default: all).
+
+    Returns
+    -------
+    DataFrame
+        frame, t [s], x, y, z, d [m], species, particle, vx, vz [m/s], driven; sorted by frame and
+        particle.
+    """
     folder = Path(out_dir) / "particles"
     paths = sorted(folder.glob("frame-*.parquet"))
     if frames is not None:
@@ -246,7 +348,8 @@ def read_frames(out_dir, frames=None):
 
 
 def read_dumps(deck_dir):
-    """The ParticleTable of a standalone deck's run: its text dumps (dumps/frame.STEP.dump) and config.toml."""
+    """The ParticleTable of a standalone deck's run: its text dumps (dumps/frame.STEP.dump) and
+    config.toml."""
     from bedarmor.dem.settings import load_dem_config
 
     folder = Path(deck_dir)
@@ -258,8 +361,25 @@ def read_dumps(deck_dir):
     tables = []
     for path in paths:
         step = int(path.suffixes[0][1:])
-        atoms = pd.read_csv(path, sep=r"\s+", skiprows=9, header=None, names=["id", "type", "radius", "xu", "y", "z", "vx", "vz"])
-        tables.append(frame_table(atoms["id"].to_numpy(), atoms["type"].to_numpy(), 2 * atoms["radius"].to_numpy(), atoms["xu"].to_numpy(),
-                                  atoms["y"].to_numpy(), atoms["z"].to_numpy(), atoms["vx"].to_numpy(), atoms["vz"].to_numpy(),
-                                  step // per_frame, step * config.timestep))
+        atoms = pd.read_csv(
+            path,
+            sep=r"\s+",
+            skiprows=9,
+            header=None,
+            names=["id", "type", "radius", "xu", "y", "z", "vx", "vz"],
+        )
+        tables.append(
+            frame_table(
+                atoms["id"].to_numpy(),
+                atoms["type"].to_numpy(),
+                2 * atoms["radius"].to_numpy(),
+                atoms["xu"].to_numpy(),
+                atoms["y"].to_numpy(),
+                atoms["z"].to_numpy(),
+                atoms["vx"].to_numpy(),
+                atoms["vz"].to_numpy(),
+                step // per_frame,
+                step * config.timestep,
+            )
+        )
     return pd.concat(tables, ignore_index=True)

@@ -9,33 +9,63 @@ from dataclasses import asdict, dataclass
 from importlib import resources
 
 from bedarmor import physics
-from bedarmor.settings import Key, check_section, read_toml, to_toml
 from bedarmor.errors import InputError
+from bedarmor.settings import Key, check_section, read_toml, to_toml
 
 DEM_KEYS = {
-    "n_grains": Key("number of bed grains (the driven top layer comes on top)", kind=int, low=2, high=10_000_000, required=True),
+    "n_grains": Key(
+        "number of bed grains (the driven top layer comes on top)",
+        kind=int,
+        low=2,
+        high=10_000_000,
+        required=True,
+    ),
     "length_x": Key("periodic cell length in x [m]", low=0.0, low_open=True, required=True),
     "width_y": Key("cell width between the frictional side walls [m]", low=0.0, low_open=True, required=True),
     "d_small": Key("small-grain diameter [m]", low=0.0, low_open=True, default=physics.D_SMALL),
     "d_large": Key("large-grain diameter [m]", low=0.0, low_open=True, default=physics.D_LARGE),
-    "volume_ratio": Key("total volume of small grains over that of large grains", low=0.0, low_open=True, default=2.0),
+    "volume_ratio": Key(
+        "total volume of small grains over that of large grains", low=0.0, low_open=True, default=2.0
+    ),
     "density": Key("grain density [kg/m^3]", low=0.0, low_open=True, default=physics.RHO_GRAIN),
     "youngs_modulus": Key("Young's modulus E [Pa]", low=0.0, low_open=True, default=5e6),
     "poisson_ratio": Key("Poisson ratio nu", low=0.0, high=0.5, low_open=True, default=0.45),
     "friction": Key("Coulomb friction coefficient mu (grains and walls)", low=0.0, default=0.5),
-    "restitution": Key("normal coefficient of restitution e_n", low=0.0, high=1.0, low_open=True, default=0.01),
+    "restitution": Key(
+        "normal coefficient of restitution e_n", low=0.0, high=1.0, low_open=True, default=0.01
+    ),
     "gravity": Key("gravitational acceleration [m/s^2]", low=0.0, default=physics.G),
     "dt": Key("time step [s]; give dt or dt_fraction", low=0.0, low_open=True),
-    "dt_fraction": Key("time step as a fraction of the small grains' Rayleigh time (the paper's 2e-6 s is 0.031)", low=0.0, high=0.5, low_open=True),
-    "insert_fraction": Key("solid fraction of the random initial insertion", low=0.01, high=0.35, default=0.3),
-    "settle_time": Key("longest settling under gravity [s] (the paper: 20)", low=0.0, low_open=True, default=20.0),
-    "settle_speed": Key("settling ends early once the rms grain speed falls below this [m/s]", low=0.0, default=1e-3),
-    "u_top": Key("speed of the driven top layer in x [m/s] (the paper: 0.05 and 0.08)", low=0.0, default=0.08),
+    "dt_fraction": Key(
+        "time step as a fraction of the small grains' Rayleigh time (the paper's 2e-6 s is 0.031)",
+        low=0.0,
+        high=0.5,
+        low_open=True,
+    ),
+    "insert_fraction": Key(
+        "solid fraction of the random initial insertion", low=0.01, high=0.35, default=0.3
+    ),
+    "settle_time": Key(
+        "longest settling under gravity [s] (the paper: 20)", low=0.0, low_open=True, default=20.0
+    ),
+    "settle_speed": Key(
+        "settling ends early once the rms grain speed falls below this [m/s]", low=0.0, default=1e-3
+    ),
+    "u_top": Key(
+        "speed of the driven top layer in x [m/s] (the paper: 0.05 and 0.08)", low=0.0, default=0.08
+    ),
     "shear_time": Key("duration of shearing [s] (the paper: 60)", low=0.0, low_open=True, required=True),
     "output_interval": Key("time between particle frames [s]", low=0.0, low_open=True, default=0.05),
-    "restart_interval": Key("time between restart files [s] (a multiple of output_interval)", low=0.0, low_open=True, default=1.0),
+    "restart_interval": Key(
+        "time between restart files [s] (a multiple of output_interval)", low=0.0, low_open=True, default=1.0
+    ),
     "thermo_interval": Key("time between thermo rows [s]", low=0.0, low_open=True, default=0.01),
-    "skin": Key("neighbour-list skin [m] (0.1 d_s: fastest in benchmarks/dem.py)", low=0.0, low_open=True, default=1.5e-4),
+    "skin": Key(
+        "neighbour-list skin [m] (0.1 d_s: fastest in benchmarks/dem.py)",
+        low=0.0,
+        low_open=True,
+        default=1.5e-4,
+    ),
     "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
 }
@@ -72,7 +102,6 @@ class DemConfig:
     neigh_every: int = DEM_KEYS["neigh_every"].default
     seed: int = DEM_KEYS["seed"].default
 
-
     @property
     def rayleigh_time(self):
         """Rayleigh time of the small grains [s]."""
@@ -104,8 +133,20 @@ def preset(name):
     return tomllib.loads(text)[name]
 
 
-def dem_config(values=None, preset_name=None):
-    """A validated DemConfig from [dem] values laid over a preset's values."""
+def dem_config(values: dict | None = None, preset_name: str | None = None) -> DemConfig:
+    """A validated DemConfig from [dem] values laid over a preset's values.
+
+    Parameters
+    ----------
+    values : dict, optional
+        [dem] keys (`DEM_KEYS`, SI units).
+    preset_name : str, optional
+        One of PRESETS.
+
+    Returns
+    -------
+    DemConfig
+    """
     values = dict(values or {})
     merged = dict(preset(preset_name)) if preset_name else {}
     for given, other in (("dt", "dt_fraction"), ("dt_fraction", "dt")):
@@ -117,8 +158,10 @@ def dem_config(values=None, preset_name=None):
         raise InputError("[dem] give dt or dt_fraction, not both.")
     config = DemConfig(**{k: v for k, v in checked.items()})
     if config.timestep > 0.2 * config.rayleigh_time:
-        raise InputError(f"[dem] the time step {config.timestep:.3g} s exceeds 0.2 x the Rayleigh time "
-                         f"({config.rayleigh_time:.3g} s); contacts would not be resolved.")
+        raise InputError(
+            f"[dem] the time step {config.timestep:.3g} s exceeds 0.2 x the Rayleigh time "
+            f"({config.rayleigh_time:.3g} s); contacts would not be resolved."
+        )
     ratio = config.restart_interval / config.output_interval
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError("[dem] restart_interval must be a whole multiple of output_interval.")
@@ -127,14 +170,28 @@ def dem_config(values=None, preset_name=None):
     return config
 
 
-def load_dem_config(path=None, preset_name=None):
-    """DemConfig from a TOML file with a [dem] table (optional) over a preset (optional)."""
+def load_dem_config(path=None, preset_name: str | None = None) -> DemConfig:
+    """DemConfig from a TOML file with a [dem] table over a preset.
+
+    Parameters
+    ----------
+    path : path, optional
+        TOML file with a [dem] table.
+    preset_name : str, optional
+        One of PRESETS (default `small` when there is no file).
+
+    Returns
+    -------
+    DemConfig
+    """
     values = {}
     if path is not None:
         document = read_toml(path)
         unknown = sorted(set(document) - {"dem"})
         if unknown:
-            raise InputError(f"config file {str(path)!r} has unknown section [{unknown[0]}]; a DEM config has [dem].")
+            raise InputError(
+                f"config file {str(path)!r} has unknown section [{unknown[0]}]; a DEM config has [dem]."
+            )
         values = document.get("dem", {})
     if path is None and preset_name is None:
         preset_name = "small"

@@ -16,8 +16,13 @@ N_SHEETS = 5
 def sheet_section(particles, config, n_sheets=N_SHEETS):
     """The cuts of particles by n_sheets sheets across the cell width, side by side in x."""
     positions = np.linspace(config.d_large, config.width_y - config.d_large, n_sheets)
-    return pd.concat([laser_sheet(particles, y0).assign(x=lambda t, k=k: t["x"] + k * config.length_x)
-                      for k, y0 in enumerate(positions)], ignore_index=True)
+    return pd.concat(
+        [
+            laser_sheet(particles, y0).assign(x=lambda t, k=k: t["x"] + k * config.length_x)
+            for k, y0 in enumerate(positions)
+        ],
+        ignore_index=True,
+    )
 
 
 def sheet_field(frames, config, n_sheets=N_SHEETS):

@@ -35,7 +35,10 @@ class Calibration:
             raise InputError(f"the calibration px_per_mm must be positive (got {self.px_per_mm}).")
         width = d_small * self.px_per_m
         if width < MIN_GRAIN_PIXELS:
-            raise InputError(f"at {self.px_per_mm:g} px/mm a small grain spans {width:.1f} px; at least {MIN_GRAIN_PIXELS:g} px are needed.")
+            raise InputError(
+                f"at {self.px_per_mm:g} px/mm a small grain spans {width:.1f} px; at least "
+                f"{MIN_GRAIN_PIXELS:g} px are needed."
+            )
         return self
 
     def as_dict(self):

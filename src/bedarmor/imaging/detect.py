@@ -75,14 +75,18 @@ def radial_symmetry(grain, settings, scale=2):
     for k, n in enumerate(radii):
         kn = 9.9 if n > 1 else 8.0
         F = M[k] / kn * (np.minimum(O[k], kn) / kn) ** settings.alpha
-        response[k] = ndimage.gaussian_filter(F, 0.25 * n, truncate=2.0) * n  # a disk of radius n peaks alike at every n
+        response[k] = (
+            ndimage.gaussian_filter(F, 0.25 * n, truncate=2.0) * n
+        )  # a disk of radius n peaks alike at every n
     return response, radii
 
 
 def candidates(response, radii, scale=2):
     """(column, row, radius) in full-resolution pixels of the peaks of the (x, z, R) response."""
     best = response.max(axis=0)
-    peaks = peak_local_max(best, min_distance=max(int(radii[0] * 0.7), 1), threshold_rel=0.08, exclude_border=False)
+    peaks = peak_local_max(
+        best, min_distance=max(int(radii[0] * 0.7), 1), threshold_rel=0.08, exclude_border=False
+    )
     out = []
     for i, j in peaks:
         k = int(np.argmax(response[:, i, j]))
@@ -97,7 +101,8 @@ def candidates(response, radii, scale=2):
 
 
 def merge_candidates(found):
-    """(column, row, radius) of the candidates (column, row, radius, strength) not within reach of a stronger one."""
+    """(column, row, radius) of the candidates (column, row, radius, strength) not within reach of a stronger
+    one."""
     found = found[np.argsort(-found[:, 3])]
     return found[strongest_apart(found[:, :2], found[:, 2]), :3]
 
@@ -131,8 +136,12 @@ def _edge_points(grain, cx, cy, radius, n_rays):
                 break
             j, i = int(x), int(y)
             fx, fy = x - j, y - i
-            value = (grain[i, j] * (1 - fx) * (1 - fy) + grain[i, j + 1] * fx * (1 - fy)
-                     + grain[i + 1, j] * (1 - fx) * fy + grain[i + 1, j + 1] * fx * fy)
+            value = (
+                grain[i, j] * (1 - fx) * (1 - fy)
+                + grain[i, j + 1] * fx * (1 - fy)
+                + grain[i + 1, j] * (1 - fx) * fy
+                + grain[i + 1, j + 1] * fx * fy
+            )
             if previous < 0:
                 if value < 0.5:
                     break  # the ray does not start inside a grain
@@ -149,16 +158,22 @@ def _edge_points(grain, cx, cy, radius, n_rays):
 @numba.njit(cache=True)
 def _solve3(A, b):
     """Solve a 3 x 3 linear system (Cramer's rule); NaNs when singular."""
-    det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]) - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-           + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    det = (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
     out = np.full(3, np.nan)
     if abs(det) < 1e-300:
         return out
     for k in range(3):
         M = A.copy()
         M[:, k] = b
-        out[k] = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
-                  + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0])) / det
+        out[k] = (
+            M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1])
+            - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
+            + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0])
+        ) / det
     return out
 
 
@@ -173,7 +188,8 @@ def _accumulate(A, b, row, target):
 
 @numba.njit(cache=True)
 def fit_circle(x, y):
-    """Least-squares circle (cx, cy, R, rms residual) through points: Kasa's algebraic fit, then Gauss-Newton."""
+    """Least-squares circle (cx, cy, R, rms residual) through points: Kasa's algebraic fit, then
+    Gauss-Newton."""
     A = np.zeros((3, 3))
     b = np.zeros(3)
     row = np.ones(3)
@@ -196,12 +212,13 @@ def fit_circle(x, y):
             break
         cx, cy, R = cx + step[0], cy + step[1], R + step[2]
     residual = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - R
-    return cx, cy, R, np.sqrt(np.mean(residual ** 2))
+    return cx, cy, R, np.sqrt(np.mean(residual**2))
 
 
 @numba.njit(cache=True)
 def _refine(grain, cx, cy, radius, n_rays, min_rays):
-    """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on failure."""
+    """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
+    failure."""
     used, rms = 0, np.nan
     for _ in range(2):
         points = _edge_points(grain, cx, cy, radius, n_rays)
@@ -237,14 +254,21 @@ def detect_frame(image, settings, grain=None):
     """Detections in one frame: DataFrame of column, row, radius [px], rays, rms [px]."""
     grain = grain_map(image, 2 * settings.r_max) if grain is None else grain
     response, radii = radial_symmetry(grain, settings)
-    refined = refine_all(grain.astype(np.float64), candidates(response, radii), settings.n_rays, settings.min_rays,
-                         0.8 * settings.r_min, 1.2 * settings.r_max)
+    refined = refine_all(
+        grain.astype(np.float64),
+        candidates(response, radii),
+        settings.n_rays,
+        settings.min_rays,
+        0.8 * settings.r_min,
+        1.2 * settings.r_max,
+    )
     table = pd.DataFrame(refined[refined[:, 3] > 0], columns=["column", "row", "radius", "rays", "rms"])
     return deduplicate(table)
 
 
 def deduplicate(table):
-    """One detection per grain: of two detections of one grain, the one fitted with more rays (then smaller rms)."""
+    """One detection per grain: of two detections of one grain, the one fitted with more rays (then smaller
+    rms)."""
     table = table.sort_values(["rays", "rms"], ascending=[False, True]).reset_index(drop=True)
     kept = strongest_apart(table[["column", "row"]].to_numpy(), table["radius"].to_numpy())
     return table[kept].sort_values(["row", "column"]).reset_index(drop=True)

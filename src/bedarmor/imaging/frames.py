@@ -79,7 +79,8 @@ class FrameSource:
 
 
 def frame_times(n_frames, fps=None, times_file=None):
-    """Times [s] of n_frames frames: from a frame rate, or a text/CSV file with one time per frame (or a column 't')."""
+    """Times [s] of n_frames frames: from a frame rate, or a text/CSV file with one time per frame (or a
+    column 't')."""
     if times_file is not None:
         import pandas as pd
 
@@ -95,7 +96,10 @@ def frame_times(n_frames, fps=None, times_file=None):
         else:
             values = pd.to_numeric(table.iloc[:, 0], errors="coerce").to_numpy()
         if values.size != n_frames or not np.all(np.isfinite(values)) or np.any(np.diff(values) <= 0):
-            raise InputError(f"time file {str(times_file)!r} must hold {n_frames} increasing times (it holds {values.size}).")
+            raise InputError(
+                f"time file {str(times_file)!r} must hold {n_frames} increasing times (it holds "
+                f"{values.size})."
+            )
         return values
     if fps is None or not fps > 0:
         raise InputError("give a positive frame rate (--fps) or a time file (--times).")

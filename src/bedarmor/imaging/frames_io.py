@@ -12,19 +12,34 @@ from bedarmor.imaging.render import Look, render
 FULL_SCALE = 30000  # fluid brightness 1 is written as this 16-bit grey level
 
 
-def write_rendering(particles, out_dir, y0, calibration, shape, look="realistic", thickness=0.0, x_period=None, seed=0):
+def write_rendering(
+    particles, out_dir, y0, calibration, shape, look="realistic", thickness=0.0, x_period=None, seed=0
+):
     """Render every frame of a 3-D ParticleTable into out_dir: frames/frame-NNNNNN.tif (16-bit, uncompressed:
     fast to read), truth.parquet, times.csv."""
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     style = Look.realistic() if look == "realistic" else Look.clean() if look == "clean" else look
-    frames, truth = render(particles, y0, calibration, shape, style, thickness=thickness, x_period=x_period, seed=seed)
+    frames, truth = render(
+        particles, y0, calibration, shape, style, thickness=thickness, x_period=x_period, seed=seed
+    )
     numbers = sorted(truth["frame"].unique())
     for number, image in zip(numbers, frames):
-        tifffile.imwrite(out / "frames" / f"frame-{number:06d}.tif", np.clip(image * FULL_SCALE, 0, 65535).astype(np.uint16))
+        tifffile.imwrite(
+            out / "frames" / f"frame-{number:06d}.tif",
+            np.clip(image * FULL_SCALE, 0, 65535).astype(np.uint16),
+        )
     truth.to_parquet(out / "truth.parquet", index=False)
     times = truth.groupby("frame")["t"].first()
     pd.DataFrame({"t": times.to_numpy()}).to_csv(out / "times.csv", index=False)
-    (out / "calibration.json").write_text(json.dumps({**calibration.as_dict(), "y0": y0, "shape": list(shape),
-                                                      "look": look if isinstance(look, str) else "custom"}))
+    (out / "calibration.json").write_text(
+        json.dumps(
+            {
+                **calibration.as_dict(),
+                "y0": y0,
+                "shape": list(shape),
+                "look": look if isinstance(look, str) else "custom",
+            }
+        )
+    )
     return out

@@ -71,8 +71,8 @@ def centroid_shift(correlation, shifts, level=0.25):
             low -= 1
         while high < values.size - 1 and values[high + 1] > level * top:
             high += 1
-        weights = values[low:high + 1] - level * top
-        out[row] = np.sum(weights * shifts[low:high + 1]) / np.sum(weights) if high > low else shifts[k]
+        weights = values[low : high + 1] - level * top
+        out[row] = np.sum(weights * shifts[low : high + 1]) / np.sum(weights) if high > low else shifts[k]
     return out
 
 
@@ -103,8 +103,29 @@ def velocity_profile(frames, frame_interval, calibration, max_shift=None, estima
     return pd.DataFrame({"u_x": u, "shift_px": shift}, index=pd.Index(z, name="z")).sort_index()
 
 
-def record_velocity_profile(source, times, calibration, detections=None, max_shift=None):
-    """u_x(z) of a whole record: binary images of `detections` (a Parquet path) if given, else grain maps."""
+def record_velocity_profile(
+    source, times, calibration, detections=None, max_shift: int | None = None
+) -> pd.DataFrame:
+    """u_x(z) of a whole record by row-wise cross-correlation of successive frames (SI section 4).
+
+    Parameters
+    ----------
+    source : FrameSource
+        The frames.
+    times : array_like
+        Time of each frame [s].
+    calibration : Calibration
+        Image scale and the row of the channel bottom.
+    detections : path, optional
+        Correlate binary images of these detections (Parquet; the paper's way) instead of grain maps.
+    max_shift : int, optional
+        Largest displacement searched [px].
+
+    Returns
+    -------
+    DataFrame
+        Indexed by z [m]: u_x [m/s] and the correlation diagnostics.
+    """
     from bedarmor.imaging.background import grain_map
     from bedarmor.measure.particles import read_particles
     from bedarmor.physics import D_LARGE
@@ -119,27 +140,37 @@ def record_velocity_profile(source, times, calibration, detections=None, max_shi
     return velocity_profile(frames, interval, calibration, max_shift)
 
 
-def track(detections, search_range, profile=None, memory=0, bin_size=None, frame_interval=1.0, calibration=None):
+def track(
+    detections, search_range, profile=None, memory=0, bin_size=None, frame_interval=1.0, calibration=None
+):
     """Link detections (frame, column, row [px]) into tracks with trackpy and a channel-flow predictor.
 
     search_range [px] after prediction; profile: u_x(z) [m/s] (a velocity_profile) for the initial
     prediction (needs frame_interval [s] and calibration). Returns the detections with `particle`.
     """
     physical = [c for c in ("x", "y", "z") if c in detections]
-    features = detections.rename(columns={c: f"{c}_m" for c in physical}).rename(columns={"column": "x", "row": "y"})
+    features = detections.rename(columns={c: f"{c}_m" for c in physical}).rename(
+        columns={"column": "x", "row": "y"}
+    )
     guess = None
     if profile is not None:
         finite = profile["u_x"].notna()
         _, rows = calibration.to_pixels(0.0, profile.index.to_numpy()[finite])
-        guess = np.column_stack([rows, profile["u_x"].to_numpy()[finite] * calibration.px_per_m * frame_interval])
+        guess = np.column_stack(
+            [rows, profile["u_x"].to_numpy()[finite] * calibration.px_per_m * frame_interval]
+        )
         guess = guess[np.argsort(guess[:, 0])]
     bin_size = bin_size or max(2 * search_range, 10)
-    predictor = trackpy.predict.ChannelPredict(bin_size, flow_axis="x", minsamples=10, initial_profile_guess=guess)
+    predictor = trackpy.predict.ChannelPredict(
+        bin_size, flow_axis="x", minsamples=10, initial_profile_guess=guess
+    )
     trackpy.quiet()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         linked = predictor.link_df(features, search_range, memory=memory)
-    linked = linked.rename(columns={"x": "column", "y": "row"}).rename(columns={f"{c}_m": c for c in physical})
+    linked = linked.rename(columns={"x": "column", "y": "row"}).rename(
+        columns={f"{c}_m": c for c in physical}
+    )
     return linked.reset_index(drop=True)
 
 
@@ -150,18 +181,45 @@ def read_profile(path):
     except (OSError, ValueError, pd.errors.ParserError, UnicodeDecodeError) as err:
         raise InputError(f"velocity profile {str(path)!r} could not be read ({err}).") from None
     if "u_x" not in profile:
-        raise InputError(f"velocity profile {str(path)!r} needs columns 'z' and 'u_x' (the output of `images velocity`).")
+        raise InputError(
+            f"velocity profile {str(path)!r} needs columns 'z' and 'u_x' (the output of `images velocity`)."
+        )
     return profile
 
 
-def track_detections(detections, search_range, profile=None, memory=0):
-    """Tracks of an `images detect` table: its own calibration and frame interval, `track` linking."""
+def track_detections(
+    detections: pd.DataFrame, search_range: float, profile: pd.DataFrame | None = None, memory: int = 0
+) -> pd.DataFrame:
+    """Link the detections of `images detect` into tracks, with their own calibration and frame interval.
+
+    Parameters
+    ----------
+    detections : DataFrame
+        A ParticleTable with pixel columns column, row (and its calibration in attrs).
+    search_range : float
+        Search radius after prediction [px].
+    profile : DataFrame, optional
+        u_x(z) [m/s] indexed by z [m] (`record_velocity_profile`) for the first prediction.
+    memory : int
+        Frames a grain may vanish and keep its id.
+
+    Returns
+    -------
+    DataFrame
+        The detections with a `particle` track id.
+    """
     if not {"column", "row"} <= set(detections):
-        raise InputError("the detections have no pixel columns 'column' and 'row'; give the output of `images detect`.")
+        raise InputError(
+            "the detections have no pixel columns 'column' and 'row'; give the output of `images detect`."
+        )
     calibration = Calibration.from_attrs(detections.attrs)
     if profile is not None and calibration is None:
         raise InputError("a velocity profile needs the detections' calibration; these detections carry none.")
-    interval = float(np.median(np.diff(np.unique(detections["t"])))) if detections["frame"].nunique() > 1 else 1.0
-    tracks = track(detections, search_range, profile, memory=memory, frame_interval=interval, calibration=calibration)
+    interval = (
+        float(np.median(np.diff(np.unique(detections["t"])))) if detections["frame"].nunique() > 1 else 1.0
+    )
+    tracks = track(
+        detections, search_range, profile, memory=memory, frame_interval=interval, calibration=calibration
+    )
     tracks.attrs = dict(detections.attrs)
     return tracks

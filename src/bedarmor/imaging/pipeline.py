@@ -31,7 +31,10 @@ class FrameErrors(InputError):
 
 def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.25):
     """Detector radii [px] from the grain sizes: from min_fraction of the small radius to 1.1 x the large."""
-    return DetectorSettings(r_min=max(min_fraction * d_small / 2 * calibration.px_per_m, 2.0), r_max=1.1 * d_large / 2 * calibration.px_per_m)
+    return DetectorSettings(
+        r_min=max(min_fraction * d_small / 2 * calibration.px_per_m, 2.0),
+        r_max=1.1 * d_large / 2 * calibration.px_per_m,
+    )
 
 
 def detections_table(found, frame, t, calibration, threshold):
@@ -42,7 +45,8 @@ def detections_table(found, frame, t, calibration, threshold):
 
 
 def process_chunk(paths, indices, times, calibration, settings, threshold):
-    """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name, error)])."""
+    """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
+    error)])."""
     source = FrameSource(paths)
     tables, errors = [], []
     for index in indices:
@@ -51,7 +55,11 @@ def process_chunk(paths, indices, times, calibration, settings, threshold):
         except Exception as err:  # readers raise many kinds for damaged or truncated files
             errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
             continue
-        tables.append(detections_table(detect_frame(image, settings), int(index), float(times[index]), calibration, threshold))
+        tables.append(
+            detections_table(
+                detect_frame(image, settings), int(index), float(times[index]), calibration, threshold
+            )
+        )
     columns = ["frame", "t", "x", "z", "d", "species", "column", "row", "radius", "rays", "rms"]
     table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
     return table, errors
@@ -68,24 +76,66 @@ def _write_chunk(work, number, table, errors):
     partial.rename(work / f"chunk-{number:06d}.parquet")
 
 
-def detect_record(frames, calibration, times, output, threshold=None, workers=2, chunk=32, scheduler=None, progress=True):
-    """Detect grains in every frame (a FrameSource, or its file paths); write the ParticleTable (Parquet) to `output`.
+def detect_record(
+    frames,
+    calibration: Calibration,
+    times,
+    output,
+    threshold: float | None = None,
+    workers: int = 2,
+    chunk: int = 32,
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Detect and classify the grains in every frame; write the ParticleTable (Parquet) to `output`.
 
-    threshold [m]: species threshold on apparent diameter (default d_s + 3 x 0.4 px). Chunks are
-    kept in OUTPUT.parts/ for resuming and removed when the record is complete.
+    Parameters
+    ----------
+    frames : FrameSource or sequence of paths
+        The record: a TIFF stack, a video, or image files.
+    calibration : Calibration
+        Image scale and the row of the channel bottom.
+    times : array_like
+        Time of each frame [s].
+    output : path
+        The Parquet file; chunks are kept in OUTPUT.parts/ for resuming and removed when done.
+    threshold : float, optional
+        Species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px).
+    workers, chunk : int
+        Local processes and frames per resumable chunk.
+    scheduler : str, optional
+        A dask.distributed scheduler address instead of local processes.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    DataFrame
+        The detections: a ParticleTable with column, row [px], mass and the species threshold and
+        calibration in attrs.
     """
     calibration.check(D_SMALL)
     source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
     settings = settings_for(calibration)
-    threshold = threshold if threshold is not None else default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m)
+    threshold = (
+        threshold if threshold is not None else default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m)
+    )
     output = Path(output)
     work = output.with_suffix(".parts")
     work.mkdir(parents=True, exist_ok=True)
     chunks = [np.arange(start, min(start + chunk, len(source))) for start in range(0, len(source), chunk)]
     todo = [k for k in range(len(chunks)) if k not in _finished_chunks(work)]
-    arguments = [(list(map(str, source.paths)), chunks[k], times, calibration, settings, threshold) for k in todo]
-    bar = tqdm(total=len(source), initial=len(source) - sum(len(chunks[k]) for k in todo), unit="frame", desc="detecting",
-               disable=not progress, mininterval=1.0)
+    arguments = [
+        (list(map(str, source.paths)), chunks[k], times, calibration, settings, threshold) for k in todo
+    ]
+    bar = tqdm(
+        total=len(source),
+        initial=len(source) - sum(len(chunks[k]) for k in todo),
+        unit="frame",
+        desc="detecting",
+        disable=not progress,
+        mininterval=1.0,
+    )
     for number, (table, errors) in _run_chunks(todo, arguments, workers, scheduler):
         _write_chunk(work, number, table, errors)
         bar.update(len(chunks[number]))
@@ -96,10 +146,13 @@ def detect_record(frames, calibration, times, output, threshold=None, workers=2,
 def _run_chunks(numbers, arguments, workers, scheduler):
     """Yield (chunk number, result) as chunks finish: dask cluster, process pool, or in this process."""
     if scheduler:
-        from dask.distributed import Client, as_completed as dask_completed
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
 
         with Client(scheduler) as client:
-            futures = {client.submit(process_chunk, *args, pure=False): n for n, args in zip(numbers, arguments)}
+            futures = {
+                client.submit(process_chunk, *args, pure=False): n for n, args in zip(numbers, arguments)
+            }
             for future in dask_completed(futures):
                 yield futures[future], future.result()
         return
@@ -115,13 +168,21 @@ def _run_chunks(numbers, arguments, workers, scheduler):
 
 def _assemble(work, output, calibration, threshold, n_chunks):
     tables = [pd.read_parquet(work / f"chunk-{k:06d}.parquet") for k in range(n_chunks)]
-    errors = [e for k in range(n_chunks) for e in json.loads((work / f"chunk-{k:06d}.errors.json").read_text())]
+    errors = [
+        e for k in range(n_chunks) for e in json.loads((work / f"chunk-{k:06d}.errors.json").read_text())
+    ]
     table = pd.concat(tables, ignore_index=True)
-    table.attrs = {"source": "images", "species_threshold": threshold, "calibration": json.dumps(asdict(calibration))}
+    table.attrs = {
+        "source": "images",
+        "species_threshold": threshold,
+        "calibration": json.dumps(asdict(calibration)),
+    }
     table.to_parquet(output, index=False)
     if errors:
         lines = "\n".join(f"  {name}: {message}" for _, name, message in errors)
-        raise FrameErrors(f"{len(errors)} frame(s) could not be read and were skipped (the rest is in {output}):\n{lines}")
+        raise FrameErrors(
+            f"{len(errors)} frame(s) could not be read and were skipped (the rest is in {output}):\n{lines}"
+        )
     for path in work.iterdir():
         path.unlink()
     work.rmdir()

@@ -59,22 +59,27 @@ def _draw_disks(shape, columns, rows, radii):
 def illumination(shape, look, seed=0):
     """background x stripes on the frame grid (rows, columns): a smooth random gradient and a sinusoid."""
     rng = np.random.default_rng(seed)
-    rows, cols = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float32)
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float32)
     u, v = cols / shape[1] - 0.5, rows / shape[0] - 0.5
     a = rng.uniform(-1, 1, 5)
-    smooth = a[0] * u + a[1] * v + a[2] * u * v + a[3] * u ** 2 + a[4] * v ** 2
+    smooth = a[0] * u + a[1] * v + a[2] * u * v + a[3] * u**2 + a[4] * v**2
     smooth = smooth / max(np.ptp(smooth), 1e-12)
     angle = np.deg2rad(look.stripe_angle)
     phase = rng.uniform(0, 2 * np.pi)
-    stripes = np.sin(2 * np.pi * (cols * np.cos(angle) + rows * np.sin(angle)) / look.stripe_wavelength + phase)
+    stripes = np.sin(
+        2 * np.pi * (cols * np.cos(angle) + rows * np.sin(angle)) / look.stripe_wavelength + phase
+    )
     return (1 + look.gradient * smooth) * (1 + look.stripes * stripes)
 
 
 def render_frame(section, calibration, shape, look=Look(), seed=0):
-    """One image (float32, fluid near 1) of a 2-D section (x, z, d [m]) at a calibration and shape (rows, cols)."""
+    """One image (float32, fluid near 1) of a 2-D section (x, z, d [m]) at a calibration and shape (rows,
+    cols)."""
     columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
     radii = 0.5 * section["d"].to_numpy() * calibration.px_per_m
-    coverage = _draw_disks(shape, columns.astype(np.float64), rows.astype(np.float64), radii.astype(np.float64))
+    coverage = _draw_disks(
+        shape, columns.astype(np.float64), rows.astype(np.float64), radii.astype(np.float64)
+    )
     image = illumination(shape, look, seed) * (1 - look.contrast * coverage)
     if look.blur > 0:
         image = ndimage.gaussian_filter(image, look.blur)
@@ -83,27 +88,68 @@ def render_frame(section, calibration, shape, look=Look(), seed=0):
     return image.astype(np.float32)
 
 
-def render(particles, y0, calibration, shape, look=Look(), thickness=0.0, x_period=None, seed=0):
-    """Frames and ground truth of 3-D particles (a ParticleTable with y) cut by the sheet at y0 [m].
+def render(
+    particles: pd.DataFrame,
+    y0: float,
+    calibration,
+    shape: tuple[int, int],
+    look: Look = Look(),
+    thickness: float = 0.0,
+    x_period: float | None = None,
+    seed: int = 0,
+) -> tuple[np.ndarray, pd.DataFrame]:
+    """Laser-sheet frames and their ground truth of 3-D particles cut by the sheet at y0.
 
-    x_period [m]: a periodic DEM cell length, tiled in x to fill the frame (copy k of a grain gets
-    particle id + (k + 1) x 10^digits, so every drawn disk has its own id). Returns (frames
-    (n, rows, cols) float32, truth DataFrame with frame, t, x, z [m], d (apparent) [m], species,
-    particle, column, row [px]).
+    Parameters
+    ----------
+    particles : DataFrame
+        A 3-D ParticleTable (with y), e.g. a DEM run's frames.
+    y0, thickness : float
+        Sheet position and thickness [m].
+    calibration : Calibration
+        Image scale and the row of the channel bottom.
+    shape : (rows, cols)
+        Frame size [px].
+    look : Look
+        Optics and noise of the camera.
+    x_period : float, optional
+        A periodic DEM cell length [m], tiled in x to fill the frame (copy k of a grain gets
+        particle id + (k + 1) x 10^digits, so every drawn disk has its own id).
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    frames : numpy.ndarray
+        (n, rows, cols) float32 images, fluid near 1.
+    truth : DataFrame
+        frame, t, x, z [m], d (apparent) [m], species, particle, column, row [px].
     """
     section = laser_sheet(particles, y0, thickness)
     if x_period:
         x_max = calibration.x0 + shape[1] / calibration.px_per_m
         copies = int(np.ceil((x_max - section["x"].min()) / x_period)) + 1
         offset = 10 ** len(str(int(section["particle"].max()))) if "particle" in section else 0
-        section = pd.concat([section.assign(x=section["x"] + k * x_period, **({"particle": section["particle"] + (k + 1) * offset} if offset else {}))
-                             for k in range(-1, copies)], ignore_index=True)
+        section = pd.concat(
+            [
+                section.assign(
+                    x=section["x"] + k * x_period,
+                    **({"particle": section["particle"] + (k + 1) * offset} if offset else {}),
+                )
+                for k in range(-1, copies)
+            ],
+            ignore_index=True,
+        )
     columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
     radius_px = 0.5 * section["d"].to_numpy() * calibration.px_per_m
-    visible = (columns + radius_px > 0) & (columns - radius_px < shape[1] - 1) & (rows + radius_px > 0) & (rows - radius_px < shape[0] - 1)
+    visible = (
+        (columns + radius_px > 0)
+        & (columns - radius_px < shape[1] - 1)
+        & (rows + radius_px > 0)
+        & (rows - radius_px < shape[0] - 1)
+    )
     section = section[visible].assign(column=columns[visible], row=rows[visible])
     frames = []
     for k, (_, part) in enumerate(section.groupby("frame", sort=True)):
         frames.append(render_frame(part, calibration, shape, look, seed + 7919 * k))
     return np.stack(frames), section.reset_index(drop=True)
-

@@ -14,16 +14,25 @@ from bedarmor.measure.concentration import concentration_field
 
 def scored_region(table, shape, radius, r_min):
     """Rows whose disk lies wholly inside the frame and whose radius [px] is at least r_min."""
-    return (table["column"] >= radius) & (table["column"] <= shape[1] - 1 - radius) & \
-        (table["row"] >= radius) & (table["row"] <= shape[0] - 1 - radius) & (radius >= r_min)
+    return (
+        (table["column"] >= radius)
+        & (table["column"] <= shape[1] - 1 - radius)
+        & (table["row"] >= radius)
+        & (table["row"] <= shape[0] - 1 - radius)
+        & (radius >= r_min)
+    )
 
 
 def match_frame(truth, found, max_distance):
-    """One-to-one matches (truth index, found index) closer than max_distance [px] (Hungarian on a k-d tree)."""
+    """One-to-one matches (truth index, found index) closer than max_distance [px] (Hungarian on a k-d
+    tree)."""
     if truth.empty or found.empty:
         return np.empty((0, 2), dtype=int)
-    pairs = cKDTree(found[["column", "row"]].to_numpy()).sparse_distance_matrix(
-        cKDTree(truth[["column", "row"]].to_numpy()), max_distance).tocoo()
+    pairs = (
+        cKDTree(found[["column", "row"]].to_numpy())
+        .sparse_distance_matrix(cKDTree(truth[["column", "row"]].to_numpy()), max_distance)
+        .tocoo()
+    )
     if pairs.nnz == 0:
         return np.empty((0, 2), dtype=int)
     cost = np.full((len(truth), len(found)), 1e9)
@@ -53,35 +62,60 @@ def detection_scores(truth, found, shape, px_per_m, r_min):
         hits_truth += int(good.sum())
         hits_found += int(in_found.loc[pairs[:, 1]].to_numpy().sum())
         t, f = part.loc[pairs[good, 0]], mine.loc[pairs[good, 1]]
-        matches.append(pd.DataFrame({"truth": t.index, "found": f.index,
-                                     "dx": f["column"].to_numpy() - t["column"].to_numpy(),
-                                     "dy": f["row"].to_numpy() - t["row"].to_numpy(),
-                                     "dd": 2 * (f["radius"].to_numpy() - t["radius"].to_numpy())}))
+        matches.append(
+            pd.DataFrame(
+                {
+                    "truth": t.index,
+                    "found": f.index,
+                    "dx": f["column"].to_numpy() - t["column"].to_numpy(),
+                    "dy": f["row"].to_numpy() - t["row"].to_numpy(),
+                    "dd": 2 * (f["radius"].to_numpy() - t["radius"].to_numpy()),
+                }
+            )
+        )
     matches = pd.concat(matches, ignore_index=True)
     recall, precision = hits_truth / max(n_truth, 1), hits_found / max(n_found, 1)
-    scores = {"recall": recall, "precision": precision, "f1": 2 * recall * precision / max(recall + precision, 1e-12),
-              "centre_rms_px": float(np.sqrt(np.mean(matches["dx"] ** 2 + matches["dy"] ** 2))),
-              "diameter_rms_px": float(np.sqrt(np.mean(matches["dd"] ** 2))), "n_truth": n_truth}
+    scores = {
+        "recall": recall,
+        "precision": precision,
+        "f1": 2 * recall * precision / max(recall + precision, 1e-12),
+        "centre_rms_px": float(np.sqrt(np.mean(matches["dx"] ** 2 + matches["dy"] ** 2))),
+        "diameter_rms_px": float(np.sqrt(np.mean(matches["dd"] ** 2))),
+        "n_truth": n_truth,
+    }
     return scores, matches, np.concatenate(scored)
 
 
 def link_recovery(truth, tracks, matches, scored):
-    """Fraction of true links (one grain scored in frames k and k+1) whose matched detections share a track id."""
+    """Fraction of true links (one grain scored in frames k and k+1) whose matched detections share a track
+    id."""
     inside = truth.loc[scored]
     present = set(zip(inside["particle"], inside["frame"]))
     n_true = sum((p, f + 1) in present for p, f in present)
-    track_of = pd.Series(tracks.loc[matches["found"], "particle"].to_numpy(),
-                         index=pd.MultiIndex.from_arrays([truth.loc[matches["truth"], "particle"].to_numpy(),
-                                                          truth.loc[matches["truth"], "frame"].to_numpy()]))
+    track_of = pd.Series(
+        tracks.loc[matches["found"], "particle"].to_numpy(),
+        index=pd.MultiIndex.from_arrays(
+            [
+                truth.loc[matches["truth"], "particle"].to_numpy(),
+                truth.loc[matches["truth"], "frame"].to_numpy(),
+            ]
+        ),
+    )
     track_of = track_of[~track_of.index.duplicated()]
-    recovered = sum(1 for (p, f), owner in track_of.items() if (p, f + 1) in present and track_of.get((p, f + 1)) == owner)
+    recovered = sum(
+        1 for (p, f), owner in track_of.items() if (p, f + 1) in present and track_of.get((p, f + 1)) == owner
+    )
     return recovered / max(n_true, 1), n_true
 
 
 def true_row_velocity(truth, interval, shape, px_per_m):
-    """Per image row, the chord-weighted mean of the drawn grains' true displacement to the next frame / interval [m/s]."""
+    """Per image row, the chord-weighted mean of the drawn grains' true displacement to the next frame /
+    interval [m/s]."""
     following = truth.assign(frame=truth["frame"] - 1).set_index(["particle", "frame"])["x"]
-    step = following.reindex(pd.MultiIndex.from_arrays([truth["particle"], truth["frame"]])).to_numpy() - truth["x"].to_numpy()
+    step = (
+        following.reindex(pd.MultiIndex.from_arrays([truth["particle"], truth["frame"]])).to_numpy()
+        - truth["x"].to_numpy()
+    )
     ok = np.isfinite(step)
     numerator, weight = np.zeros(shape[0]), np.zeros(shape[0])
     radius = 0.5 * truth["d"].to_numpy()[ok] * px_per_m
@@ -95,7 +129,8 @@ def true_row_velocity(truth, interval, shape, px_per_m):
 
 
 def velocity_errors(profile, truth_by_row, fraction=0.1):
-    """(median, 90th percentile) relative error of a velocity_profile against true per-row speeds, where u > fraction x max."""
+    """(median, 90th percentile) relative error of a velocity_profile against true per-row speeds, where u >
+    fraction x max."""
     u_true = truth_by_row[::-1]  # image rows run down, the profile's z up
     u = profile["u_x"].to_numpy()
     fast = np.isfinite(u_true) & np.isfinite(u) & (u_true > fraction * np.nanmax(u_true))
@@ -110,7 +145,9 @@ def concentration_rms(found, truth, calibration, shape, dz, min_packing=0.2, cut
     cut_threshold [m]: correct the detections' phi_l for the threshold they were classified with.
     """
     width, z_range = shape[1] / calibration.px_per_m, (0.0, calibration.bottom_row / calibration.px_per_m)
-    true_field = concentration_field(truth[["frame", "t", "x", "z", "d", "species"]], dz, z_range=z_range, width=width)
+    true_field = concentration_field(
+        truth[["frame", "t", "x", "z", "d", "species"]], dz, z_range=z_range, width=width
+    )
     field = concentration_field(found, dz, z_range=z_range, width=width, cut_threshold=cut_threshold)
     dense = true_field["packing"].values > min_packing
     return float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))), field

@@ -11,6 +11,7 @@
 
 import numpy as np
 import pandas as pd
+import xarray as xr
 
 ARMOR_LEVEL = 0.9
 
@@ -61,8 +62,14 @@ def running_mean(values, t, window):
     """Centred running mean over a time window (same units as t); NaNs are skipped."""
     if not window:
         return np.asarray(values, dtype=float)
-    series = pd.Series(np.asarray(values, dtype=float), index=pd.to_timedelta(np.asarray(t, dtype=float), unit="s"))
-    return series.rolling(pd.to_timedelta(window, unit="s"), center=True, closed="both", min_periods=1).mean().to_numpy()
+    series = pd.Series(
+        np.asarray(values, dtype=float), index=pd.to_timedelta(np.asarray(t, dtype=float), unit="s")
+    )
+    return (
+        series.rolling(pd.to_timedelta(window, unit="s"), center=True, closed="both", min_periods=1)
+        .mean()
+        .to_numpy()
+    )
 
 
 def content_above(phi, z, z_low, z_s):
@@ -85,13 +92,34 @@ def content_above(phi, z, z_low, z_s):
     return out
 
 
-def armor_metrics(field, z_s=None, smooth=None, t_adv=None, level=ARMOR_LEVEL):
-    """ArmorMetrics of a ConcentrationField: a DataFrame indexed by t.
+def armor_metrics(
+    field: xr.Dataset,
+    z_s: float | None = None,
+    smooth: float | None = None,
+    t_adv: float | None = None,
+    level: float = ARMOR_LEVEL,
+) -> pd.DataFrame:
+    """ArmorMetrics of a ConcentrationField (SI section 5, Eq. 0, Fig. 3).
 
-    field: xarray Dataset with phi_l(t, z); z_s defaults to field.attrs['z_s'] or the top of z.
-    smooth: running-mean window on z_sa and z_i, in the units of t (the paper: 8.33 s for video,
-    833 s for the slow captures). t_adv: advection time h_bl / (a U_sf), same units as t.
-    Columns: z_sa, z_i, thickness, content, J_per_A, J_over_J0 and (with t_adv) t_over_t_adv.
+    Parameters
+    ----------
+    field : xarray.Dataset
+        A ConcentrationField with phi_l(t, z).
+    z_s : float, optional
+        Bed surface (units of z); default field.attrs['z_s'], else the top of z.
+    smooth : float, optional
+        Running-mean window on z_sa and z_i, in the units of t (the paper: 8.33 s for video,
+        833 s for the slow captures).
+    t_adv : float, optional
+        Advection time h_bl / (a U_sf), in the units of t, for t/t_adv.
+    level : float
+        phi_l that marks the armor top z_sa (0.9).
+
+    Returns
+    -------
+    DataFrame
+        Indexed by t: z_sa, z_i, thickness, content, J_per_A, J_over_J0 (J(0) is the first finite
+        flux of the record) and, with t_adv, t_over_t_adv.
     """
     phi = field["phi_l"].transpose("t", "z").values
     z = field["z"].values
@@ -106,12 +134,17 @@ def armor_metrics(field, z_s=None, smooth=None, t_adv=None, level=ARMOR_LEVEL):
     finite = np.isfinite(content)
     if finite.sum() >= 2:
         J[finite] = np.gradient(content[finite], t[finite])
-    metrics = pd.DataFrame({"z_sa": z_sa, "z_i": z_i, "thickness": thickness, "content": content, "J_per_A": J}, index=pd.Index(t, name="t"))
+    metrics = pd.DataFrame(
+        {"z_sa": z_sa, "z_i": z_i, "thickness": thickness, "content": content, "J_per_A": J},
+        index=pd.Index(t, name="t"),
+    )
     first = np.flatnonzero(np.isfinite(J))
     metrics["J_over_J0"] = J / J[first[0]] if first.size else np.nan
     if t_adv is not None:
         metrics["t_over_t_adv"] = t / t_adv
-    metrics.attrs.update(z_s=z_s, level=level, smooth=smooth or 0.0, t_adv=t_adv if t_adv is not None else np.nan)
+    metrics.attrs.update(
+        z_s=z_s, level=level, smooth=smooth or 0.0, t_adv=t_adv if t_adv is not None else np.nan
+    )
     return metrics
 
 
@@ -124,4 +157,7 @@ def depletion_below(field, metrics, layer):
     z = field["z"].values
     below = (z < z_i.iloc[-1]) & (z > z_i.iloc[-1] - layer)
     phi = field["phi_l"].values
-    return {"phi_below_start": float(np.nanmean(phi[:3, below])), "phi_below_end": float(np.nanmean(phi[-3:, below]))}
+    return {
+        "phi_below_start": float(np.nanmean(phi[:3, below])),
+        "phi_below_end": float(np.nanmean(phi[-3:, below])),
+    }

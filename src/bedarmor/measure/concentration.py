@@ -11,6 +11,8 @@ first 100 s. Image detections can be corrected for large cuts classified small (
 
 import numba
 import numpy as np
+import pandas as pd
+import xarray as xr
 
 from bedarmor.errors import InputError
 from bedarmor.measure.field import make_field
@@ -24,7 +26,7 @@ def _part_below(h, r, solid):
     """Area of a disk (or volume of a sphere, solid=True) of radius r below height h from its centre."""
     h = min(max(h, -r), r)
     if solid:
-        return np.pi * (r * r * h - h ** 3 / 3.0) + 2.0 * np.pi * r ** 3 / 3.0
+        return np.pi * (r * r * h - h**3 / 3.0) + 2.0 * np.pi * r**3 / 3.0
     return h * np.sqrt(r * r - h * h) + r * r * np.arcsin(h / r) + 0.5 * np.pi * r * r
 
 
@@ -65,15 +67,44 @@ def _extent(low, high):
     return float(np.max(high) - np.min(low))
 
 
-def concentration_field(table, dz, z_range=None, width=None, depth=None, volumetric=False, slice_y=None, cut_threshold=None):
-    """ConcentrationField (xarray Dataset) phi_l(t, z) and packing(t, z) of a ParticleTable.
+def concentration_field(
+    table: pd.DataFrame,
+    dz: float,
+    z_range: tuple[float, float] | None = None,
+    width: float | None = None,
+    depth: float | None = None,
+    volumetric: bool = False,
+    slice_y: float | None = None,
+    cut_threshold: float | None = None,
+) -> xr.Dataset:
+    """ConcentrationField phi_l(t, z) and packing(t, z) of a ParticleTable (Methods; SI 2, 5).
 
-    dz [m]: bin height. z_range (z_min, z_max) [m]: binned span (default: the particles' extent).
-    width [m]: streamwise span averaged over (default: the particles' x extent); depth [m]: the
-    cross-stream span for volumetric packing (default: the y extent). volumetric: 3-D sphere
-    volumes instead of 2-D disk areas. slice_y [m]: first cut by a laser sheet at y = slice_y.
-    cut_threshold [m]: the species threshold the 2-D cuts were classified with; when given, phi_l is
-    corrected for the large cuts that look smaller than it (`stereology.corrected_concentration`).
+    Parameters
+    ----------
+    table : DataFrame
+        A ParticleTable.
+    dz : float
+        Bin height [m].
+    z_range : (z_min, z_max), optional
+        Binned span [m] (default: the particles' extent).
+    width : float, optional
+        Streamwise span averaged over [m] (default: the particles' x extent).
+    depth : float, optional
+        Cross-stream span for volumetric packing [m] (default: the y extent).
+    volumetric : bool
+        3-D sphere volumes instead of 2-D disk areas.
+    slice_y : float, optional
+        First cut 3-D particles by a laser sheet at y = slice_y [m].
+    cut_threshold : float, optional
+        The species threshold [m] the 2-D cuts were classified with: phi_l is corrected for the
+        large cuts that look smaller than it (`stereology.corrected_concentration`; it must be at
+        or above d_s).
+
+    Returns
+    -------
+    xarray.Dataset
+        The ConcentrationField (`measure.field`), with the surface z_s in attrs where the packing
+        crosses 0.35.
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
@@ -100,8 +131,17 @@ def concentration_field(table, dz, z_range=None, width=None, depth=None, volumet
         raise InputError(f"z_range must have z_max > z_min (got {z_min}, {z_max}).")
     n_bins = max(int(np.ceil((z_max - z_min) / dz - 1e-9)), 1)
     frames, frame_index = np.unique(table["frame"].to_numpy(), return_inverse=True)
-    amounts = _bin_amounts(frame_index, z, r, (table["species"] == "large").to_numpy().astype(np.int64),
-                           z_min, dz, n_bins, frames.size, volumetric)
+    amounts = _bin_amounts(
+        frame_index,
+        z,
+        r,
+        (table["species"] == "large").to_numpy().astype(np.int64),
+        z_min,
+        dz,
+        n_bins,
+        frames.size,
+        volumetric,
+    )
     width = width if width is not None else _extent(x - r, x + r)
     cross_section = width * dz
     if volumetric:
@@ -116,8 +156,16 @@ def concentration_field(table, dz, z_range=None, width=None, depth=None, volumet
         mode += f", cut-corrected for threshold {cut_threshold:.4g} m"
     t = table.groupby("frame", sort=True)["t"].first().to_numpy()
     z_centres = z_min + dz * (np.arange(n_bins) + 0.5)
-    attrs = {"source": "particles", "mode": mode, "dz": dz, "width": width, **({"depth": depth} if volumetric else {})}
-    field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(frame=("t", frames))
+    attrs = {
+        "source": "particles",
+        "mode": mode,
+        "dz": dz,
+        "width": width,
+        **({"depth": depth} if volumetric else {}),
+    }
+    field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(
+        frame=("t", frames)
+    )
     z_s = surface(field)
     if np.isfinite(z_s):
         field.attrs["z_s"] = z_s

@@ -20,11 +20,27 @@ def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
 
     packing: the packing fraction C (n_t, n_z), optional; attrs: provenance (copied).
     """
-    data = {"phi_l": (("t", "z"), np.asarray(phi, float), {"long_name": "large-grain concentration", "units": "1"})}
+    data = {
+        "phi_l": (
+            ("t", "z"),
+            np.asarray(phi, float),
+            {"long_name": "large-grain concentration", "units": "1"},
+        )
+    }
     if packing is not None:
-        data["packing"] = (("t", "z"), np.asarray(packing, float), {"long_name": "packing fraction C", "units": "1"})
-    coords = {"t": ("t", np.asarray(t, float), {"units": t_units, "long_name": "time"}),
-              "z": ("z", np.asarray(z, float), {"units": z_units, "long_name": "elevation above the channel bottom"})}
+        data["packing"] = (
+            ("t", "z"),
+            np.asarray(packing, float),
+            {"long_name": "packing fraction C", "units": "1"},
+        )
+    coords = {
+        "t": ("t", np.asarray(t, float), {"units": t_units, "long_name": "time"}),
+        "z": (
+            "z",
+            np.asarray(z, float),
+            {"units": z_units, "long_name": "elevation above the channel bottom"},
+        ),
+    }
     return check_field(xr.Dataset(data, coords=coords, attrs=dict(attrs or {})))
 
 
@@ -51,8 +67,19 @@ def check_field(field, name="concentration field"):
     return field.transpose("t", "z", ...)
 
 
-def read_field(path):
-    """Read and check a ConcentrationField from NetCDF."""
+def read_field(path) -> xr.Dataset:
+    """Read and check a ConcentrationField.
+
+    Parameters
+    ----------
+    path : path
+        NetCDF file with phi_l(t, z).
+
+    Returns
+    -------
+    xarray.Dataset
+        The field, z increasing (`check_field`).
+    """
     if Path(path).is_dir():
         raise InputError(f"concentration field {str(path)!r} is a folder, not a NetCDF file.")
     try:

@@ -36,6 +36,7 @@ def center_of_mass(table):
 @dataclass
 class Rate:
     """A fitted rate [m/s] with its standard error, over the window [t_start, t_end] s."""
+
     value: float
     stderr: float
     t_start: float
@@ -43,7 +44,8 @@ class Rate:
 
 
 def segregation_velocity(com, window=None):
-    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s; default the first quarter of the record."""
+    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s; default the first quarter of the
+    record."""
     t = com.index.to_numpy(float)
     t0, t1 = window if window is not None else (t[0], t[0] + 0.25 * (t[-1] - t[0]))
     inside = (t >= t0) & (t <= t1)
@@ -70,11 +72,19 @@ def track_velocities(tracks):
     ordered = tracks.sort_values(["particle", "frame"])
     same = ordered["particle"].to_numpy()[1:] == ordered["particle"].to_numpy()[:-1]
     step = {c: np.diff(ordered[c].to_numpy(float))[same] for c in ("t", "x", "z")}
-    middle = {c: 0.5 * (ordered[c].to_numpy(float)[1:] + ordered[c].to_numpy(float)[:-1])[same] for c in ("t", "z")}
-    return pd.DataFrame({"particle": ordered["particle"].to_numpy()[1:][same],
-                         "species": ordered["species"].to_numpy()[1:][same],
-                         "t": middle["t"], "z": middle["z"],
-                         "vx": step["x"] / step["t"], "vz": step["z"] / step["t"]})
+    middle = {
+        c: 0.5 * (ordered[c].to_numpy(float)[1:] + ordered[c].to_numpy(float)[:-1])[same] for c in ("t", "z")
+    }
+    return pd.DataFrame(
+        {
+            "particle": ordered["particle"].to_numpy()[1:][same],
+            "species": ordered["species"].to_numpy()[1:][same],
+            "t": middle["t"],
+            "z": middle["z"],
+            "vx": step["x"] / step["t"],
+            "vz": step["z"] / step["t"],
+        }
+    )
 
 
 def clustered_mean(bins, values, clusters, n_bins):
@@ -88,10 +98,14 @@ def clustered_mean(bins, values, clusters, n_bins):
     mean = totals["sum"] / totals["count"]
     residual = per_cluster["sum"] - per_cluster["count"] * mean.reindex(per_cluster.index, level="bin")
     groups = per_cluster.groupby(level="bin").size()
-    variance = (residual ** 2).groupby(level="bin").sum() / totals["count"] ** 2 * groups / (groups - 1)
+    variance = (residual**2).groupby(level="bin").sum() / totals["count"] ** 2 * groups / (groups - 1)
     index = pd.RangeIndex(n_bins)
     se = np.sqrt(variance.where(groups > 1))
-    return mean.reindex(index).to_numpy(), se.reindex(index).to_numpy(), totals["count"].reindex(index, fill_value=0).to_numpy()
+    return (
+        mean.reindex(index).to_numpy(),
+        se.reindex(index).to_numpy(),
+        totals["count"].reindex(index, fill_value=0).to_numpy(),
+    )
 
 
 def z_bins(z, dz, z_range=None):
@@ -104,23 +118,30 @@ def z_bins(z, dz, z_range=None):
 
 
 def velocity_profiles(tracks, dz, z_range=None):
-    """Depth-binned u_x (all grains), u_z,l and u_z,s [m/s] with standard errors: a DataFrame indexed by z [m]."""
+    """Depth-binned u_x (all grains), u_z,l and u_z,s [m/s] with standard errors: a DataFrame indexed by z
+    [m]."""
     samples = track_velocities(tracks)
     edges = z_bins(samples["z"], dz, z_range)
     n_bins = edges.size - 1
     index = np.clip(np.searchsorted(edges, samples["z"].to_numpy(), side="right") - 1, 0, n_bins - 1)
     inside = (samples["z"].to_numpy() >= edges[0]) & (samples["z"].to_numpy() <= edges[-1])
     out = pd.DataFrame(index=pd.Index(0.5 * (edges[1:] + edges[:-1]), name="z"))
-    selections = {"u_x": (inside, "vx"), "u_z_l": (inside & (samples["species"] == "large").to_numpy(), "vz"),
-                  "u_z_s": (inside & (samples["species"] == "small").to_numpy(), "vz")}
+    selections = {
+        "u_x": (inside, "vx"),
+        "u_z_l": (inside & (samples["species"] == "large").to_numpy(), "vz"),
+        "u_z_s": (inside & (samples["species"] == "small").to_numpy(), "vz"),
+    }
     for name, (keep, column) in selections.items():
-        mean, se, n = clustered_mean(index[keep], samples[column].to_numpy()[keep], samples["particle"].to_numpy()[keep], n_bins)
+        mean, se, n = clustered_mean(
+            index[keep], samples[column].to_numpy()[keep], samples["particle"].to_numpy()[keep], n_bins
+        )
         out[name], out[f"{name}_se"], out[f"n_{name}"] = mean, se, n
     return out
 
 
 def _track_rows(tracks, column):
-    """Positions as (n_tracks, width) with NaN in gaps (column 0 = each track's first frame), and track ids."""
+    """Positions as (n_tracks, width) with NaN in gaps (column 0 = each track's first frame), and track
+    ids."""
     row, ids = pd.factorize(tracks["particle"].to_numpy(), sort=True)
     frame = tracks["frame"].to_numpy()
     offset = frame - pd.Series(frame).groupby(row).transform("min").to_numpy()
@@ -142,15 +163,15 @@ def squared_displacement_sums(positions, max_lag, chunk=2048):
     sums = np.empty((n_tracks, max_lag))
     counts = np.empty((n_tracks, max_lag))
     for start in range(0, n_tracks, chunk):
-        block = positions[start:start + chunk]
+        block = positions[start : start + chunk]
         present = np.isfinite(block).astype(float)
         centred = np.where(present > 0, block - np.nanmean(block, axis=1, keepdims=True), 0.0)
-        W, Q, Z = (fft.rfft(a, n_fft, axis=1, workers=-1) for a in (present, centred ** 2, centred))
-        pairs = np.rint(fft.irfft(np.abs(W) ** 2, n_fft, axis=1, workers=-1)[:, 1:max_lag + 1])
+        W, Q, Z = (fft.rfft(a, n_fft, axis=1, workers=-1) for a in (present, centred**2, centred))
+        pairs = np.rint(fft.irfft(np.abs(W) ** 2, n_fft, axis=1, workers=-1)[:, 1 : max_lag + 1])
         cross = 2 * (np.conj(W) * Q).real - 2 * np.abs(Z) ** 2
-        total = fft.irfft(cross, n_fft, axis=1, workers=-1)[:, 1:max_lag + 1]
-        sums[start:start + chunk] = np.where(pairs > 0, np.maximum(total, 0.0), 0.0)
-        counts[start:start + chunk] = pairs
+        total = fft.irfft(cross, n_fft, axis=1, workers=-1)[:, 1 : max_lag + 1]
+        sums[start : start + chunk] = np.where(pairs > 0, np.maximum(total, 0.0), 0.0)
+        counts[start : start + chunk] = pairs
     return sums, counts
 
 
@@ -164,7 +185,8 @@ def frame_interval(tracks):
 
 
 def individual_msd(tracks, max_lag=100, column="z"):
-    """MSD of each track [m^2] (NaN where no pair): DataFrame indexed by lag time [s], one column per particle.
+    """MSD of each track [m^2] (NaN where no pair): DataFrame indexed by lag time [s], one column per
+    particle.
 
     The same quantity as trackpy's imsd (vertical component with pos_columns=[column]).
     """
@@ -204,11 +226,21 @@ def msd_by_depth(tracks, depth_edges, max_lag=100, species="large", z_s=None, co
         msd = np.where(pairs > 0, pooled / pairs, np.nan)
     lags = np.arange(1, n_lags + 1) * frame_interval(chosen)
     result = xr.Dataset(
-        {"msd": (("depth", "lag"), msd, {"units": "m2"}), "pairs": (("depth", "lag"), pairs),
-         "n_tracks": ("depth", np.bincount(which[inside], minlength=n_bins))},
-        coords={"depth": ("depth", 0.5 * (edges[1:] + edges[:-1]), {"units": "m", "reference": "z_s - z" if z_s is not None else "z"}),
-                "lag": ("lag", lags, {"units": "s"})},
-        attrs={"species": species or "all", "depth_edges": edges})
+        {
+            "msd": (("depth", "lag"), msd, {"units": "m2"}),
+            "pairs": (("depth", "lag"), pairs),
+            "n_tracks": ("depth", np.bincount(which[inside], minlength=n_bins)),
+        },
+        coords={
+            "depth": (
+                "depth",
+                0.5 * (edges[1:] + edges[:-1]),
+                {"units": "m", "reference": "z_s - z" if z_s is not None else "z"},
+            ),
+            "lag": ("lag", lags, {"units": "s"}),
+        },
+        attrs={"species": species or "all", "depth_edges": edges},
+    )
     result["local_exponent"] = (("depth", "lag"), local_exponent(lags, msd))
     return result
 
@@ -222,6 +254,7 @@ def local_exponent(lag, msd):
 @dataclass
 class MsdFit:
     """MSD = 2 D_z dt + u_z^2 dt^2 fitted over [lag_min, lag_max] s: D_z [m^2/s], u_z [m/s] (magnitude)."""
+
     D_z: float
     u_z: float
     lag_min: float
@@ -258,6 +291,7 @@ class VelocityFit:
     beta, gamma [1/m]; z_c [m]; beta_hat = beta H and z_c_hat = z_c / H, the model's dimensionless
     forms with H the bed height z_s (z from the bottom); U_s = u at z_s [m/s]; rms of log residuals.
     """
+
     beta: float
     beta_stderr: float
     gamma: float
@@ -298,21 +332,37 @@ def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
 
     best = None
     for k in range(2, z.size - 2):  # grid over breakpoints, then a joint refinement
-        guess = [log_u[k], *(np.polyfit(z[k:], log_u[k:], 1)[:1]), *(np.polyfit(z[:k + 1], log_u[:k + 1], 1)[:1]), z[k]]
+        guess = [
+            log_u[k],
+            *(np.polyfit(z[k:], log_u[k:], 1)[:1]),
+            *(np.polyfit(z[: k + 1], log_u[: k + 1], 1)[:1]),
+            z[k],
+        ]
         cost = np.sum(residual(guess) ** 2)
         if best is None or cost < best[0]:
             best = (cost, guess)
-    solution = optimize.least_squares(residual, best[1], bounds=([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]]))
+    solution = optimize.least_squares(
+        residual, best[1], bounds=([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]])
+    )
     log_u_c, beta, gamma, z_c = solution.x
     jacobian = solution.jac
     dof = max(z.size - 4, 1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        covariance = np.linalg.pinv(jacobian.T @ jacobian) * np.sum(solution.fun ** 2) / dof
+        covariance = np.linalg.pinv(jacobian.T @ jacobian) * np.sum(solution.fun**2) / dof
     H = z_s if H is None else H
     rms = float(np.sqrt(np.mean((_broken_line(solution.x, z) - log_u) ** 2)))
-    return VelocityFit(beta=float(beta), beta_stderr=float(np.sqrt(covariance[1, 1])), gamma=float(gamma), z_c=float(z_c),
-                       U_c=float(np.exp(log_u_c)), U_s=float(np.exp(log_u_c + beta * (z_s - z_c))), H=float(H),
-                       beta_hat=float(beta * H), z_c_hat=float(z_c / H), rms_log_residual=rms)
+    return VelocityFit(
+        beta=float(beta),
+        beta_stderr=float(np.sqrt(covariance[1, 1])),
+        gamma=float(gamma),
+        z_c=float(z_c),
+        U_c=float(np.exp(log_u_c)),
+        U_s=float(np.exp(log_u_c + beta * (z_s - z_c))),
+        H=float(H),
+        beta_hat=float(beta * H),
+        z_c_hat=float(z_c / H),
+        rms_log_residual=rms,
+    )
 
 
 def msd_exponents(msd, min_tracks=5):
@@ -323,9 +373,13 @@ def msd_exponents(msd, min_tracks=5):
     if populated.size == 0:
         raise InputError(f"no MSD depth bin holds {min_tracks} or more tracks.")
     shallow, deep = alpha.isel(depth=populated[0]), alpha.isel(depth=populated[-1])
-    return {"alpha_shallow_short": float(shallow[0]), "alpha_deep_short": float(deep[0]),
-            "alpha_deep_long": float(np.nanmean(deep.values[-3:])), "depth_shallow": float(msd["depth"][populated[0]]),
-            "depth_deep": float(msd["depth"][populated[-1]])}
+    return {
+        "alpha_shallow_short": float(shallow[0]),
+        "alpha_deep_short": float(deep[0]),
+        "alpha_deep_long": float(np.nanmean(deep.values[-3:])),
+        "depth_shallow": float(msd["depth"][populated[0]]),
+        "depth_deep": float(msd["depth"][populated[-1]]),
+    }
 
 
 def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
@@ -336,8 +390,16 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
         if np.isfinite(curve.values).sum() >= 2:
             fit = fit_msd(msd["lag"].values, curve.values, lag_range)
             mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
-            rows.append({"depth": depth, "D_z": fit.D_z, "u_z_fit": fit.u_z, "u_z_mean": mean_uz,
-                         "Pe": peclet(abs(mean_uz), fit.D_z), "n_tracks": int(msd["n_tracks"].sel(depth=depth))})
+            rows.append(
+                {
+                    "depth": depth,
+                    "D_z": fit.D_z,
+                    "u_z_fit": fit.u_z,
+                    "u_z_mean": mean_uz,
+                    "Pe": peclet(abs(mean_uz), fit.D_z),
+                    "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
+                }
+            )
     return pd.DataFrame(rows, columns=["depth", "D_z", "u_z_fit", "u_z_mean", "Pe", "n_tracks"])
 
 
@@ -345,6 +407,7 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
 class BedloadKinematics:
     """The bed-load zone (z_c < z < z_s) as one population: mean large-grain rise u_z [m/s], D_z
     [m^2/s] of the pooled MSD of its depth bins, Pe = |u_z| d_l / D_z and S_rn/D_rn = Pe (H/d) beta_hat."""
+
     u_z: float
     D_z: float
     Pe: float
@@ -371,6 +434,7 @@ class KinematicsResult:
     msd: `msd_by_depth`; msd_fits: `msd_fits_by_depth`; exponents: `msd_exponents` (None without
     a populated bin); bedload: `bedload_kinematics` (None without a fit).
     """
+
     z_s: float
     profiles: pd.DataFrame
     com: pd.DataFrame
@@ -383,25 +447,68 @@ class KinematicsResult:
 
     def summary(self):
         """The scalar results as one flat dict (NaN where not measured)."""
-        out = {"z_s": self.z_s, "q": self.q.value, "q_stderr": self.q.stderr,
-               "separation_end": float(self.com["separation"].iloc[-1]), "n_depths": len(self.msd_fits)}
-        fit = self.fit.as_dict() if self.fit else dict.fromkeys(("beta", "beta_hat", "z_c", "rms_log_residual"), np.nan)
+        out = {
+            "z_s": self.z_s,
+            "q": self.q.value,
+            "q_stderr": self.q.stderr,
+            "separation_end": float(self.com["separation"].iloc[-1]),
+            "n_depths": len(self.msd_fits),
+        }
+        fit = (
+            self.fit.as_dict()
+            if self.fit
+            else dict.fromkeys(("beta", "beta_hat", "z_c", "rms_log_residual"), np.nan)
+        )
         out.update({k: fit[k] for k in ("beta", "beta_hat", "z_c", "rms_log_residual")})
-        bedload = asdict(self.bedload) if self.bedload else dict.fromkeys(("u_z", "D_z", "Pe", "ratio"), np.nan)
-        out.update(u_z_bedload=bedload["u_z"], D_z_bedload=bedload["D_z"], Pe=bedload["Pe"], ratio=bedload["ratio"])
+        bedload = (
+            asdict(self.bedload) if self.bedload else dict.fromkeys(("u_z", "D_z", "Pe", "ratio"), np.nan)
+        )
+        out.update(
+            u_z_bedload=bedload["u_z"], D_z_bedload=bedload["D_z"], Pe=bedload["Pe"], ratio=bedload["ratio"]
+        )
         out.update(self.exponents or {})
-        return out
+        return {k: float(v) if isinstance(v, (float, np.floating)) else v for k, v in out.items()}
 
 
-def analyze(tracks, z_s, dz=D_SMALL / 2, depth_step=D_SMALL, max_lag=100, q_window=None, lag_range=None,
-            z_bottom=None, profile_start=None):
-    """All kinematics of tracks (a ParticleTable with `particle` ids, or with vx and vz): a KinematicsResult.
+def analyze(
+    tracks: pd.DataFrame,
+    z_s: float,
+    dz: float = D_SMALL / 2,
+    depth_step: float = D_SMALL,
+    max_lag: int = 100,
+    q_window: tuple[float, float] | None = None,
+    lag_range: tuple[float, float] | None = None,
+    z_bottom: float | None = None,
+    profile_start: float | None = None,
+) -> KinematicsResult:
+    """All kinematics of a set of tracks (paper Fig. 2A-B, SI 6, Fig. S3).
 
-    z_s [m]: the bed surface (`concentration.bed_surface` finds it from the packing); dz [m]:
-    profile bin height; depth_step [m]: MSD depth-bin height; max_lag: largest MSD lag [frames];
-    q_window (t0, t1) [s]: the q fit (default: the first quarter); lag_range (low, high) [s]:
-    the MSD fits (default: the last decade of lags); z_bottom [m]: lowest profile elevation
-    (default: the lowest grain); profile_start [s]: profiles from this time on (default: all).
+    Parameters
+    ----------
+    tracks : DataFrame
+        A ParticleTable with `particle` track ids (or with vx and vz).
+    z_s : float
+        The bed surface [m] (`concentration.bed_surface` finds it from the packing).
+    dz : float
+        Profile bin height [m] (default d_s / 2).
+    depth_step : float
+        MSD depth-bin height [m] (default d_s).
+    max_lag : int
+        Largest MSD lag [frames].
+    q_window : (t0, t1), optional
+        Time window of the q fit [s] (default: the first quarter of the record).
+    lag_range : (low, high), optional
+        Lags of the MSD fits [s] (default: the last decade).
+    z_bottom : float, optional
+        Lowest profile elevation [m] (default: the lowest grain).
+    profile_start : float, optional
+        Profiles from this time on [s] (default: all times).
+
+    Returns
+    -------
+    KinematicsResult
+        Profiles, centre-of-mass separation and q, the velocity fit (beta, z_c), MSD by depth with
+        its fits, exponents, and the bed-load Pe and S_rn/D_rn.
     """
     if not max_lag >= 1:
         raise InputError(f"the largest MSD lag must be at least 1 frame (got {max_lag}).")
@@ -411,7 +518,9 @@ def analyze(tracks, z_s, dz=D_SMALL / 2, depth_step=D_SMALL, max_lag=100, q_wind
     com = center_of_mass(tracks)
     q = segregation_velocity(com, q_window)
     try:
-        fit = fit_velocity_profile(profiles.index.to_numpy(), profiles["u_x"].to_numpy(), z_s, profiles["u_x_se"].to_numpy())
+        fit = fit_velocity_profile(
+            profiles.index.to_numpy(), profiles["u_x"].to_numpy(), z_s, profiles["u_x_se"].to_numpy()
+        )
     except InputError:
         fit = None
     edges = np.arange(0.0, z_s - z_bottom + depth_step, depth_step)

@@ -31,21 +31,39 @@ def _check_finite(table, column, name):
     bad = ~np.isfinite(values)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{name}: column {column!r} has {bad.sum()} NaN, infinite or non-numeric values (first at row {row}).")
+        raise InputError(
+            f"{name}: column {column!r} has {bad.sum()} NaN, infinite or non-numeric values (first at row "
+            f"{row})."
+        )
     return values
 
 
-def particle_table(data, threshold=None, name="particle table"):
+def particle_table(data, threshold: float | None = None, name: str = "particle table") -> pd.DataFrame:
     """A validated ParticleTable (a new DataFrame) from any DataFrame-like with the schema's columns.
 
-    threshold [m]: assign species from d (ignoring any species column); without it a species
-    column is required. Raises InputError, one sentence, on the first problem found.
+    Parameters
+    ----------
+    data : DataFrame-like
+        Columns frame, t, x, z, d, species (and optionally y, particle, vx, vz), SI units.
+    threshold : float, optional
+        Assign species from d [m] (large above it), ignoring any species column; without it a
+        species column is required.
+    name : str
+        What the data is, for the error message.
+
+    Returns
+    -------
+    DataFrame
+        The ParticleTable; extra columns and attrs are kept. Raises InputError, one sentence, on
+        the first problem found.
     """
     table = pd.DataFrame(data).reset_index(drop=True)
     needed = [c for c in REQUIRED if c != "species" or threshold is None]
     missing = [c for c in needed if c not in table]
     if missing:
-        raise InputError(f"{name}: missing column(s) {', '.join(missing)}; a ParticleTable needs {', '.join(REQUIRED)}.")
+        raise InputError(
+            f"{name}: missing column(s) {', '.join(missing)}; a ParticleTable needs {', '.join(REQUIRED)}."
+        )
     if table.empty:
         raise InputError(f"{name}: it has no rows.")
     out = pd.DataFrame({"frame": _integers(table, "frame", name)})
@@ -53,7 +71,9 @@ def particle_table(data, threshold=None, name="particle table"):
         out[column] = _check_finite(table, column, name)
     if (out["d"] <= 0).any():
         raise InputError(f"{name}: diameters must be positive; {(out['d'] <= 0).sum()} rows have d <= 0.")
-    out["species"] = assign_species(out["d"], threshold) if threshold is not None else _species(table["species"], name)
+    out["species"] = (
+        assign_species(out["d"], threshold) if threshold is not None else _species(table["species"], name)
+    )
     if "particle" in table:
         out["particle"] = _integers(table, "particle", name)
     _check_time_order(out, name)
@@ -77,7 +97,9 @@ def _species(column, name):
     names = [str(c).lower() for c in values.categories]
     unknown = sorted(set(names) - set(SPECIES.categories))
     if unknown:
-        raise InputError(f"{name}: unknown species {', '.join(map(repr, unknown[:3]))}; allowed are 'small' and 'large'.")
+        raise InputError(
+            f"{name}: unknown species {', '.join(map(repr, unknown[:3]))}; allowed are 'small' and 'large'."
+        )
     mapping = np.array([SPECIES.categories.get_loc(n) for n in names])
     return pd.Categorical.from_codes(mapping[values.codes], dtype=SPECIES)
 
@@ -96,8 +118,21 @@ def write_particles(table, path):
     particle_table(table).to_parquet(path, index=False)
 
 
-def read_particles(path, threshold=None):
-    """Read a ParticleTable from Parquet or CSV (by suffix) and validate it."""
+def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
+    """Read and validate a ParticleTable.
+
+    Parameters
+    ----------
+    path : path
+        Parquet or CSV file (by suffix).
+    threshold : float, optional
+        Assign species from d [m] instead of the species column.
+
+    Returns
+    -------
+    DataFrame
+        The ParticleTable (`particle_table`).
+    """
     path = Path(path)
     try:
         data = pd.read_csv(path) if path.suffix.lower() == ".csv" else pd.read_parquet(path)

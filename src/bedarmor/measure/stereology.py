@@ -23,7 +23,8 @@ def cut_number_fraction_below(d, threshold):
 
 
 def cut_area_fraction_below(d, threshold):
-    """Fraction of the total cut area of a sphere of diameter d [m] carried by cuts smaller than threshold [m]."""
+    """Fraction of the total cut area of a sphere of diameter d [m] carried by cuts smaller than threshold
+    [m]."""
     if threshold >= d:
         return 1.0
     R = d / 2
@@ -39,8 +40,10 @@ def large_area_correction(threshold, d_large=D_LARGE):
 def check_threshold(threshold, d_small=D_SMALL):
     """The correction holds only for a threshold [m] at or above d_s [m] (no small cut looks large)."""
     if not threshold >= d_small:
-        raise InputError(f"the cut correction needs a species threshold at or above d_s = {d_small:g} m "
-                         f"(got {threshold:g} m): below it small-grain cuts are counted as large.")
+        raise InputError(
+            f"the cut correction needs a species threshold at or above d_s = {d_small:g} m "
+            f"(got {threshold:g} m): below it small-grain cuts are counted as large."
+        )
 
 
 def corrected_concentration(phi_measured, threshold, d_small=D_SMALL, d_large=D_LARGE):
@@ -60,5 +63,9 @@ def applicable_cut_threshold(attrs, threshold=None, d_small=D_SMALL):
         return None, "not image detections"
     used = attrs["species_threshold"] if threshold is None else threshold
     if not used >= d_small:
-        return None, f"no cut correction: the threshold {used:g} m is below d_s = {d_small:g} m, where it does not hold"
+        return (
+            None,
+            f"no cut correction: the threshold {used:g} m is below d_s = {d_small:g} m, where it does not "
+            "hold",
+        )
     return used, f"cut-corrected for threshold {used:g} m"

@@ -26,4 +26,3 @@ def surface(field, threshold=SURFACE_PACKING, window=SURFACE_WINDOW):
     t = field["t"].values
     early = field["packing"].sel(t=t[t <= t[0] + window]).mean("t")
     return float(surface_elevation(early.values, field["z"].values, threshold)[0])
-

@@ -18,9 +18,14 @@ def random_walk_tracks(n_tracks, n_frames, dt, D, u_z=0.0, u_x=0.0, z0=0.01, spe
     z = np.cumsum(steps, axis=1) + np.broadcast_to(np.asarray(z0, float), (n_tracks,))[:, None]
     frame = np.tile(np.arange(n_frames), n_tracks)
     diameter = D_LARGE if species == "large" else D_SMALL
-    return pd.DataFrame({
-        "frame": frame, "t": frame * dt,
-        "x": (u_x * frame * dt).astype(float), "z": z.ravel(), "d": diameter,
-        "species": pd.Categorical(np.full(frame.size, species), dtype=SPECIES),
-        "particle": np.repeat(np.arange(n_tracks), n_frames),
-    })
+    return pd.DataFrame(
+        {
+            "frame": frame,
+            "t": frame * dt,
+            "x": (u_x * frame * dt).astype(float),
+            "z": z.ravel(),
+            "d": diameter,
+            "species": pd.Categorical(np.full(frame.size, species), dtype=SPECIES),
+            "particle": np.repeat(np.arange(n_tracks), n_frames),
+        }
+    )

@@ -62,19 +62,28 @@ def claims(runs, metrics):
     hour = 3600.0
     rows = [
         dict(
-            id="1a", claim="Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
+            id="1a",
+            claim="Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
             measured="rates " + ", ".join(f"{r / physics.D_SMALL * hour:.2f}" for r in rapid) + " d_s/h",
             paper="rate strongly Shields-dependent",
             holds=bool(np.all(np.diff(rapid) > 0)),
         ),
         dict(
-            id="1b", claim="Slow second stage, rate nearly the same for all five",
-            measured="rates " + ", ".join(f"{s / physics.D_SMALL * hour:.3f}" for s in slow) + f" d_s/h (max/min {slow.max() / slow.min():.2f})",
+            id="1b",
+            claim="Slow second stage, rate nearly the same for all five",
+            measured="rates "
+            + ", ".join(f"{s / physics.D_SMALL * hour:.3f}" for s in slow)
+            + f" d_s/h (max/min {slow.max() / slow.min():.2f})",
             paper="insensitive to Shields number",
-            holds=bool(slow.min() > 0 and slow.max() / slow.min() < SLOW_SPREAD_TOLERANCE and np.all(rapid > 10 * slow)),
+            holds=bool(
+                slow.min() > 0
+                and slow.max() / slow.min() < SLOW_SPREAD_TOLERANCE
+                and np.all(rapid > 10 * slow)
+            ),
         ),
         dict(
-            id="2", claim="J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
+            id="2",
+            claim="J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
             measured="t/t_adv = " + ", ".join(f"{c:.2f}" for c in crossings),
             paper="O(1), curves collapse",
             holds=bool(np.all((crossings > COLLAPSE_RANGE[0]) & (crossings < COLLAPSE_RANGE[1]))),
@@ -89,10 +98,20 @@ def _label(paper):
 
 def figure_maps(runs, fields, path):
     """phi_l(z, t) maps of all five runs (Fig. 2D and S4-S8 C), log time axis."""
-    fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs), 3.2), sharey=True, constrained_layout=True)
+    fig, axes = plt.subplots(
+        1, len(runs), figsize=(3.2 * len(runs), 3.2), sharey=True, constrained_layout=True
+    )
     for ax, paper, field in zip(np.atleast_1d(axes), runs, fields):
         t = field["t"].values[1:]
-        mesh = ax.pcolormesh(t, field["z"].values / physics.D_SMALL, field["phi_l"].values[1:].T, vmin=0, vmax=1, cmap="viridis", shading="nearest")
+        mesh = ax.pcolormesh(
+            t,
+            field["z"].values / physics.D_SMALL,
+            field["phi_l"].values[1:].T,
+            vmin=0,
+            vmax=1,
+            cmap="viridis",
+            shading="nearest",
+        )
         ax.set_xscale("log")
         ax.set_title(_label(paper))
         ax.set_xlabel("t [s]")

@@ -32,7 +32,9 @@ def figure_sizes(found, truth, matches, path):
     for name, colour in (("small", "C0"), ("large", "C3")):
         ax.hist(d[(species == name).to_numpy()], bins, color=colour, alpha=0.6, label=f"true {name}")
     ax.axvline(cl.PAPER_THRESHOLD * 1e3, color="k", ls=":", label="paper 1.38 mm")
-    ax.axvline(found.attrs.get("species_threshold", np.nan) * 1e3, color="k", ls="--", label="default threshold")
+    ax.axvline(
+        found.attrs.get("species_threshold", np.nan) * 1e3, color="k", ls="--", label="default threshold"
+    )
     ax.set(xlabel="apparent diameter [mm]", ylabel="detections")
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
@@ -48,27 +50,50 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
     calibration = Calibration(PX_PER_MM, bottom_row=rows - 5.0)
     shape = (rows, WIDTH_PX)
     if not (out / "truth.parquet").exists():
-        write_rendering(bed, out, config.width_y / 2, calibration, shape, "realistic", x_period=config.length_x)
+        write_rendering(
+            bed, out, config.width_y / 2, calibration, shape, "realistic", x_period=config.length_x
+        )
     truth = pd.read_parquet(out / "truth.parquet")
     times = pd.read_csv(out / "times.csv")["t"].to_numpy()
     paths = sorted((out / "frames").glob("*.tif"))
-    found = pd.read_parquet(out / "detections.parquet") if (out / "detections.parquet").exists() else \
-        detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
-    phi_rms, field = score.concentration_rms(found, truth, calibration, shape, config.d_small / 2,
-                                             cut_threshold=found.attrs["species_threshold"])
+    found = (
+        pd.read_parquet(out / "detections.parquet")
+        if (out / "detections.parquet").exists()
+        else detect_record(paths, calibration, times, out / "detections.parquet", progress=progress)
+    )
+    phi_rms, field = score.concentration_rms(
+        found, truth, calibration, shape, config.d_small / 2, cut_threshold=found.attrs["species_threshold"]
+    )
     field.to_netcdf(out / "phi_l_images.nc")
     interval = float(np.median(np.diff(times)))
     binary = (motion.binary_image(found[found["frame"] == n], shape) for n in sorted(found["frame"].unique()))
     profile = motion.velocity_profile(binary, interval, calibration)
     profile.to_csv(out / "u_x_images.csv")
-    u_median, u_p90 = score.velocity_errors(profile, score.true_row_velocity(truth, interval, shape, calibration.px_per_m))
+    u_median, u_p90 = score.velocity_errors(
+        profile, score.true_row_velocity(truth, interval, shape, calibration.px_per_m)
+    )
     scores, matches, _ = score.detection_scores(truth, found, shape, calibration.px_per_m, 4.0)
     figure_sizes(found, truth, matches, Path(out_dir) / "figS2D_apparent_diameters.png")
-    numbers = {"phi_rms": phi_rms, "u_median_error": u_median, "u_p90_error": u_p90, **scores, "frames": len(paths)}
-    claim = pd.DataFrame([dict(
-        id="7", claim="Image pipeline on laser-sheet frames rendered from the DEM bed recovers its phi_l(z, t) and u_x(z)",
-        measured=f"phi_l RMS {phi_rms:.3f}; u_x median error {100 * u_median:.1f} % (90th pct {100 * u_p90:.0f} %); "
-                 f"recall {scores['recall']:.3f}, precision {scores['precision']:.3f}, centre RMS {scores['centre_rms_px']:.2f} px",
-        paper="agreement of image and tracking profiles (SI 4)",
-        holds=bool(phi_rms <= PHI_TOLERANCE and u_median <= VELOCITY_TOLERANCE))])
+    numbers = {
+        "phi_rms": phi_rms,
+        "u_median_error": u_median,
+        "u_p90_error": u_p90,
+        **scores,
+        "frames": len(paths),
+    }
+    claim = pd.DataFrame(
+        [
+            dict(
+                id="7",
+                claim="Image pipeline on laser-sheet frames rendered from the DEM bed recovers its phi_l(z, "
+                "t) and u_x(z)",
+                measured=f"phi_l RMS {phi_rms:.3f}; u_x median error {100 * u_median:.1f} % (90th pct "
+                f"{100 * u_p90:.0f} %); "
+                f"recall {scores['recall']:.3f}, precision {scores['precision']:.3f}, centre RMS "
+                f"{scores['centre_rms_px']:.2f} px",
+                paper="agreement of image and tracking profiles (SI 4)",
+                holds=bool(phi_rms <= PHI_TOLERANCE and u_median <= VELOCITY_TOLERANCE),
+            )
+        ]
+    )
     return claim, numbers

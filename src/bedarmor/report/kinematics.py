@@ -25,7 +25,11 @@ def figure_msd(msd, path, z_c_depth=None):
         ax.loglog(lag, np.nanmin(finite) * (lag / lag[0]), "r:", lw=1, label=r"diffusive $\propto \Delta t$")
         ax.set_ylim(np.nanmin(finite) / 3, anchor * 3)
     mappable = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(depth_mm.min(), depth_mm.max()))
-    fig.colorbar(mappable, ax=ax, label="depth below surface [mm]" if msd["depth"].attrs.get("reference") == "z_s - z" else "z [mm]")
+    fig.colorbar(
+        mappable,
+        ax=ax,
+        label="depth below surface [mm]" if msd["depth"].attrs.get("reference") == "z_s - z" else "z [mm]",
+    )
     if z_c_depth is not None:
         ax.set_title(f"bed load / creep boundary at depth {z_c_depth * 1e3:.1f} mm", fontsize=9)
     ax.set_xlabel(r"$\Delta t$ [s]")
@@ -41,7 +45,15 @@ def figure_profiles(profiles, fit, z_s, path):
     fig, (left, right) = plt.subplots(1, 2, figsize=(8, 4.2), sharey=True)
     z_mm = profiles.index.to_numpy() * 1e3
     for name, colour, label in (("u_z_l", "C3", "large"), ("u_z_s", "C0", "small")):
-        left.errorbar(profiles[name] * 1e3, z_mm, xerr=profiles[f"{name}_se"] * 1e3, fmt="o-", ms=3, color=colour, label=label)
+        left.errorbar(
+            profiles[name] * 1e3,
+            z_mm,
+            xerr=profiles[f"{name}_se"] * 1e3,
+            fmt="o-",
+            ms=3,
+            color=colour,
+            label=label,
+        )
     left.axvline(0, color="k", lw=0.5)
     left.set_xlabel(r"$u_z$ [mm/s]")
     left.set_ylabel("z [mm]")
@@ -51,7 +63,7 @@ def figure_profiles(profiles, fit, z_s, path):
     if fit is not None:
         z = np.linspace(z_mm.min(), z_s * 1e3, 200) / 1e3
         u = fit.U_c * np.exp(np.where(z >= fit.z_c, fit.beta, fit.gamma) * (z - fit.z_c))
-        right.semilogx(u * 1e3, z * 1e3, "r-", label=fr"fit: $\beta$ = {fit.beta_hat:.3g} (x H)")
+        right.semilogx(u * 1e3, z * 1e3, "r-", label=rf"fit: $\beta$ = {fit.beta_hat:.3g} (x H)")
         for ax in (left, right):
             ax.axhline(fit.z_c * 1e3, color="grey", ls=":", lw=1)
     for ax in (left, right):

@@ -18,9 +18,9 @@ import pandas as pd
 
 from bedarmor import physics
 from bedarmor._version import __version__
-from bedarmor.settings import to_toml
 from bedarmor.continuum.paper import estimates
 from bedarmor.report.continuum import reproduce_continuum
+from bedarmor.settings import to_toml
 
 FIELD_RANGE_HOURS = (1.0, 2.0)  # the paper's field-scale t_adv
 SCALES = ("tiny", "small", "paper")
@@ -31,8 +31,16 @@ def field_scale_claim():
     low, high = (t / 3600 for t in physics.field_advection_times())
     overlaps = low <= FIELD_RANGE_HOURS[1] and high >= FIELD_RANGE_HOURS[0]
     return pd.DataFrame(
-        [dict(id="8", claim="Field-scale armoring time t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 cm/s, a = 1e-3",
-              measured=f"{low:.2f}-{high:.2f} h", paper="1-2 h", holds=bool(overlaps))]
+        [
+            dict(
+                id="8",
+                claim="Field-scale armoring time t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 "
+                "cm/s, a = 1e-3",
+                measured=f"{low:.2f}-{high:.2f} h",
+                paper="1-2 h",
+                holds=bool(overlaps),
+            )
+        ]
     )
 
 
@@ -40,7 +48,9 @@ def markdown_table(table):
     """A claims DataFrame as a Markdown table."""
     lines = ["| # | claim | measured now | paper | holds |", "| --- | --- | --- | --- | --- |"]
     for row in table.itertuples():
-        lines.append(f"| {row.id} | {row.claim} | {row.measured} | {row.paper} | {'yes' if row.holds else 'NO'} |")
+        lines.append(
+            f"| {row.id} | {row.claim} | {row.measured} | {row.paper} | {'yes' if row.holds else 'NO'} |"
+        )
     return "\n".join(lines)
 
 
@@ -92,10 +102,17 @@ def run_stages(out_dir, scale, progress=True):
         if name == "continuum":
             table = reproduce_continuum(out_dir, "small" if scale == "tiny" else scale)
         elif name == "dem":
-            table, _ = reproduce_dem(out_dir, scale, out_dir / "continuum", progress=progress, parallel=not under_mpi)
+            table, _ = reproduce_dem(
+                out_dir, scale, out_dir / "continuum", progress=progress, parallel=not under_mpi
+            )
         elif name == "images":
-            table, _ = reproduce_images(out_dir, out_dir / "dem" / FAST.name, stage_config(scale, FAST),
-                                        max_frames=12 if scale == "tiny" else 48, progress=progress)
+            table, _ = reproduce_images(
+                out_dir,
+                out_dir / "dem" / FAST.name,
+                stage_config(scale, FAST),
+                max_frames=12 if scale == "tiny" else 48,
+                progress=progress,
+            )
         else:
             table = field_scale_claim()
         stages.save(name, table)
@@ -107,10 +124,21 @@ def used_settings(scale):
     """Every setting of the reproduction: the model estimates, both DEM runs, the image rendering."""
     from bedarmor.report import dem, images
 
-    return {"scale": scale, "paper_estimates": estimates(),
-            "dem": {f"u_top_{round(case.u_top * 100)}cm_per_s": dem.stage_config(scale, case).to_dict()["dem"] for case in dem.CASES},
-            "images": {"px_per_mm": images.PX_PER_MM, "width_px": images.WIDTH_PX, "look": "realistic",
-                       "sheet": "mid-width of the cell", "source_run": f"dem/{dem.FAST.name}"}}
+    return {
+        "scale": scale,
+        "paper_estimates": estimates(),
+        "dem": {
+            f"u_top_{round(case.u_top * 100)}cm_per_s": dem.stage_config(scale, case).to_dict()["dem"]
+            for case in dem.CASES
+        },
+        "images": {
+            "px_per_mm": images.PX_PER_MM,
+            "width_px": images.WIDTH_PX,
+            "look": "realistic",
+            "sheet": "mid-width of the cell",
+            "source_run": f"dem/{dem.FAST.name}",
+        },
+    }
 
 
 FINISHED = ".reproduce-finished"
@@ -129,39 +157,60 @@ def figure_list(out_dir):
 
 def write_markdown(out_dir, table, scale, elapsed):
     lines = [
-        "# bedarmor reproduction report", "",
-        f"bedarmor {__version__}, scale `{scale}`, {elapsed:.0f} s. Every verdict is computed from this run's numbers "
-        "with the tolerances stated in `bedarmor/report/` (continuum.py, dem.py, images.py, reproduce.py).", "",
-        markdown_table(table), "", "## Figures", "",
-        *[f"![{name}]({name})" for name in figure_list(out_dir)], "",
+        "# bedarmor reproduction report",
+        "",
+        f"bedarmor {__version__}, scale `{scale}`, {elapsed:.0f} s. Every verdict is computed from this "
+        "run's numbers "
+        "with the tolerances stated in `bedarmor/report/` (continuum.py, dem.py, images.py, reproduce.py).",
+        "",
+        markdown_table(table),
+        "",
+        "## Figures",
+        "",
+        *[f"![{name}]({name})" for name in figure_list(out_dir)],
+        "",
         "Numbers behind the figures: `continuum/` (model phi_l(t, z) NetCDF, armor CSV, runs.csv), "
-        "`dem/u_top_*/` (particles/ Parquet, phi_l.nc, armor.csv, com.csv, profiles.csv, msd.nc, measurements.json, thermo.csv), "
-        "`images/` (rendered frames, truth.parquet, detections.parquet, phi_l_images.nc, u_x_images.csv); settings in `settings.toml`.", "",
+        "`dem/u_top_*/` (particles/ Parquet, phi_l.nc, armor.csv, com.csv, profiles.csv, msd.nc, "
+        "measurements.json, thermo.csv), "
+        "`images/` (rendered frames, truth.parquet, detections.parquet, phi_l_images.nc, u_x_images.csv); "
+        "settings in `settings.toml`.",
+        "",
     ]
     (Path(out_dir) / "report.md").write_text("\n".join(lines))
 
 
 def write_html(out_dir, table, scale, elapsed):
     """report.html: one self-contained page (figures embedded as base64 PNG)."""
+
+    def cells(row):
+        values = (row.id, row.claim, row.measured, row.paper, "yes" if row.holds else "NO")
+        return "".join(f"<td>{html.escape(str(value))}</td>" for value in values)
+
     rows = "\n".join(
-        f"<tr class='{'holds' if row.holds else 'fails'}'><td>{row.id}</td><td>{html.escape(str(row.claim))}</td>"
-        f"<td>{html.escape(str(row.measured))}</td><td>{html.escape(str(row.paper))}</td><td>{'yes' if row.holds else 'NO'}</td></tr>"
-        for row in table.itertuples())
+        f"<tr class='{'holds' if row.holds else 'fails'}'>{cells(row)}</tr>" for row in table.itertuples()
+    )
     figures = "\n".join(
-        f"<figure><img alt='{name}' src='data:image/png;base64,{base64.b64encode((Path(out_dir) / name).read_bytes()).decode()}'>"
-        f"<figcaption>{html.escape(name)}</figcaption></figure>" for name in figure_list(out_dir))
+        f"<figure><img alt='{name}' "
+        f"src='data:image/png;base64,{base64.b64encode((Path(out_dir) / name).read_bytes()).decode()}'>"
+        f"<figcaption>{html.escape(name)}</figcaption></figure>"
+        for name in figure_list(out_dir)
+    )
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>bedarmor reproduction report</title>
 <style>
 body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #999; padding: 4px 8px; vertical-align: top; }}
+table {{ border-collapse: collapse; }}
+td, th {{ border: 1px solid #999; padding: 4px 8px; vertical-align: top; }}
 tr.holds td:last-child {{ background: #d8f0d8; }} tr.fails td:last-child {{ background: #f4d0d0; }}
 figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 </style></head>
 <body>
 <h1>bedarmor reproduction report</h1>
-<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s. Every verdict is computed from this run's numbers.</p>
-<table id="claims"><thead><tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>holds</th></tr></thead>
+<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s.
+Every verdict is computed from this run's numbers.</p>
+<table id="claims"><thead>
+<tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>holds</th></tr>
+</thead>
 <tbody>
 {rows}
 </tbody></table>
@@ -171,7 +220,8 @@ figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 window.addEventListener("load", function () {{
   var images = Array.prototype.slice.call(document.images);
   document.body.setAttribute("data-figures", images.length);
-  document.body.setAttribute("data-figures-rendered", images.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }}).length);
+  var rendered = images.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }});
+  document.body.setAttribute("data-figures-rendered", rendered.length);
 }});
 </script>
 </body></html>
@@ -179,8 +229,23 @@ window.addEventListener("load", function () {{
     (Path(out_dir) / "report.html").write_text(page)
 
 
-def reproduce(out_dir, scale="small", progress=True):
-    """Run every stage into out_dir and write the reports; return the claims table (None on MPI ranks > 0)."""
+def reproduce(out_dir, scale: str = "small", progress: bool = True) -> pd.DataFrame | None:
+    """Reproduce the paper's findings: every stage into out_dir, then report.html, report.md, claims.csv.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder; finished stages in it are kept (resumable).
+    scale : {"tiny", "small", "paper"}
+        Sizes of the runs (README: what each scale can judge).
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    DataFrame or None
+        The claims table (None on MPI ranks > 0).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
