@@ -28,3 +28,29 @@ def test_recovers_a_known_diffusivity_from_a_noisy_interface_series():
         assert result.rms_residual == pytest.approx(noise, rel=0.5)
         estimates.append(result.ratio)
     assert np.mean(estimates) == pytest.approx(318, rel=0.03)
+
+
+def test_a_series_written_by_analyze_armor_is_fitted_as_it_is(tmp_path):
+    """t from 0 and NaN z_i before the armor forms, as `analyze armor` writes it: NaN rows are skipped."""
+    truth = RunConfig(
+        ModelParams(beta_hat=13.0, S_r=0.35, D_r=0.35 * 13 / 318, z_c_hat=0.58, phi0=1 / 3),
+        SolverParams(t_end=1.0, n_cells=80),
+        Scales(H=0.02325, L=1.068, u_mean=3.3e-3),
+    )
+    t_obs = np.concatenate([[0.0], np.geomspace(300.0, 3e4, 20)])
+    observed = model_series(truth, truth.model.D_r, t_obs, "z_i")
+    observed[:2] = np.nan  # no armor yet
+    result = fit_diffusivity(
+        replace(truth, model=replace(truth.model, D_r=truth.model.D_r * 2)), t_obs, observed
+    )
+    assert result.n_points == 19 and result.ratio == pytest.approx(318, rel=0.01)
+
+
+def test_the_model_before_its_armor_forms_has_its_interface_at_the_surface():
+    config = RunConfig(
+        ModelParams(beta_hat=13.0, S_r=0.35, D_r=0.35 * 13 / 318, z_c_hat=0.58, phi0=1 / 3),
+        SolverParams(t_end=1.0, n_cells=80),
+        Scales(H=0.02325, L=1.068, u_mean=3.3e-3),
+    )
+    early = model_series(config, config.model.D_r, np.array([0.0, 1e-3]), "z_i")
+    assert early == pytest.approx([0.02325, 0.02325])  # not 0 m

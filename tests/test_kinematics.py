@@ -172,3 +172,51 @@ def test_analyze_kinematics_cli_writes_everything(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0
     com = pd.read_csv(tmp_path / "out" / "com.csv")
     assert com["separation"].iloc[-1] == pytest.approx(1.5e-4 * t[-1], rel=0.1)
+
+
+def ar1(rng, n, rho, sigma):
+    noise = rng.normal(0, sigma, n)
+    e = np.empty(n)
+    e[0] = noise[0] / np.sqrt(1 - rho**2)
+    for i in range(1, n):
+        e[i] = rho * e[i - 1] + noise[i]
+    return e
+
+
+def test_newey_west_error_of_q_covers_an_autocorrelated_series_ols_does_not():
+    """Slopes of a line plus AR(1) noise (rho 0.7): the empirical scatter of the slope over many
+    series is the truth; the mean Newey-West error matches it within 20 %, OLS is far too small."""
+    rng = np.random.default_rng(3)
+    x = np.linspace(0, 10, 400)
+    fits = np.array([kin.slope_with_hac_error(x, 0.5 * x + ar1(rng, x.size, 0.7, 1.0)) for _ in range(400)])
+    truth = fits[:, 0].std(ddof=1)
+    assert fits[:, 0].mean() == pytest.approx(0.5, abs=3 * truth / np.sqrt(len(fits)))
+    assert fits[:, 1].mean() == pytest.approx(truth, rel=0.2)
+    assert fits[:, 2].mean() < 0.6 * truth  # sqrt((1 - rho)/(1 + rho)) = 0.42 for white-noise OLS
+    independent = np.array(
+        [kin.slope_with_hac_error(x, 0.5 * x + rng.normal(0, 1, x.size)) for _ in range(200)]
+    )
+    assert independent[:, 1].mean() == pytest.approx(
+        independent[:, 0].std(ddof=1), rel=0.2
+    )  # no penalty for white noise
+
+
+def test_velocity_fit_uses_every_measured_sample_in_the_creep_zone():
+    """Creep velocities near the noise floor give zero and negative samples. Dropping them keeps
+    only the samples that noise pushed up, which flattens the creep decay; fitting u itself with
+    its errors does not."""
+    rng = np.random.default_rng(3)  # seeds 0-4 give gamma 295-358 here, 95-283 from positive samples only
+    z_s, z_c = 0.02, 0.012
+    beta, gamma = 700.0, 300.0  # 1/m
+    z = np.linspace(0.0005, z_s, 80)
+    u = 0.05 * np.exp(np.where(z >= z_c, beta * (z - z_s), beta * (z_c - z_s) + gamma * (z - z_c)))
+    sigma = np.maximum(0.03 * u, 2e-5)
+    noisy = u + rng.normal(0, 1, z.size) * sigma
+    assert (noisy <= 0).sum() >= 4
+    fit = kin.fit_velocity_profile(z, noisy, z_s, sigma)
+    assert fit.beta == pytest.approx(beta, rel=0.05)
+    assert fit.gamma == pytest.approx(gamma, rel=0.2)
+    positive_only = kin.fit_velocity_profile(
+        z[noisy > 0], noisy[noisy > 0], z_s
+    )  # the log fit of bedarmor 0.1
+    assert abs(positive_only.gamma - gamma) > abs(fit.gamma - gamma)

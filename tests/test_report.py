@@ -33,10 +33,15 @@ def report(tmp_path_factory):
 def test_every_claim_has_a_computed_verdict_and_the_continuum_claims_hold(report):
     claims = pd.read_csv(report / "claims.csv", dtype={"id": str})
     assert list(claims["id"]) == ["1a", "1b", "2", "3a", "3b", "3c", "4", "5", "6", "7", "8"]
-    assert claims["holds"].isin([True, False]).all() and claims["measured"].str.len().min() > 3
     assert (
-        claims.set_index("id").loc[["1a", "1b", "2", "8"], "holds"].all()
-    )  # the model and field scale do not depend on size
+        claims["verdict"].isin(["yes", "NO", "not judged"]).all() and claims["measured"].str.len().min() > 3
+    )
+    assert (
+        claims.set_index("id").loc[["1a", "1b", "2", "8"], "verdict"] == "yes"
+    ).all()  # independent of size
+    assert (claims["scale"] == "tiny").all() and claims["source"].str.len().min() > 10
+    assert claims.set_index("id").loc["4", "verdict"] in ("not judged", "NO")  # magnitudes not judged at tiny
+    assert (report / "continuum" / "creep_sensitivity.csv").exists()
     for name in (
         "fig2A_dem_velocity_profiles.png",
         "fig2B_dem_msd_by_depth.png",
@@ -61,6 +66,12 @@ def test_every_claim_has_a_computed_verdict_and_the_continuum_claims_hold(report
 def test_a_rerun_keeps_finished_stages(report, capsys):
     assert main(["reproduce", "--out", str(report), "--scale", "tiny", "--quiet"]) == 0
     assert capsys.readouterr().out.count("done before, kept") == 4
+
+
+def test_a_rerun_at_another_scale_is_refused_in_one_sentence(report, capsys):
+    assert main(["reproduce", "--out", str(report), "--scale", "small", "--quiet"]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "scale: 'tiny' -> 'small'" in message and "--fresh" in message
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
@@ -100,3 +111,35 @@ def test_report_html_renders_its_figures_and_claims_in_chromium(report, tmp_path
 
     image = iio.imread(shot)
     assert image.shape[0] >= 2000 and image.std() > 20  # a page with a table and plots, not a blank one
+
+
+def test_stages_remember_their_inputs_and_fresh_clears_only_what_reproduce_wrote(tmp_path):
+    from bedarmor.errors import InputError
+    from bedarmor.report.reproduce import Stages, clear, first_difference
+
+    stages = Stages(tmp_path)
+    table = pd.DataFrame([{"id": "8", "holds": True, "verdict": "yes", "why": ""}])
+    inputs = {"scale": "tiny", "runs": {"u_top_0.05": {"dt": 1e-5}}}
+    assert not stages.done("field", inputs)
+    stages.save("field", table, inputs)
+    assert stages.done("field", inputs)
+    changed = {"scale": "tiny", "runs": {"u_top_0.05": {"dt": 5e-6}}}
+    with pytest.raises(InputError, match=r"runs.u_top_0.05.dt: 1e-05 -> 5e-06"):
+        stages.done("field", changed)
+    assert first_difference(inputs, inputs) == ""
+    (tmp_path / "fig1.png").write_bytes(b"x")
+    (tmp_path / "my_notes.txt").write_text("keep me")
+    clear(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["my_notes.txt"]
+
+
+def test_a_dem_folder_from_other_settings_is_refused(tmp_path, tiny_dem):
+    from bedarmor.dem.batch import run_many
+    from bedarmor.dem.settings import dem_config
+    from bedarmor.errors import InputError
+
+    config, out, _ = tiny_dem
+    other = dem_config({"u_top": 0.05}, preset_name="tiny")
+    with pytest.raises(InputError, match=r"u_top: 0.08 -> 0.05"):
+        run_many([(other, out)], progress=False, parallel=False)
+    run_many([(config, out)], progress=False, parallel=False)  # the same settings: kept, nothing rerun

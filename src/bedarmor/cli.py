@@ -249,7 +249,7 @@ def add_times(p):
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
-    table = reproduce(args.out, args.scale, progress=not args.quiet)
+    table = reproduce(args.out, args.scale, progress=not args.quiet, fresh=args.fresh)
     if table is not None:
         print(markdown_table(table))
         print(f"report: {Path(args.out) / 'report.html'} and report.md")
@@ -451,6 +451,11 @@ def build_parser():
         "smoke test",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="first remove what an earlier reproduction wrote into --out (needed when its inputs differ)",
+    )
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("scale", help="field-scale armoring time t_adv = h_bl / (a U_sf)")

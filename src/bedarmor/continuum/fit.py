@@ -35,13 +35,20 @@ class FitResult:
 
 
 def model_series(config, D_r, t_obs, quantity):
-    """The model's armor quantity at the observed times (units of the config's scales)."""
+    """The model's armor quantity at the observed times (units of the config's scales).
+
+    Before an armor forms the model has thickness 0 and no interface: its z_i is then taken at the
+    surface z_s (the interface of a zero-thickness armor), not at 0.
+    """
     config = replace(config, model=replace(config.model, D_r=float(D_r)))
     T = config.scales.T if config.scales else 1.0
-    t_hat = np.concatenate([[0.0], np.asarray(t_obs, dtype=float) / T])
-    metrics = armor_metrics(run(config, t_hat=t_hat))
-    values = metrics[quantity].to_numpy()[1:]
-    return np.where(np.isfinite(values), values, 0.0)
+    t_obs = np.asarray(t_obs, dtype=float)
+    t_hat = t_obs / T if t_obs[0] == 0 else np.concatenate([[0.0], t_obs / T])
+    field = run(config, t_hat=t_hat)
+    metrics = armor_metrics(field)
+    values = metrics[quantity].to_numpy()[t_hat.size - t_obs.size :]
+    no_armor = field.attrs["z_s"] if quantity == "z_i" else 0.0
+    return np.where(np.isfinite(values), values, no_armor)
 
 
 def fit_diffusivity(
@@ -70,9 +77,13 @@ def fit_diffusivity(
         raise InputError(f"quantity {quantity!r} must be one of {', '.join(QUANTITIES)}.")
     t_obs = np.asarray(t_obs, dtype=float)
     observed = np.asarray(observed, dtype=float)
-    if t_obs.size < 3 or t_obs.shape != observed.shape or np.any(np.diff(t_obs) <= 0) or t_obs[0] <= 0:
+    if t_obs.shape != observed.shape:
+        raise InputError("the observed times and values differ in length.")
+    measured = np.isfinite(observed) & np.isfinite(t_obs)  # rows before the armor forms have no z_i
+    t_obs, observed = t_obs[measured], observed[measured]
+    if t_obs.size < 3 or np.any(np.diff(t_obs) <= 0) or t_obs[0] < 0:
         raise InputError(
-            "the observed series needs at least three points at strictly increasing times t > 0."
+            "the observed series needs at least three measured points at strictly increasing times t >= 0."
         )
     guess = D_r_guess or config.model.D_r
     residuals = lambda log_D: model_series(config, np.exp(log_D[0]), t_obs, quantity) - observed

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from bedarmor.dem.run import run_dem
+from bedarmor.dem.run import check_same_config, run_dem
 
 
 def _run_one(job):
@@ -22,6 +22,8 @@ def finished(out):
 
 def run_many(runs, progress=True, parallel=True):
     """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to."""
+    for config, out in runs:
+        check_same_config(out, config)
     todo = [(config, Path(out), progress and not parallel) for config, out in runs if not finished(out)]
     if parallel and len(todo) > 1:
         with ProcessPoolExecutor(len(todo)) as pool:

@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 
 from bedarmor.dem import deck
 from bedarmor.dem.engine import new_lammps
+from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
@@ -260,6 +261,18 @@ def shear(lmp, config, outputs, start_step, progress):
     return (step - start_step) / max(time.perf_counter() - started, 1e-9)
 
 
+def check_same_config(out_dir, config):
+    """Refuse to continue or reuse a run in out_dir that was started with other settings."""
+    saved = Path(out_dir) / "config.toml"
+    if saved.exists() and saved.read_text() != config.to_toml():
+        old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
+        changed = next((k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)), "a setting")
+        raise InputError(
+            f"{str(out_dir)!r} holds a DEM run with other settings ({changed}: {old.get(changed)!r} -> "
+            f"{new.get(changed)!r}); choose another folder or remove it."
+        )
+
+
 def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Path:
     """Run (or resume) one DEM simulation on LAMMPS, on one rank or all ranks of mpirun.
 
@@ -294,6 +307,8 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         raise InputError(
             f"{str(out)!r} already holds a run; use --resume to continue it or choose another --out."
         )
+    if resume:
+        check_same_config(out, config)
     if rank == 0:
         (out / "config.toml").write_text(config.to_toml())
     if saved is None:
@@ -350,7 +365,6 @@ def read_frames(out_dir, frames=None) -> pd.DataFrame:
 def read_dumps(deck_dir):
     """The ParticleTable of a standalone deck's run: its text dumps (dumps/frame.STEP.dump) and
     config.toml."""
-    from bedarmor.dem.settings import load_dem_config
 
     folder = Path(deck_dir)
     config = load_dem_config(folder / "config.toml")

@@ -35,24 +35,55 @@ def center_of_mass(table):
 
 @dataclass
 class Rate:
-    """A fitted rate [m/s] with its standard error, over the window [t_start, t_end] s."""
+    """A fitted rate [m/s] over the window [t_start, t_end] s: its least-squares value, the
+    Newey-West standard error (autocorrelation-robust) and the plain OLS one (too small for a
+    correlated series, kept for comparison)."""
 
     value: float
     stderr: float
     t_start: float
     t_end: float
+    ols_stderr: float = float("nan")
+
+
+def newey_west_lags(u):
+    """Bartlett-kernel truncation lag for the score series u: Andrews' (1991) AR(1) plug-in,
+    1.1447 (alpha n)^(1/3) with alpha = 4 rho^2 / ((1 - rho)^2 (1 + rho)^2), rho the lag-1
+    autocorrelation of u (clipped to +-0.97); at most n - 1."""
+    n = u.size
+    rho = float(np.clip((u[1:] @ u[:-1]) / max(u[:-1] @ u[:-1], 1e-300), -0.97, 0.97))
+    alpha = 4 * rho**2 / ((1 - rho) ** 2 * (1 + rho) ** 2)
+    return int(min(np.ceil(1.1447 * (alpha * n) ** (1 / 3)), n - 1))
+
+
+def slope_with_hac_error(x, y, lags=None):
+    """(slope, Newey-West standard error, OLS standard error) of the least-squares line y = a + b x.
+
+    Var(b) = sum_k w_k sum_t u_t u_(t+k) / (sum x~^2)^2 with u = x~ e, x~ = x - mean(x), e the
+    residuals and Bartlett weights w_k = 1 - |k| / (lags + 1) (Newey & West 1987); lags from
+    `newey_west_lags` unless given.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    fit = stats.linregress(x, y)
+    centred = x - x.mean()
+    u = centred * (y - fit.intercept - fit.slope * x)
+    lags = newey_west_lags(u) if lags is None else lags
+    total = u @ u + 2 * sum(
+        (1 - k / (lags + 1)) * (u[k:] @ u[:-k]) for k in range(1, min(lags, x.size - 1) + 1)
+    )
+    return float(fit.slope), float(np.sqrt(max(total, 0.0)) / (centred @ centred)), float(fit.stderr)
 
 
 def segregation_velocity(com, window=None):
-    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s; default the first quarter of the
-    record."""
+    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s (default: the first quarter
+    of the record), with its Newey-West standard error."""
     t = com.index.to_numpy(float)
     t0, t1 = window if window is not None else (t[0], t[0] + 0.25 * (t[-1] - t[0]))
     inside = (t >= t0) & (t <= t1)
     if inside.sum() < 3:
         raise InputError(f"the q window [{t0}, {t1}] s holds {inside.sum()} times; it needs at least 3.")
-    fit = stats.linregress(t[inside], com["separation"].to_numpy(float)[inside])
-    return Rate(fit.slope, fit.stderr, float(t0), float(t1))
+    slope, hac, ols = slope_with_hac_error(t[inside], com["separation"].to_numpy(float)[inside])
+    return Rate(slope, hac, float(t0), float(t1), ols)
 
 
 def track_velocities(tracks):
@@ -312,26 +343,15 @@ def _broken_line(params, z):
     return log_u_c + np.where(z >= z_c, beta, gamma) * (z - z_c)
 
 
-def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
-    """Fit log u_x(z) [m/s] by two lines joined at z_c (bed load above, creep below), for z <= z_s [m].
-
-    sigma: standard errors of u (weights); H [m]: the model's bed height (default z_s).
-    """
-    z, u = np.asarray(z, float), np.asarray(u, float)
-    sigma = np.ones_like(u) * np.nan if sigma is None else np.asarray(sigma, float)
-    keep = (u > 0) & (z <= z_s) & np.isfinite(u)
-    if keep.sum() < 5:
-        raise InputError(f"the velocity fit needs at least 5 positive samples below z_s (got {keep.sum()}).")
-    z, log_u = z[keep], np.log(u[keep])
-    log_sigma = np.where(np.isfinite(sigma[keep]) & (sigma[keep] > 0), sigma[keep] / u[keep], 1.0)
-    order = np.argsort(z)
-    z, log_u, log_sigma = z[order], log_u[order], log_sigma[order]
+def _log_space_guess(z, log_u, log_sigma):
+    """Best (log U_c, beta, gamma, z_c) of the broken line through log u: a grid over breakpoints,
+    then a joint least-squares refinement."""
 
     def residual(params):
         return (_broken_line(params, z) - log_u) / log_sigma
 
     best = None
-    for k in range(2, z.size - 2):  # grid over breakpoints, then a joint refinement
+    for k in range(2, z.size - 2):
         guess = [
             log_u[k],
             *(np.polyfit(z[k:], log_u[k:], 1)[:1]),
@@ -341,16 +361,54 @@ def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
         cost = np.sum(residual(guess) ** 2)
         if best is None or cost < best[0]:
             best = (cost, guess)
-    solution = optimize.least_squares(
-        residual, best[1], bounds=([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]])
-    )
+    bounds = ([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]])
+    return optimize.least_squares(residual, best[1], bounds=bounds).x
+
+
+def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
+    """Fit u_x(z) [m/s] by two exponentials joined at z_c (bed load above, creep below), for z <= z_s [m].
+
+    sigma: standard errors of u (weights); H [m]: the model's bed height (default z_s). With the
+    errors given, the fit is made to what was measured, u itself, zero and negative samples
+    included (weighted by 1/sigma); the broken line through log u of the positive samples only
+    starts it. Without errors only that log-space fit is possible. rms_log_residual is over the
+    samples that show motion (u > 2 sigma; all positive ones without errors).
+    """
+    z, u = np.asarray(z, float), np.asarray(u, float)
+    sigma = np.ones_like(u) * np.nan if sigma is None else np.asarray(sigma, float)
+    below = (z <= z_s) & np.isfinite(u)
+    positive = below & (u > 0)
+    if positive.sum() < 5:
+        raise InputError(
+            f"the velocity fit needs at least 5 positive samples below z_s (got {positive.sum()})."
+        )
+    order = np.argsort(z[positive])
+    zp, log_u = z[positive][order], np.log(u[positive][order])
+    has_error = np.isfinite(sigma) & (sigma > 0)
+    log_sigma = np.where(has_error[positive], sigma[positive] / u[positive], 1.0)[order]
+    params = _log_space_guess(zp, log_u, log_sigma)
+    weighted = below & has_error
+    if weighted.sum() >= 5:
+
+        def residual(p):
+            return (np.exp(_broken_line(p, z[weighted])) - u[weighted]) / sigma[weighted]
+
+        bounds = ([-np.inf, -np.inf, -np.inf, z[weighted].min()], [np.inf, np.inf, np.inf, z[weighted].max()])
+        params[3] = np.clip(params[3], *[b[3] for b in bounds])
+        solution = optimize.least_squares(residual, params, bounds=bounds)
+    else:
+
+        def residual(p):
+            return (_broken_line(p, zp) - log_u) / log_sigma
+
+        solution = optimize.least_squares(residual, params)
     log_u_c, beta, gamma, z_c = solution.x
-    jacobian = solution.jac
-    dof = max(z.size - 4, 1)
+    dof = max(solution.fun.size - 4, 1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        covariance = np.linalg.pinv(jacobian.T @ jacobian) * np.sum(solution.fun**2) / dof
+        covariance = np.linalg.pinv(solution.jac.T @ solution.jac) * np.sum(solution.fun**2) / dof
     H = z_s if H is None else H
-    rms = float(np.sqrt(np.mean((_broken_line(solution.x, z) - log_u) ** 2)))
+    significant = (u[positive][order] > 2 * sigma[positive][order]) | ~has_error[positive][order]
+    rms = float(np.sqrt(np.mean((_broken_line(solution.x, zp) - log_u)[significant] ** 2)))
     return VelocityFit(
         beta=float(beta),
         beta_stderr=float(np.sqrt(covariance[1, 1])),
@@ -363,6 +421,9 @@ def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
         z_c_hat=float(z_c / H),
         rms_log_residual=rms,
     )
+
+
+EXPONENT_KEYS = ("alpha_shallow_short", "alpha_deep_short", "alpha_deep_long", "depth_shallow", "depth_deep")
 
 
 def msd_exponents(msd, min_tracks=5):
@@ -382,6 +443,20 @@ def msd_exponents(msd, min_tracks=5):
     }
 
 
+def creep_velocity(profiles, z_c):
+    """(mean u_x, its standard error) [m/s] of the profile bins below z_c [m], inverse-variance weighted.
+
+    Tells whether creep is resolved at all: a mean within two errors of zero is not.
+    """
+    below = (profiles.index.to_numpy() < z_c) & np.isfinite(profiles["u_x"]) & (profiles["u_x_se"] > 0)
+    if not below.any():
+        return np.nan, np.nan
+    weight = 1.0 / profiles["u_x_se"].to_numpy()[below] ** 2
+    return float(np.sum(weight * profiles["u_x"].to_numpy()[below]) / weight.sum()), float(
+        1 / np.sqrt(weight.sum())
+    )
+
+
 def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
     """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe, tracks."""
     rows = []
@@ -396,7 +471,7 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
                     "D_z": fit.D_z,
                     "u_z_fit": fit.u_z,
                     "u_z_mean": mean_uz,
-                    "Pe": peclet(abs(mean_uz), fit.D_z),
+                    "Pe": peclet(mean_uz, fit.D_z),
                     "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
                 }
             )
@@ -406,7 +481,8 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
 @dataclass
 class BedloadKinematics:
     """The bed-load zone (z_c < z < z_s) as one population: mean large-grain rise u_z [m/s], D_z
-    [m^2/s] of the pooled MSD of its depth bins, Pe = |u_z| d_l / D_z and S_rn/D_rn = Pe (H/d) beta_hat."""
+    [m^2/s] of the pooled MSD of its depth bins, Pe = u_z d_l / D_z (negative if they sink) and S_rn/D_rn =
+    Pe (H/d) beta_hat."""
 
     u_z: float
     D_z: float
@@ -421,7 +497,7 @@ def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None):
     in_bedload = msd["depth"].values < z_s - fit.z_c
     pooled = msd["msd"].where(msd["n_tracks"] > 0).isel(depth=np.flatnonzero(in_bedload)).mean("depth")
     msd_fit = fit_msd(msd["lag"].values, pooled.values, lag_range)
-    pe = peclet(abs(mean_rise), msd_fit.D_z)
+    pe = peclet(mean_rise, msd_fit.D_z)
     return BedloadKinematics(float(mean_rise), msd_fit.D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s))
 
 
@@ -454,19 +530,19 @@ class KinematicsResult:
             "separation_end": float(self.com["separation"].iloc[-1]),
             "n_depths": len(self.msd_fits),
         }
-        fit = (
-            self.fit.as_dict()
-            if self.fit
-            else dict.fromkeys(("beta", "beta_hat", "z_c", "rms_log_residual"), np.nan)
+        names = ("beta", "beta_hat", "gamma", "z_c", "rms_log_residual")
+        fit = self.fit.as_dict() if self.fit else dict.fromkeys(names, np.nan)
+        out.update({k: fit[k] for k in names})
+        out["u_creep"], out["u_creep_se"] = (
+            creep_velocity(self.profiles, self.fit.z_c) if self.fit else (np.nan, np.nan)
         )
-        out.update({k: fit[k] for k in ("beta", "beta_hat", "z_c", "rms_log_residual")})
         bedload = (
             asdict(self.bedload) if self.bedload else dict.fromkeys(("u_z", "D_z", "Pe", "ratio"), np.nan)
         )
         out.update(
             u_z_bedload=bedload["u_z"], D_z_bedload=bedload["D_z"], Pe=bedload["Pe"], ratio=bedload["ratio"]
         )
-        out.update(self.exponents or {})
+        out.update(self.exponents or dict.fromkeys(EXPONENT_KEYS, np.nan))
         return {k: float(v) if isinstance(v, (float, np.floating)) else v for k, v in out.items()}
 
 

@@ -12,13 +12,14 @@ from tqdm.auto import tqdm
 
 from bedarmor import physics
 from bedarmor.continuum.model import run
-from bedarmor.continuum.paper import paper_runs, summary
+from bedarmor.continuum.paper import estimates, paper_run, paper_runs, summary, table_s1
+from bedarmor.errors import InputError
 from bedarmor.measure.armor import armor_metrics
+from bedarmor.report import verdicts
+from bedarmor.report.verdicts import RAPID_WINDOW, SLOW_WINDOW, claim_row
 
-RAPID_WINDOW = (1e2, 1e3)  # s, the paper's rapid stage
-SLOW_WINDOW = (2e4, 8.64e4)  # s, late in the 24-h runs
-SLOW_SPREAD_TOLERANCE = 1.5  # slow-stage rates "nearly the same": max/min below this
-COLLAPSE_RANGE = (0.1, 10.0)  # "of order 1" for t/t_adv at J/J(0) = 1/e
+SOURCE = "continuum model: Table S1 + estimates (docs/parameters.md)"
+CREEP_FACTORS = (0.1, 1.0, 10.0)  # the sensitivity of the model-consistency claims to D_creep
 
 
 def stage_rate(metrics, window):
@@ -36,13 +37,23 @@ def e_folding_time(metrics):
     return float(metrics["t_over_t_adv"].to_numpy()[below[0]]) if below.size else float("nan")
 
 
-def run_all(out_dir, n_cells=None, duration=None, frame_interval=None):
+def solve_all(runs, progress=True):
+    """(fields, metrics) of PaperRuns, metrics with t/t_adv."""
+    fields, metrics = [], []
+    for paper in tqdm(runs, desc="continuum runs", unit="run", disable=not progress):
+        field = run(paper.config)
+        fields.append(field)
+        metrics.append(armor_metrics(field, t_adv=paper.t_adv))
+    return fields, metrics
+
+
+def run_all(out_dir, n_cells=None, duration=None, frame_interval=None, progress=True):
     """Solve the five runs; write their fields (NetCDF) and metrics (CSV); return (runs, fields, metrics)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = paper_runs(n_cells=n_cells, duration=duration, frame_interval=frame_interval)
     fields, metrics = [], []
-    for paper in tqdm(runs, desc="continuum runs", unit="run"):
+    for paper in tqdm(runs, desc="continuum runs", unit="run", disable=not progress):
         field = run(paper.config)
         field.attrs.update(shields_over_critical=paper.shields_over_critical, t_adv=paper.t_adv, q=paper.q)
         field.to_netcdf(out_dir / f"{paper.config.name}.nc")
@@ -54,41 +65,91 @@ def run_all(out_dir, n_cells=None, duration=None, frame_interval=None):
     return runs, fields, metrics
 
 
-def claims(runs, metrics):
-    """The paper's continuum claims, each with the measured number and a computed verdict."""
+def stage_numbers(metrics):
+    """(rapid rates, slow rates [m/s], 1/e crossings [t/t_adv]) of the five runs' metrics."""
     rapid = np.array([stage_rate(m, RAPID_WINDOW) for m in metrics])
     slow = np.array([stage_rate(m, SLOW_WINDOW) for m in metrics])
-    crossings = np.array([e_folding_time(m) for m in metrics])
+    return rapid, slow, np.array([e_folding_time(m) for m in metrics])
+
+
+def claims(runs, metrics, scale="small"):
+    """The paper's continuum claims, each with the measured number and a computed verdict.
+
+    1b and 2 are labelled model consistency: one estimated creep diffusivity sets z_c, q and t_adv
+    of all five runs, so they test the model's arithmetic; the sensitivity table shows how they move.
+    """
+    rapid, slow, crossings = stage_numbers(metrics)
     hour = 3600.0
     rows = [
-        dict(
-            id="1a",
-            claim="Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
-            measured="rates " + ", ".join(f"{r / physics.D_SMALL * hour:.2f}" for r in rapid) + " d_s/h",
-            paper="rate strongly Shields-dependent",
-            holds=bool(np.all(np.diff(rapid) > 0)),
+        claim_row(
+            "1a",
+            "Rapid first stage (1e2-1e3 s) whose rate rises with Shields number",
+            "rates " + ", ".join(f"{r / physics.D_SMALL * hour:.2f}" for r in rapid) + " d_s/h",
+            "rate strongly Shields-dependent",
+            verdicts.rapid_stage(rapid),
+            scale,
+            SOURCE,
         ),
-        dict(
-            id="1b",
-            claim="Slow second stage, rate nearly the same for all five",
-            measured="rates "
+        claim_row(
+            "1b",
+            "Model consistency: slow second stage, rate nearly the same for all five",
+            "rates "
             + ", ".join(f"{s / physics.D_SMALL * hour:.3f}" for s in slow)
             + f" d_s/h (max/min {slow.max() / slow.min():.2f})",
-            paper="insensitive to Shields number",
-            holds=bool(
-                slow.min() > 0
-                and slow.max() / slow.min() < SLOW_SPREAD_TOLERANCE
-                and np.all(rapid > 10 * slow)
-            ),
+            "insensitive to Shields number",
+            verdicts.slow_stage(rapid, slow),
+            scale,
+            SOURCE + "; one estimated D_creep for all five",
         ),
-        dict(
-            id="2",
-            claim="J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
-            measured="t/t_adv = " + ", ".join(f"{c:.2f}" for c in crossings),
-            paper="O(1), curves collapse",
-            holds=bool(np.all((crossings > COLLAPSE_RANGE[0]) & (crossings < COLLAPSE_RANGE[1]))),
+        claim_row(
+            "2",
+            "Model consistency: J/J(0) falls to 1/e at t/t_adv of order 1 for all five",
+            "t/t_adv = "
+            + ", ".join(f"{c:.2f}" for c in crossings)
+            + f" (max/min {np.nanmax(crossings) / np.nanmin(crossings):.2f})",
+            "O(1), curves collapse",
+            verdicts.collapse(crossings),
+            scale,
+            SOURCE + "; one estimated D_creep for all five",
         ),
     ]
+    return pd.DataFrame(rows)
+
+
+def creep_sensitivity(n_cells=None, factors=CREEP_FACTORS):
+    """The five runs with D_creep x factor: z_c, t_adv, stage rates and 1/e crossings, one row per run.
+
+    A run for which D_creep exceeds the bed-load diffusivity at every depth has no creep zone and
+    no row values (NaN), with the reason in `note`.
+    """
+    base = estimates()["creep_diffusivity"]
+    rows = []
+    for factor in factors:
+        est = {**estimates(), "creep_diffusivity": base * factor}
+        for row in table_s1().itertuples():
+            entry = dict(
+                D_creep_factor=factor, D_creep=base * factor, shields_over_critical=row.shields_over_critical
+            )
+            try:
+                paper = paper_run(row, est, n_cells=n_cells)
+            except InputError:
+                rows.append(
+                    {**entry, "note": "D_creep above the bed-load diffusivity everywhere: no creep zone"}
+                )
+                continue
+            (_,), (metrics,) = solve_all([paper], progress=False)
+            (rapid,), (slow,), (crossing,) = stage_numbers([metrics])
+            rows.append(
+                {
+                    **entry,
+                    "z_c_hat": paper.config.model.z_c_hat,
+                    "t_adv": paper.t_adv,
+                    "rapid_rate_ds_per_h": rapid / physics.D_SMALL * 3600,
+                    "slow_rate_ds_per_h": slow / physics.D_SMALL * 3600,
+                    "crossing_t_over_t_adv": crossing,
+                    "note": "",
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -152,14 +213,20 @@ def figure_profiles(runs, fields, path):
     plt.close(fig)
 
 
-def reproduce_continuum(out_dir, scale="small"):
+def reproduce_continuum(out_dir, scale="small", progress=True):
     """Run the five paper runs and write fields, metrics, figures and the claims table into out_dir."""
     out_dir = Path(out_dir)
-    n_cells = None if scale == "small" else 400
-    runs, fields, metrics = run_all(out_dir / "continuum", n_cells=n_cells)
+    n_cells = n_cells_for(scale)
+    runs, fields, metrics = run_all(out_dir / "continuum", n_cells=n_cells, progress=progress)
     figure_maps(runs, fields, out_dir / "fig2D_S4-S8C_concentration_maps.png")
     figure_armor(runs, metrics, out_dir / "fig3_armor_thickness_flux_collapse.png")
     figure_profiles(runs, fields, out_dir / "figS4D_coefficient_profiles.png")
-    table = claims(runs, metrics)
+    table = claims(runs, metrics, scale)
     table.to_csv(out_dir / "continuum_claims.csv", index=False)
+    creep_sensitivity(n_cells).to_csv(out_dir / "continuum" / "creep_sensitivity.csv", index=False)
     return table
+
+
+def n_cells_for(scale):
+    """Finite-volume cells of the paper runs at a reproduction scale (None: the estimates' 200)."""
+    return 400 if scale == "paper" else None

@@ -17,14 +17,17 @@ import numpy as np
 import pandas as pd
 
 from bedarmor import physics
-from bedarmor.continuum.paper import estimates, run_name
+from bedarmor.continuum.model import run as run_model
+from bedarmor.continuum.paper import estimates, paper_runs, run_name
 from bedarmor.dem.batch import run_many
 from bedarmor.dem.run import read_frames
 from bedarmor.dem.settings import dem_config
 from bedarmor.dem.sheets import sheet_field
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics, depletion_below
+from bedarmor.report import verdicts
 from bedarmor.report.kinematics import figure_msd, figure_profiles
+from bedarmor.report.verdicts import claim_row
 
 
 @dataclass(frozen=True)
@@ -44,13 +47,8 @@ class DemCase:
 CASES = (DemCase("u_top_0.05", 0.05, 2.7), DemCase("u_top_0.08", 0.08, 4.1))
 SLOW, FAST = CASES
 PRESET = {"tiny": "tiny", "small": "small", "paper": "paper"}
-ARMOR_SMOOTH = (
-    0.5  # s, running mean of z_sa and z_i (the paper: 8.33 s for 24-Hz video; the DEM runs are seconds long)
-)
-ADVECTIVE_EXPONENT = 1.3  # near-surface local MSD exponent at the shortest lag: "approaches ballistic"
-CAGED_EXPONENT = 0.8  # deepest bin at the shortest lag: "grows slowly or not at all"
-RATIO_DECADE = 10.0  # S_rn/D_rn "same order of magnitude" as the model's 318: within a factor of 10
-DEPLETION = 0.03  # phi_l below the armor falls by at least this much to count as depleted
+# s, running mean of z_sa and z_i (the paper: 8.33 s for 24-Hz video; the DEM runs are seconds long)
+ARMOR_SMOOTH = 0.5
 
 
 def stage_config(scale, case):
@@ -178,94 +176,135 @@ def figure_thickness(results, model_metrics, path):
     plt.close(fig)
 
 
-def claims(numbers, model_metrics, results):
-    """Claims 3-6 of the reproduction, verdicts computed from the numbers with the tolerances above."""
+TIMESTEP_STATUS = {  # docs/dem.md, "Time step"
+    2e-6: "the paper's",
+    5e-6: "validated (docs/dem.md)",
+    1e-5: "not validated: q 30 % above 2e-6 s at 1.4 standard errors in the 3-seed study (docs/dem.md)",
+}
+
+
+def source_of(scale, config):
+    """Where a DEM row comes from: scale, grains, shear time, dt and its validation status, frame rate."""
+    status = TIMESTEP_STATUS.get(config.timestep, "not studied")
+    return (
+        f"DEM {scale}: {config.n_grains} grains, {config.shear_time:g} s of shear, dt {config.timestep:g} s "
+        f"({status}), frames every {config.output_interval:g} s"
+    )
+
+
+def model_at_dem_times(case, dem_times, t_end=60.0):
+    """ArmorMetrics of the case's continuum run sampled at the DEM's own times (and on to t_end [s])."""
+    paper = next(run for run in paper_runs() if run.config.name == case.model_run)
+    times = np.unique(
+        np.concatenate([[0.0], np.asarray(dem_times, float), np.linspace(0, max(t_end, dem_times[-1]), 241)])
+    )
+    return armor_metrics(run_model(paper.config, t_hat=times / paper.config.scales.T), t_adv=paper.t_adv)
+
+
+def claims(numbers, model_metrics, results, scale, config):
+    """Claims 3-6 of the reproduction, each judged by its rule in `verdicts` (docs/parameters.md)."""
     fast, slow = numbers[FAST.name], numbers[SLOW.name]
-    rise = all(n["q"] > 3 * n["q_stderr"] and n["separation_end"] > 0 for n in numbers.values())
-    exponential = all(n["beta_hat"] > 1 and n["rms_log_residual"] < 0.5 for n in numbers.values())
-    depleted = fast["phi_below_end"] < fast["phi_below_start"] - DEPLETION
-    t_end = results[FAST.name].index.max()
+    t_end = float(results[FAST.name].index.max())
     model_at = {
         c.name: float(np.interp(t_end, model_metrics[c.name].index, model_metrics[c.name]["thickness"]))
         for c in CASES
     }
-    ordered = fast["thickness_end"] >= slow["thickness_end"] and fast["thickness_end"] > 0
-    msd_ok = (
-        fast["alpha_shallow_short"] >= ADVECTIVE_EXPONENT
-        and fast["alpha_deep_short"] <= CAGED_EXPONENT
-        and fast["alpha_deep_long"] > fast["alpha_deep_short"]
-    )
-    ratio = fast["ratio"]
     model_ratio = estimates()["ratio"]
+    frame_hz = 1 / config.output_interval
+    source = source_of(scale, config)
     mm = 1e3
-    return pd.DataFrame(
-        [
-            dict(
-                id="3a",
-                claim="DEM: large grains rise (Z_CM,l - Z_CM,s grows)",
-                measured=", ".join(
-                    f"u_top {c.u_top}: q = {numbers[c.name]['q'] * mm:.3f} +- "
-                    f"{numbers[c.name]['q_stderr'] * mm:.3f} mm/s, "
-                    f"+{numbers[c.name]['separation_end'] * mm:.2f} mm"
-                    for c in CASES
-                ),
-                paper="large grains rise",
-                holds=bool(rise),
+    each = lambda text: ", ".join(f"u_top {c.u_top}: " + text(numbers[c.name]) for c in CASES)
+    rows = [
+        claim_row(
+            "3a",
+            "DEM: large grains rise (Z_CM,l - Z_CM,s grows)",
+            each(
+                lambda n: (
+                    f"q = {n['q'] * mm:.3f} +- {n['q_stderr'] * mm:.3f} mm/s (Newey-West), "
+                    f"+{n['separation_end'] * mm:.2f} mm"
+                )
             ),
-            dict(
-                id="3b",
-                claim="DEM: streamwise velocity decays roughly exponentially with depth",
-                measured=", ".join(
-                    f"u_top {c.u_top}: beta H = {numbers[c.name]['beta_hat']:.1f}, z_c = "
-                    f"{numbers[c.name]['z_c'] * mm:.1f} mm, "
-                    f"rms log residual {numbers[c.name]['rms_log_residual']:.2f}"
-                    for c in CASES
-                ),
-                paper="exponential bed-load decay, then creep",
-                holds=bool(exponential),
+            "large grains rise",
+            verdicts.rise(
+                [numbers[c.name]["q"] for c in CASES],
+                [numbers[c.name]["q_stderr"] for c in CASES],
+                [numbers[c.name]["separation_end"] for c in CASES],
             ),
-            dict(
-                id="3c",
-                claim="DEM: the zone beneath the armor is depleted of large grains",
-                measured=f"phi_l in the 2 d_s below z_i: {fast['phi_below_start']:.2f} at the start, "
-                f"{fast['phi_below_end']:.2f} at the end (u_top 0.08)",
-                paper="depletion beneath the armor (Fig. 4C)",
-                holds=bool(depleted),
+            scale,
+            source,
+        ),
+        claim_row(
+            "3b",
+            "DEM: streamwise velocity decays exponentially with depth, then more slowly in creep",
+            each(
+                lambda n: (
+                    f"beta H = {n['beta_hat']:.1f}, gamma/beta = {n['gamma'] / n['beta']:.2f}, "
+                    f"z_c = {n['z_c'] * mm:.1f} of z_s {n['z_s'] * mm:.1f} mm, rms log residual "
+                    f"{n['rms_log_residual']:.2f}, creep u_x {n['u_creep'] * mm:.4f} +- "
+                    f"{n['u_creep_se'] * mm:.4f} mm/s"
+                )
             ),
-            dict(
-                id="4",
-                claim="DEM armor thickness at u_top 0.05 / 0.08 m/s vs the model at 2.7 / 4.1 tau*_cs (Fig. "
-                "4D)",
-                measured=f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at t "
-                f"= {t_end:.1f} s; model " + " / ".join(f"{v * mm:.2f}" for v in model_at.values()) + " mm",
-                paper="reasonable agreement; thicker at the higher drive",
-                holds=bool(ordered),
+            "exponential bed-load decay, then a much slower creep decay",
+            verdicts.exponential_then_creep(
+                [numbers[c.name] for c in CASES], [numbers[c.name]["z_s"] for c in CASES]
             ),
-            dict(
-                id="5",
-                claim="MSD: near-surface grains advective at short times, deep grains caged then diffusive "
-                "(Fig. 2B)",
-                measured=f"local exponent {fast['alpha_shallow_short']:.2f} at depth "
-                f"{fast['depth_shallow'] * mm:.1f} mm; "
-                f"{fast['alpha_deep_short']:.2f} -> {fast['alpha_deep_long']:.2f} at depth "
-                f"{fast['depth_deep'] * mm:.1f} mm",
-                paper="advective near the surface; caged then diffusive in creep",
-                holds=bool(msd_ok),
+            scale,
+            source,
+        ),
+        claim_row(
+            "3c",
+            "DEM: the zone beneath the armor is depleted of large grains",
+            f"phi_l in the 2 d_s below z_i: {fast['phi_below_start']:.2f} at the start, "
+            f"{fast['phi_below_end']:.2f} at the end (u_top 0.08)",
+            "almost entirely depleted (Fig. 4C)",
+            verdicts.depletion(fast["phi_below_start"], fast["phi_below_end"]),
+            scale,
+            source,
+        ),
+        claim_row(
+            "4",
+            "DEM armor thickness at u_top 0.05 / 0.08 m/s vs the model at 2.7 / 4.1 tau*_cs (Fig. 4D)",
+            f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at t = {t_end:.2f} "
+            "s; "
+            "model at the same time " + " / ".join(f"{model_at[c.name] * mm:.2f}" for c in CASES) + " mm",
+            "reasonable agreement; thicker at the higher drive",
+            verdicts.thickness_vs_model(
+                scale, slow["thickness_end"], fast["thickness_end"], model_at[SLOW.name], model_at[FAST.name]
             ),
-            dict(
-                id="6",
-                claim="S_rn/D_rn = Pe (H/d) beta from the measured u_z, D_z and beta",
-                measured=f"u_z = {fast['u_z_bedload'] * mm:.3f} mm/s, D_z = {fast['D_z_bedload'] * 1e6:.3f} "
-                f"mm^2/s, Pe = {fast['Pe']:.2f}, "
-                f"beta H = {fast['beta_hat']:.1f}: S_rn/D_rn = {ratio:.0f}",
-                paper="140 (experiment), same order as the model's 318",
-                holds=bool(model_ratio / RATIO_DECADE < ratio < model_ratio * RATIO_DECADE),
+            scale,
+            source + "; model: " + ", ".join(c.model_run for c in CASES),
+        ),
+        claim_row(
+            "5",
+            "MSD: near-surface grains advective at short times, deep grains caged then diffusive (Fig. 2B)",
+            f"local exponent {fast['alpha_shallow_short']:.2f} at depth {fast['depth_shallow'] * mm:.1f} mm; "
+            f"{fast['alpha_deep_short']:.2f} -> {fast['alpha_deep_long']:.2f} at depth "
+            f"{fast['depth_deep'] * mm:.1f} mm; "
+            f"frames at {frame_hz:g} Hz ({'the paper' if abs(frame_hz - 24) < 1e-9 else 'not the paper'}'s "
+            "24 Hz)",
+            "advective near the surface; caged then diffusive in creep",
+            verdicts.msd_regimes(
+                fast["alpha_shallow_short"], fast["alpha_deep_short"], fast["alpha_deep_long"]
             ),
-        ]
-    )
+            scale,
+            source,
+        ),
+        claim_row(
+            "6",
+            "S_rn/D_rn = Pe (H/d) beta from the measured u_z, D_z and beta",
+            f"u_z = {fast['u_z_bedload'] * mm:.3f} mm/s, D_z = {fast['D_z_bedload'] * 1e6:.3f} mm^2/s, "
+            f"Pe = {fast['Pe']:.2f}, beta H = {fast['beta_hat']:.1f}: S_rn/D_rn = {fast['ratio']:.0f} "
+            f"(tested against the model's {model_ratio:.0f}; the experiment's 140)",
+            "318 in the model, 140 from the experiment's Pe",
+            verdicts.ratio_vs_model(fast["u_z_bedload"], fast["ratio"], model_ratio),
+            scale,
+            source,
+        ),
+    ]
+    return pd.DataFrame(rows)
 
 
-def reproduce_dem(out_dir, scale, model_dir, progress=True, parallel=True):
+def reproduce_dem(out_dir, scale, progress=True, parallel=True):
     """DEM stage: run, measure, draw; returns (claims table, {case name: numbers})."""
     folders = run_dem_stage(Path(out_dir) / "dem", scale, progress, parallel)
     numbers, results = {}, {}
@@ -290,9 +329,8 @@ def reproduce_dem(out_dir, scale, model_dir, progress=True, parallel=True):
                 kinematics.msd, Path(out_dir) / "fig2B_dem_msd_by_depth.png", n["z_s"] - kinematics.fit.z_c
             )
             figure_snapshots(frames, config, Path(out_dir) / "fig4BC_dem_snapshots.png")
-    model = {
-        case.name: pd.read_csv(Path(model_dir) / f"{case.model_run}_armor.csv", index_col="t")
-        for case in CASES
-    }
+    model = {case.name: model_at_dem_times(case, results[case.name].index.to_numpy()) for case in CASES}
+    for case in CASES:
+        model[case.name].to_csv(folders[case.name] / f"model_{case.model_run}_armor.csv")
     figure_thickness(results, model, Path(out_dir) / "fig4D_armor_thickness_dem_vs_model.png")
-    return claims(numbers, model, results), numbers
+    return claims(numbers, model, results, scale, stage_config(scale, FAST)), numbers

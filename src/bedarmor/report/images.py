@@ -16,6 +16,8 @@ from bedarmor.imaging import motion, score
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames_io import write_rendering
 from bedarmor.imaging.pipeline import detect_record
+from bedarmor.report import verdicts
+from bedarmor.report.verdicts import claim_row
 
 PX_PER_MM = 20.0
 WIDTH_PX = 1200
@@ -41,7 +43,7 @@ def figure_sizes(found, truth, matches, path):
     plt.close(fig)
 
 
-def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
+def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True, scale="small"):
     """Render the DEM run at u_top = 0.08 m/s, run the pipeline, compare; returns (claims table, numbers)."""
     out = Path(out_dir) / "images"
     frames = read_frames(dem_folder)
@@ -81,19 +83,17 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True):
         **scores,
         "frames": len(paths),
     }
-    claim = pd.DataFrame(
-        [
-            dict(
-                id="7",
-                claim="Image pipeline on laser-sheet frames rendered from the DEM bed recovers its phi_l(z, "
-                "t) and u_x(z)",
-                measured=f"phi_l RMS {phi_rms:.3f}; u_x median error {100 * u_median:.1f} % (90th pct "
-                f"{100 * u_p90:.0f} %); "
-                f"recall {scores['recall']:.3f}, precision {scores['precision']:.3f}, centre RMS "
-                f"{scores['centre_rms_px']:.2f} px",
-                paper="agreement of image and tracking profiles (SI 4)",
-                holds=bool(phi_rms <= PHI_TOLERANCE and u_median <= VELOCITY_TOLERANCE),
-            )
-        ]
+    row = claim_row(
+        "7",
+        "Image pipeline on laser-sheet frames rendered from the DEM bed recovers its phi_l(z, t) and u_x(z)",
+        f"phi_l RMS {phi_rms:.3f}; u_x median error {100 * u_median:.1f} % (90th pct {100 * u_p90:.0f} %); "
+        f"recall {scores['recall']:.3f}, precision {scores['precision']:.3f}, centre RMS "
+        f"{scores['centre_rms_px']:.2f} px",
+        "agreement of image and tracking profiles (SI 4)",
+        verdicts.images_recover(phi_rms, u_median, PHI_TOLERANCE, VELOCITY_TOLERANCE),
+        scale,
+        f"images: {len(paths)} frames rendered ({PX_PER_MM:g} px/mm, realistic look) from the DEM run "
+        f"{Path(dem_folder).name}",
     )
+    claim = pd.DataFrame([row])
     return claim, numbers

@@ -1,6 +1,7 @@
 """`bedarmor reproduce`: every stage of the paper's findings, into report.md, report.html and claims.csv.
 
-Stages (each resumable: a finished stage leaves stages/NAME.csv and is skipped on a rerun):
+Stages (each resumable: a finished stage leaves stages/NAME.csv and NAME.json, what it was computed
+from; a rerun with the same inputs skips it, one with other inputs is refused unless --fresh):
   continuum  the five Table S1 model runs (claims 1-2, Figs. 2D, 3A-C, S4D)
   dem        the DEM bed at u_top = 0.05 and 0.08 m/s (claims 3-6, Figs. 2A-C, 4B-D)
   images     laser-sheet frames rendered from the DEM bed through the image pipeline (claim 7, S2D)
@@ -9,8 +10,11 @@ Under mpirun only the DEM runs use every rank; rank 0 does the rest.
 """
 
 import base64
+import hashlib
 import html
+import json
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -18,40 +22,105 @@ import pandas as pd
 
 from bedarmor import physics
 from bedarmor._version import __version__
-from bedarmor.continuum.paper import estimates
+from bedarmor.continuum.paper import estimates, table_s1
+from bedarmor.errors import InputError
+from bedarmor.report import verdicts
 from bedarmor.report.continuum import reproduce_continuum
+from bedarmor.report.verdicts import claim_row
 from bedarmor.settings import to_toml
 
-FIELD_RANGE_HOURS = (1.0, 2.0)  # the paper's field-scale t_adv
 SCALES = ("tiny", "small", "paper")
+STAGES = ("continuum", "dem", "images", "field")
+OUTPUTS = (
+    "stages",
+    "continuum",
+    "dem",
+    "images",
+    "report.md",
+    "report.html",
+    "claims.csv",
+    "settings.toml",
+    "continuum_claims.csv",
+)  # what --fresh removes (and fig*.png)
 
 
-def field_scale_claim():
+def field_scale_claim(scale):
     """Claim 8: t_adv ~ h_bl / (a U_sf) at field scale, against the paper's 1-2 h."""
     low, high = (t / 3600 for t in physics.field_advection_times())
-    overlaps = low <= FIELD_RANGE_HOURS[1] and high >= FIELD_RANGE_HOURS[0]
-    return pd.DataFrame(
-        [
-            dict(
-                id="8",
-                claim="Field-scale armoring time t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 "
-                "cm/s, a = 1e-3",
-                measured=f"{low:.2f}-{high:.2f} h",
-                paper="1-2 h",
-                holds=bool(overlaps),
-            )
-        ]
+    row = claim_row(
+        "8",
+        "Field-scale armoring time t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 cm/s, a = 1e-3",
+        f"{low:.2f}-{high:.2f} h (paper 1-2 h)",
+        "1-2 h",
+        verdicts.field_scale(low, high),
+        scale,
+        "the paper's field numbers (Discussion), physics.field_advection_times",
     )
+    return pd.DataFrame([row])
 
 
 def markdown_table(table):
     """A claims DataFrame as a Markdown table."""
-    lines = ["| # | claim | measured now | paper | holds |", "| --- | --- | --- | --- | --- |"]
+    lines = [
+        "| # | claim | measured now | paper | verdict | scale and source |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for row in table.itertuples():
-        lines.append(
-            f"| {row.id} | {row.claim} | {row.measured} | {row.paper} | {'yes' if row.holds else 'NO'} |"
-        )
+        verdict = row.verdict + (f" ({row.why})" if isinstance(row.why, str) and row.why else "")
+        lines.append(f"| {row.id} | {row.claim} | {row.measured} | {row.paper} | {verdict} | {row.source} |")
     return "\n".join(lines)
+
+
+def stage_inputs(scale):
+    """What each stage is computed from: the scale, every setting that feeds it (and its upstream
+    stages'), and the package version. A stage whose inputs changed is recomputed, never reused."""
+    from bedarmor.report import dem, images
+    from bedarmor.report.continuum import n_cells_for
+
+    base = {"bedarmor": __version__, "scale": scale}
+    model = {
+        **base,
+        "paper_estimates": estimates(),
+        "table_s1": table_s1().to_dict("list"),
+        "n_cells": n_cells_for(scale),
+    }
+    dem_runs = {**base, "runs": {c.name: dem.stage_config(scale, c).to_dict()["dem"] for c in dem.CASES}}
+    return {
+        "continuum": model,
+        "dem": {**dem_runs, "model": model},  # claim 4 compares with the model runs
+        "images": {
+            **base,
+            "dem": dem_runs,
+            "px_per_mm": images.PX_PER_MM,
+            "width_px": images.WIDTH_PX,
+            "max_frames": max_frames(scale),
+        },
+        "field": {**base, "times": list(physics.field_advection_times())},
+    }
+
+
+def max_frames(scale):
+    """Frames of the DEM run that the image stage renders."""
+    return 12 if scale == "tiny" else 48
+
+
+def digest(inputs):
+    """A short hash of a stage's inputs."""
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def first_difference(old, new, where=""):
+    """The first key (dotted path) whose value differs between two nested dicts, as 'key: old -> new'."""
+    for key in sorted(set(old) | set(new), key=str):
+        a, b = old.get(key, "(absent)"), new.get(key, "(absent)")
+        path = f"{where}.{key}" if where else str(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            found = first_difference(a, b, path)
+            if found:
+                return found
+        elif a != b:
+            return f"{path}: {a!r} -> {b!r}"
+    return ""
 
 
 def mpi_rank():
@@ -63,21 +132,58 @@ def mpi_rank():
 
 
 class Stages:
-    """Finished stages are remembered as stages/NAME.csv (their claims rows)."""
+    """Finished stages are remembered as stages/NAME.csv (their claims rows) and NAME.json (what
+    they were computed from, with its hash)."""
 
     def __init__(self, out_dir):
-        self.folder = Path(out_dir) / "stages"
+        self.out = Path(out_dir)
+        self.folder = self.out / "stages"
         self.folder.mkdir(parents=True, exist_ok=True)
 
-    def done(self, name):
-        return (self.folder / f"{name}.csv").exists()
+    def done(self, name, inputs):
+        """True if the stage finished from these inputs; raises if it finished from others."""
+        if not (self.folder / f"{name}.csv").exists():
+            return False
+        record = self.folder / f"{name}.json"
+        saved = json.loads(record.read_text()) if record.exists() else {"inputs": {}, "hash": None}
+        if saved["hash"] == digest(inputs):
+            return True
+        change = (
+            first_difference(saved["inputs"], json.loads(json.dumps(inputs, default=str)))
+            or "unrecorded inputs"
+        )
+        raise InputError(
+            f"{str(self.out)!r} holds a reproduction whose {name} stage was computed from other inputs "
+            f"({change}); rerun with --fresh to start over, or choose another --out."
+        )
 
     def load(self, name):
-        return pd.read_csv(self.folder / f"{name}.csv")
+        return pd.read_csv(
+            self.folder / f"{name}.csv",
+            dtype={"id": str, "why": str},
+            keep_default_na=False,
+            na_values={"holds": [""]},
+        )
 
-    def save(self, name, table):
+    def save(self, name, table, inputs):
         table.to_csv(self.folder / f"{name}.csv", index=False)
+        (self.folder / f"{name}.json").write_text(
+            json.dumps({"inputs": inputs, "hash": digest(inputs)}, indent=2, default=str)
+        )
         return table
+
+
+def clear(out_dir):
+    """Remove what a reproduction wrote into out_dir (--fresh), and nothing else."""
+    out = Path(out_dir)
+    for name in OUTPUTS:
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+    for figure in out.glob("fig*.png"):
+        figure.unlink()
 
 
 def run_stages(out_dir, scale, progress=True):
@@ -92,30 +198,30 @@ def run_stages(out_dir, scale, progress=True):
         wait_for_rank_zero(out_dir)
         return None
     stages = Stages(out_dir)
-    names = ["continuum", "dem", "images", "field"]
+    inputs = stage_inputs(scale)
+    names = list(STAGES)
     for number, name in enumerate(names, start=1):
-        if stages.done(name):
+        if stages.done(name, inputs[name]):
             print(f"[{number}/{len(names)}] {name}: done before, kept", flush=True)
             continue
         print(f"[{number}/{len(names)}] {name} ...", flush=True)
         started = time.perf_counter()
         if name == "continuum":
-            table = reproduce_continuum(out_dir, "small" if scale == "tiny" else scale)
+            table = reproduce_continuum(out_dir, scale, progress=progress)
         elif name == "dem":
-            table, _ = reproduce_dem(
-                out_dir, scale, out_dir / "continuum", progress=progress, parallel=not under_mpi
-            )
+            table, _ = reproduce_dem(out_dir, scale, progress=progress, parallel=not under_mpi)
         elif name == "images":
             table, _ = reproduce_images(
                 out_dir,
                 out_dir / "dem" / FAST.name,
                 stage_config(scale, FAST),
-                max_frames=12 if scale == "tiny" else 48,
+                max_frames=max_frames(scale),
                 progress=progress,
+                scale=scale,
             )
         else:
-            table = field_scale_claim()
-        stages.save(name, table)
+            table = field_scale_claim(scale)
+        stages.save(name, table, inputs[name])
         print(f"[{number}/{len(names)}] {name}: {time.perf_counter() - started:.0f} s", flush=True)
     return pd.concat([stages.load(name) for name in names], ignore_index=True)
 
@@ -131,6 +237,11 @@ def used_settings(scale):
             f"u_top_{round(case.u_top * 100)}cm_per_s": dem.stage_config(scale, case).to_dict()["dem"]
             for case in dem.CASES
         },
+        "dem_timestep": {
+            "dt": dem.stage_config(scale, dem.FAST).timestep,
+            "status": dem.TIMESTEP_STATUS.get(dem.stage_config(scale, dem.FAST).timestep, "not studied"),
+        },
+        "stage_hashes": {name: digest(inputs) for name, inputs in stage_inputs(scale).items()},
         "images": {
             "px_per_mm": images.PX_PER_MM,
             "width_px": images.WIDTH_PX,
@@ -155,6 +266,45 @@ def figure_list(out_dir):
     return sorted(p.name for p in Path(out_dir).glob("fig*.png"))
 
 
+def sensitivity_table(out_dir):
+    """The creep-diffusivity sensitivity of claims 1b and 2 (continuum/creep_sensitivity.csv), or None."""
+    path = Path(out_dir) / "continuum" / "creep_sensitivity.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path)
+    return table.round(
+        {
+            "z_c_hat": 3,
+            "t_adv": 0,
+            "rapid_rate_ds_per_h": 2,
+            "slow_rate_ds_per_h": 4,
+            "crossing_t_over_t_adv": 2,
+        }
+    )
+
+
+def sensitivity_markdown(out_dir):
+    """Markdown lines of the sensitivity table (none without it)."""
+    table = sensitivity_table(out_dir)
+    if table is None:
+        return []
+    header = "| " + " | ".join(table.columns) + " |"
+    lines = [header, "| " + " | ".join("---" for _ in table.columns) + " |"]
+    lines += [
+        "| " + " | ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in row) + " |"
+        for row in table.values
+    ]
+    return [
+        "## Model consistency: sensitivity to the estimated creep diffusivity",
+        "",
+        "Claims 1b and 2 follow from one estimated D_creep that sets z_c, q and t_adv of all five runs. "
+        "The same runs with D_creep x 0.1, 1 and 10:",
+        "",
+        *lines,
+        "",
+    ]
+
+
 def write_markdown(out_dir, table, scale, elapsed):
     lines = [
         "# bedarmor reproduction report",
@@ -165,6 +315,7 @@ def write_markdown(out_dir, table, scale, elapsed):
         "",
         markdown_table(table),
         "",
+        *sensitivity_markdown(out_dir),
         "## Figures",
         "",
         *[f"![{name}]({name})" for name in figure_list(out_dir)],
@@ -183,11 +334,19 @@ def write_html(out_dir, table, scale, elapsed):
     """report.html: one self-contained page (figures embedded as base64 PNG)."""
 
     def cells(row):
-        values = (row.id, row.claim, row.measured, row.paper, "yes" if row.holds else "NO")
+        verdict = row.verdict + (f" ({row.why})" if isinstance(row.why, str) and row.why else "")
+        values = (row.id, row.claim, row.measured, row.paper, row.source, verdict)
         return "".join(f"<td>{html.escape(str(value))}</td>" for value in values)
 
-    rows = "\n".join(
-        f"<tr class='{'holds' if row.holds else 'fails'}'>{cells(row)}</tr>" for row in table.itertuples()
+    kind = {"yes": "holds", "NO": "fails", "not judged": "unjudged"}
+    rows = "\n".join(f"<tr class='{kind[row.verdict]}'>{cells(row)}</tr>" for row in table.itertuples())
+    sensitivity = sensitivity_table(out_dir)
+    sensitivity_html = (
+        "<h2>Model consistency: sensitivity to the estimated creep diffusivity</h2>"
+        "<p>Claims 1b and 2 follow from one estimated D_creep; the same runs with D_creep x 0.1, 1, 10:</p>"
+        + sensitivity.to_html(index=False, border=0)
+        if sensitivity is not None
+        else ""
     )
     figures = "\n".join(
         f"<figure><img alt='{name}' "
@@ -202,6 +361,7 @@ body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; }}
 table {{ border-collapse: collapse; }}
 td, th {{ border: 1px solid #999; padding: 4px 8px; vertical-align: top; }}
 tr.holds td:last-child {{ background: #d8f0d8; }} tr.fails td:last-child {{ background: #f4d0d0; }}
+tr.unjudged td:last-child {{ background: #eeeeee; }}
 figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 </style></head>
 <body>
@@ -209,11 +369,12 @@ figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 <p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s.
 Every verdict is computed from this run's numbers.</p>
 <table id="claims"><thead>
-<tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>holds</th></tr>
+<tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>scale and source</th><th>verdict</th></tr>
 </thead>
 <tbody>
 {rows}
 </tbody></table>
+{sensitivity_html}
 <h2>Figures</h2>
 {figures}
 <script>
@@ -229,7 +390,9 @@ window.addEventListener("load", function () {{
     (Path(out_dir) / "report.html").write_text(page)
 
 
-def reproduce(out_dir, scale: str = "small", progress: bool = True) -> pd.DataFrame | None:
+def reproduce(
+    out_dir, scale: str = "small", progress: bool = True, fresh: bool = False
+) -> pd.DataFrame | None:
     """Reproduce the paper's findings: every stage into out_dir, then report.html, report.md, claims.csv.
 
     Parameters
@@ -240,13 +403,22 @@ def reproduce(out_dir, scale: str = "small", progress: bool = True) -> pd.DataFr
         Sizes of the runs (README: what each scale can judge).
     progress : bool
         Show progress bars.
+    fresh : bool
+        First remove what an earlier reproduction wrote into out_dir (a rerun with other inputs
+        is refused without it).
 
     Returns
     -------
     DataFrame or None
         The claims table (None on MPI ranks > 0).
     """
+    if scale not in SCALES:
+        raise InputError(f"unknown scale {scale!r}; choose one of {', '.join(SCALES)}.")
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {str(out_dir)!r} is a file, not a folder.")
+    if fresh and mpi_rank() == 0:
+        clear(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if mpi_rank() == 0:

@@ -1,0 +1,190 @@
+"""The verdict rules of the reproduction, one pure function per claim (docs/parameters.md).
+
+Each takes the measured numbers and returns a Verdict: yes (True), no (False) or not judged
+(None, with the reason). The rules are the paper's words turned into numbers; they are tested
+with numbers on both sides of every threshold (tests/test_verdicts.py).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+RAPID_WINDOW = (1e2, 1e3)  # s, the paper's rapid stage
+SLOW_WINDOW = (2e4, 8.64e4)  # s, late in the 24-h runs
+SLOW_SPREAD = 1.5  # slow-stage rates "insensitive to Shields": max/min below this
+RAPID_OVER_SLOW = 10.0  # each rapid rate this many times its slow rate
+COLLAPSE_RANGE = (0.1, 10.0)  # "O(1)" for t/t_adv at J/J(0) = 1/e
+COLLAPSE_SPREAD = 3.0  # "reasonable collapse": max/min of the five crossings
+RISE_SE = 3.0  # q above this many standard errors
+DEPLETED = 0.5  # "almost entirely depleted": phi_l below the armor falls to at most this share
+THICKNESS_FACTOR = 2.0  # "reasonably good" DEM vs model thickness, at the judging scales
+JUDGING_SCALES = ("column", "paper")  # beds deep and long enough to judge armor magnitudes
+ADVECTIVE_EXPONENT = 1.3  # near-surface local MSD exponent at the shortest lag: "approaches ballistic"
+CAGED_EXPONENT = 0.8  # deepest bin, shortest lag: caged; and at the longest lag: towards diffusive
+RATIO_FACTOR = 3.0  # S_rn/D_rn within this factor of the model's
+FIELD_HOURS = (1.0, 2.0)  # the paper's field-scale t_adv
+FIELD_FACTOR = 1.5  # each end-point within this factor
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """holds: True (yes), False (no) or None (not judged); why: the reason, for no and not judged."""
+
+    holds: bool | None
+    why: str = ""
+
+    @property
+    def text(self):
+        return {True: "yes", False: "NO", None: "not judged"}[self.holds]
+
+
+def claim_row(id, claim, measured, paper, verdict, scale, source):
+    """One row of the claims table: the claim, what was measured, the paper's words, the verdict
+    (holds: True / False / None for not judged; verdict: yes / NO / not judged; why), and the
+    scale and the source it was computed from."""
+    return dict(
+        id=id,
+        claim=claim,
+        measured=measured,
+        paper=paper,
+        holds=verdict.holds,
+        verdict=verdict.text,
+        why=verdict.why,
+        scale=scale,
+        source=source,
+    )
+
+
+def judged(condition, why_not):
+    """Verdict(True) when condition holds, else Verdict(False, why_not)."""
+    return Verdict(True) if bool(condition) else Verdict(False, why_not)
+
+
+def rapid_stage(rapid_rates):
+    """1a: rapid-stage rates [any unit] of the runs in Shields order strictly increase."""
+    rates = np.asarray(rapid_rates, float)
+    return judged(np.all(np.diff(rates) > 0), "the rapid-stage rate does not rise with Shields number")
+
+
+def slow_stage(rapid_rates, slow_rates):
+    """1b: slow rates all > 0, max/min < SLOW_SPREAD, each rapid rate > RAPID_OVER_SLOW x its slow rate."""
+    rapid, slow = np.asarray(rapid_rates, float), np.asarray(slow_rates, float)
+    if not np.all(slow > 0):
+        return Verdict(False, "a slow-stage rate is not positive")
+    if not slow.max() / slow.min() < SLOW_SPREAD:
+        return Verdict(False, f"slow-stage rates spread by {slow.max() / slow.min():.2f} (>= {SLOW_SPREAD})")
+    return judged(
+        np.all(rapid > RAPID_OVER_SLOW * slow), "a rapid stage is not 10 x faster than its slow stage"
+    )
+
+
+def collapse(crossings):
+    """2: every 1/e crossing of J/J(0) in COLLAPSE_RANGE (t/t_adv) and max/min <= COLLAPSE_SPREAD."""
+    c = np.asarray(crossings, float)
+    if not np.all(np.isfinite(c)):
+        return Verdict(False, "J/J(0) never falls to 1/e in some run")
+    if not np.all((c > COLLAPSE_RANGE[0]) & (c < COLLAPSE_RANGE[1])):
+        return Verdict(False, "a 1/e crossing lies outside 0.1-10 t_adv")
+    return judged(
+        c.max() / c.min() <= COLLAPSE_SPREAD, f"the crossings spread by {c.max() / c.min():.2f} (> 3)"
+    )
+
+
+def rise(q, q_stderr, separation_end):
+    """3a: q > RISE_SE standard errors and a positive Z_CM separation at the end (per speed, all must
+    hold)."""
+    q, se, sep = (np.atleast_1d(np.asarray(v, float)) for v in (q, q_stderr, separation_end))
+    if not np.all(q > RISE_SE * se):
+        return Verdict(False, "q is within 3 standard errors of 0 (or negative)")
+    return judged(np.all(sep > 0), "the Z_CM separation is not positive at the end")
+
+
+def exponential_then_creep(fits, z_s):
+    """3b: per speed, beta H > 1, rms log residual < 0.5, 0 < z_c < z_s, and, where creep is
+    resolved (mean creep u_x > 2 standard errors), beta > gamma; unresolved creep is not judged.
+
+    fits: sequence of dicts with beta_hat, rms_log_residual, beta, gamma, z_c [m], u_creep and
+    u_creep_se [m/s]; z_s: their surfaces [m].
+    """
+    unresolved = False
+    for fit, surface in zip(fits, np.atleast_1d(z_s)):
+        if fit is None or not np.isfinite(fit["beta_hat"]):
+            return Verdict(None, "no velocity fit (too few moving samples)")
+        if not fit["beta_hat"] > 1 or not fit["rms_log_residual"] < 0.5:
+            return Verdict(False, "the bed-load profile is not exponential (beta H <= 1 or residual >= 0.5)")
+        if not 0 < fit["z_c"] < surface:
+            return Verdict(False, "the bed-load/creep breakpoint is not inside the bed")
+        if not fit["u_creep"] > 2 * fit["u_creep_se"]:
+            unresolved = True
+            continue
+        if not fit["beta"] > fit["gamma"]:
+            return Verdict(False, "the creep zone decays as fast as the bed load or faster")
+    if unresolved:
+        return Verdict(None, "creep not resolved: the velocities below z_c are within 2 errors of zero")
+    return Verdict(True)
+
+
+def depletion(phi_start, phi_end):
+    """3c: phi_l below the armor falls to at most DEPLETED of its initial value."""
+    if not (np.isfinite(phi_start) and np.isfinite(phi_end)):
+        return Verdict(None, "no armor interface formed")
+    return judged(
+        phi_end <= DEPLETED * phi_start, f"phi_l below the armor fell only {phi_start:.2f} -> {phi_end:.2f}"
+    )
+
+
+def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
+    """4: DEM thicknesses > 0 and ordered; at JUDGING_SCALES also DEM/model within THICKNESS_FACTOR."""
+    if not (dem_slow > 0 and dem_fast > 0):
+        return Verdict(False, "no armor in a DEM run")
+    if not dem_fast > dem_slow:
+        return Verdict(False, "the armor is not thicker at the higher drive")
+    if scale not in JUDGING_SCALES:
+        return Verdict(None, f"magnitudes not judged at the {scale} scale (shallow, short beds)")
+    ratios = (
+        np.array([dem_slow / model_slow, dem_fast / model_fast])
+        if model_slow > 0 and model_fast > 0
+        else [np.inf]
+    )
+    ok = np.all((np.asarray(ratios) >= 1 / THICKNESS_FACTOR) & (np.asarray(ratios) <= THICKNESS_FACTOR))
+    return judged(ok, "DEM and model thickness differ by more than a factor 2")
+
+
+def msd_regimes(alpha_shallow_short, alpha_deep_short, alpha_deep_long):
+    """5: advective near the surface (>= 1.3), caged deep at short lags (<= 0.8), towards diffusive (>=
+    0.8)."""
+    values = np.array([alpha_shallow_short, alpha_deep_short, alpha_deep_long], float)
+    if not np.all(np.isfinite(values)):
+        return Verdict(None, "no MSD depth bin holds enough tracks")
+    if not alpha_shallow_short >= ADVECTIVE_EXPONENT:
+        return Verdict(False, "near-surface grains are not advective at short lags")
+    if not alpha_deep_short <= CAGED_EXPONENT:
+        return Verdict(False, "deep grains are not caged at short lags")
+    return judged(alpha_deep_long >= CAGED_EXPONENT, "deep grains do not become diffusive by the longest lag")
+
+
+def ratio_vs_model(u_z, ratio, model_ratio):
+    """6: large grains rise in the bed-load zone (u_z > 0) and the ratio is within RATIO_FACTOR of the
+    model's."""
+    if not np.isfinite(ratio) or not np.isfinite(u_z):
+        return Verdict(None, "no bed-load kinematics (no velocity fit)")
+    if not u_z > 0:
+        return Verdict(False, "large grains sink in the bed-load zone (u_z,l <= 0)")
+    return judged(
+        model_ratio / RATIO_FACTOR <= ratio <= model_ratio * RATIO_FACTOR,
+        f"S_rn/D_rn = {ratio:.0f} is not within a factor 3 of {model_ratio:.0f}",
+    )
+
+
+def images_recover(phi_rms, u_median_error, phi_tolerance=0.05, u_tolerance=0.10):
+    """7: phi_l RMS <= 0.05 and u_x median relative error <= 10 %."""
+    return judged(phi_rms <= phi_tolerance and u_median_error <= u_tolerance, "the images miss phi_l or u_x")
+
+
+def field_scale(low_hours, high_hours):
+    """8: each t_adv end-point [h] within FIELD_FACTOR of the paper's 1 h and 2 h."""
+    ok = all(
+        1 / FIELD_FACTOR <= value / paper <= FIELD_FACTOR
+        for value, paper in zip((low_hours, high_hours), FIELD_HOURS)
+    )
+    return judged(ok, "an end-point is more than a factor 1.5 from the paper's 1-2 h")
