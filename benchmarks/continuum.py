@@ -56,29 +56,35 @@ def fipy_solve(n, steps):
     return np.array(phi.value)
 
 
-def pypde_solve(n, tolerance):
+def pypde_solver(n):
+    """py-pde as its documentation suggests: the equation built once per grid (its numba kernels
+    compiled once), explicit adaptive Runge-Kutta, and per-operator ghost points (`bc_ops`) that
+    make the total flux vanish at each wall: zero derivative for the Laplacian and a zero value of
+    the advected flux S c (1 - c) for d_dx, so the wall-face flux of both terms is 0 and mass is
+    conserved to round-off (a derivative condition on the value, applied to both operators, lost
+    mass and converged at first order)."""
     import pde
 
     grid = pde.CartesianGrid([[0.0, 1.0]], n)
-    state = pde.ScalarField(grid, PHI0)
-    # zero total flux, D c_z = S c (1 - c), as outward-normal derivative conditions on each end
-    # (a zero-gradient condition would leave the uniform start unchanged forever)
-    pe = S / D
-    bc = {
-        "x-": {"derivative_expression": f"-{pe} * value * (1 - value)"},
-        "x+": {"derivative_expression": f"{pe} * value * (1 - value)"},
-    }
-    eq = pde.PDE({"c": f"{D} * laplace(c) - d_dx({S} * c * (1 - c))"}, bc=bc)
-    result = eq.solve(
-        state,
-        t_range=T_END,
-        solver="scipy",
-        method="LSODA",
-        rtol=tolerance,
-        atol=tolerance * 1e-2,
-        tracker=None,
+    eq = pde.PDE(
+        {"c": f"{D} * laplace(c) - d_dx({S} * c * (1 - c))"},
+        bc_ops={"c:laplace": {"derivative": 0}, "c:d_dx": {"value": 0}},
     )
-    return np.array(result.data)
+
+    def solve_to(tolerance):
+        state = pde.ScalarField(grid, PHI0)
+        result = eq.solve(
+            state,
+            t_range=T_END,
+            solver="explicit",
+            scheme="rk",
+            adaptive=True,
+            tolerance=tolerance,
+            tracker=None,
+        )
+        return np.array(result.data)
+
+    return solve_to
 
 
 def sweep(name, attempts, budget):
@@ -152,18 +158,12 @@ def main():
     try:
         import pde  # noqa: F401
 
+        solvers = {n: pypde_solver(n) for n in (100, 200, 400, 800, 1600)}
         results["py-pde"] = sweep(
             "py-pde",
             [
-                (n, f"rtol={r:.0e}", lambda n=n, r=r: pypde_solve(n, r))
-                for n, r in [
-                    (100, 1e-7),
-                    (400, 1e-8),
-                    (1600, 1e-9),
-                    (3200, 1e-10),
-                    (6400, 1e-10),
-                    (12800, 1e-10),
-                ]
+                (n, f"tol={r:.0e}", lambda n=n, r=r: solvers[n](r))
+                for n, r in [(100, 1e-5), (200, 1e-6), (400, 1e-7), (800, 1e-8), (1600, 1e-9)]
             ],
             args.budget,
         )
@@ -178,12 +178,16 @@ def main():
             + "".join(f"{fastest(rows, t):12.3f}" if fastest(rows, t) else f"{'—':>12s}" for t in TARGETS)
         )
     ours = fastest(results["bedarmor"], 1e-4)
-    peers = [fastest(rows, 1e-4) for name, rows in results.items() if name != "bedarmor"]
-    peers = [p for p in peers if p]
+    peers = sorted(
+        (fastest(rows, 1e-4), name)
+        for name, rows in results.items()
+        if name != "bedarmor" and fastest(rows, 1e-4)
+    )
     if ours and peers:
+        best, name = peers[0]
         print(
-            f"\nat L1 = 1e-4 bedarmor is {min(peers) / ours:.0f} times faster than the fastest peer "
-            f"({min(peers):.3f} s vs {ours:.4f} s)"
+            f"\nat L1 = 1e-4 bedarmor is {best / ours:.0f} times faster than the fastest peer, {name} "
+            f"({best:.3f} s vs {ours:.4f} s)"
         )
 
     from bedarmor.continuum.model import run

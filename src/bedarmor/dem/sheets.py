@@ -8,6 +8,7 @@ surface z_s from the packing of the cuts. N_SHEETS evenly spaced sheets are laid
 import numpy as np
 import pandas as pd
 
+from bedarmor.errors import InputError
 from bedarmor.measure.concentration import concentration_field, laser_sheet
 
 N_SHEETS = 5
@@ -39,6 +40,10 @@ def sheet_field(frames, config, n_sheets=N_SHEETS):
     pack = concentration_field(sheet_section(frames, config, n_sheets), dz, z_range=z_range, width=width)
     bed = frames[~frames["driven"]]
     field = concentration_field(sheet_section(bed, config, n_sheets), dz, z_range=z_range, width=width)
+    if "z_s" not in pack.attrs:
+        raise InputError(
+            "no bed surface found in the DEM run: the packing of its laser sheets never crosses 0.35."
+        )
     field["packing"] = pack["packing"]
     field.attrs.update(z_s=pack.attrs["z_s"], packing="all grains, driven layer included")
     return field

@@ -13,6 +13,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from bedarmor.errors import InputError
+
 ARMOR_LEVEL = 0.9
 
 
@@ -126,6 +128,11 @@ def armor_metrics(
     t = field["t"].values
     if z_s is None:
         z_s = float(field.attrs.get("z_s", z.max()))
+    if not z_s > z.min():
+        raise InputError(
+            f"the surface z_s = {z_s:g} lies at or below the field's lowest elevation {z.min():g}; "
+            "give the surface in the units of z."
+        )
     z_sa = running_mean(armor_top(phi, z, z_s, level), t, smooth)
     z_i = running_mean(armor_interface(phi, z, z_sa), t, smooth)
     thickness = np.where(np.isfinite(z_sa), z_sa - z_i, 0.0)
@@ -139,7 +146,8 @@ def armor_metrics(
         index=pd.Index(t, name="t"),
     )
     first = np.flatnonzero(np.isfinite(J))
-    metrics["J_over_J0"] = J / J[first[0]] if first.size else np.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        metrics["J_over_J0"] = J / J[first[0]] if first.size else np.nan
     if t_adv is not None:
         metrics["t_over_t_adv"] = t / t_adv
     metrics.attrs.update(

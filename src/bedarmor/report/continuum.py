@@ -193,7 +193,14 @@ def figure_armor(runs, metrics, path):
     a.set(xscale="log", xlabel="t [s]", ylabel="armor thickness $(z_{sa}-z_i)/d_s$", title="A")
     b.set(xscale="log", yscale="log", xlabel="t [s]", ylabel="J/A [m/s]", title="B")
     c.axhline(1 / np.e, color="k", lw=0.8, ls="--")
-    c.set(xscale="log", yscale="log", xlabel="$t/t_{adv}$", ylabel="J/J(0)", title="C", ylim=(1e-4, 2))
+    c.set(
+        xscale="log",
+        yscale="log",
+        xlabel="$t/t_{adv}$",
+        ylabel="J/J(0), J(0) = first armored sample",
+        title="C",
+        ylim=(1e-4, 2),
+    )
     a.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)

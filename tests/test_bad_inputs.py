@@ -1,0 +1,349 @@
+"""Every bad input gets one sentence on stderr and exit status 2, never a traceback (issue 10, part 4).
+
+The cases named in the issue one by one, then a fuzz: random config files and random particle
+tables through the CLI, which must answer 0 or 2.
+"""
+
+import contextlib
+import io
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from bedarmor.cli import main
+
+GOOD_MODEL = "[model]\nbeta_hat = 13.0\nS_r = 0.35\nratio = 318\nz_c_hat = 0.58\nphi0 = 0.3333\n[solver]\nn_cells = 20\nt_end = 1\nn_out = 5\n"
+
+
+def run(argv):
+    """(exit status, stderr) of the CLI; SystemExit from argparse counts as its code."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exit_:
+            code = exit_.code
+    return code, err.getvalue()
+
+
+def assert_one_sentence(code, err):
+    assert code == 2, err
+    assert "Traceback" not in err
+    lines = [line for line in err.strip().splitlines() if line.startswith("bedarmor")]
+    assert lines, err
+
+
+def particles(tmp_path, **changes):
+    table = pd.DataFrame(
+        {
+            "frame": [0, 0, 1, 1],
+            "t": [0.0, 0.0, 0.1, 0.1],
+            "x": [0.001, 0.004, 0.001, 0.004],
+            "z": [0.002, 0.003, 0.002, 0.0031],
+            "d": [1.5e-3, 3e-3, 1.5e-3, 3e-3],
+            "species": ["small", "large", "small", "large"],
+            "particle": [1, 2, 1, 2],
+        }
+    )
+    for column, value in changes.items():
+        table[column] = value
+    path = tmp_path / "p.parquet"
+    table.to_parquet(path)
+    return path
+
+
+def test_a_config_path_that_is_a_folder(tmp_path):
+    assert_one_sentence(*run(["model", "run", tmp_path, "-o", tmp_path / "x.nc"]))
+
+
+def test_an_unreadable_config(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_bytes(b"\xff\xfe\x00binary")  # not text (root can read any file, so no chmod test)
+    code, err = run(["model", "run", path, "-o", tmp_path / "x.nc"])
+    assert_one_sentence(code, err)
+    assert "could not be read" in err
+
+
+def test_a_model_section_that_is_not_a_table(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("model = 3\n[solver]\nt_end = 1\n")
+    code, err = run(["model", "run", path, "-o", tmp_path / "x.nc"])
+    assert_one_sentence(code, err)
+    assert "[model] must be a table" in err
+
+
+def test_log_spacing_with_t_first_after_t_end(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(GOOD_MODEL.replace("n_out = 5", 'n_out = 5\nspacing = "log"\nt_first = 2.0'))
+    assert_one_sentence(*run(["model", "run", path, "-o", tmp_path / "x.nc"]))
+
+
+def test_max_lag_zero(tmp_path):
+    assert_one_sentence(
+        *run(["analyze", "kinematics", particles(tmp_path), "-o", tmp_path / "k", "--max-lag", "0"])
+    )
+
+
+def test_detect_chunk_zero(tmp_path):
+    frame = tmp_path / "f.tif"
+    frame.write_bytes(b"")
+    assert_one_sentence(
+        *run(
+            [
+                "images",
+                "detect",
+                frame,
+                "--px-per-mm",
+                20,
+                "--bottom-row",
+                100,
+                "--fps",
+                24,
+                "-o",
+                tmp_path / "d.parquet",
+                "--chunk",
+                0,
+            ]
+        )
+    )
+
+
+def test_render_negative_thickness(tmp_path):
+    assert_one_sentence(
+        *run(
+            [
+                "images",
+                "render",
+                particles(tmp_path),
+                "-o",
+                tmp_path / "r",
+                "--y0",
+                0.0,
+                "--px-per-mm",
+                20,
+                "--bottom-row",
+                100,
+                "--thickness",
+                -1e-3,
+            ]
+        )
+    )
+
+
+def detections(tmp_path, calibration=True):
+    table = pd.read_parquet(particles(tmp_path)).assign(
+        column=[20.0, 80.0, 21.0, 81.0], row=[60.0, 40.0, 60.0, 39.0]
+    )
+    if calibration:
+        table.attrs = {"calibration": '{"px_per_mm": 20.0, "bottom_row": 100.0, "x0": 0.0}'}
+    path = tmp_path / "det.parquet"
+    table.to_parquet(path)
+    return path
+
+
+def test_track_with_a_missing_profile(tmp_path):
+    assert_one_sentence(
+        *run(
+            [
+                "images",
+                "track",
+                detections(tmp_path),
+                "-o",
+                tmp_path / "t.parquet",
+                "--profile",
+                tmp_path / "missing.csv",
+            ]
+        )
+    )
+
+
+def test_track_with_a_profile_lacking_columns(tmp_path):
+    (tmp_path / "u.csv").write_text("depth,speed\n0.001,0.002\n")
+    assert_one_sentence(
+        *run(
+            [
+                "images",
+                "track",
+                detections(tmp_path),
+                "-o",
+                tmp_path / "t.parquet",
+                "--profile",
+                tmp_path / "u.csv",
+            ]
+        )
+    )
+
+
+def test_track_with_a_profile_but_detections_without_calibration(tmp_path):
+    (tmp_path / "u.csv").write_text("z,u_x\n0.001,0.002\n0.002,0.004\n")
+    code, err = run(
+        [
+            "images",
+            "track",
+            detections(tmp_path, calibration=False),
+            "-o",
+            tmp_path / "t.parquet",
+            "--profile",
+            tmp_path / "u.csv",
+        ]
+    )
+    assert_one_sentence(code, err)
+    assert "calibration" in err
+
+
+def field_file(tmp_path, z, attrs=None):
+    phi = np.tile(np.linspace(0.2, 1.0, z.size), (4, 1))
+    field = xr.Dataset({"phi_l": (("t", "z"), phi)}, coords={"t": np.arange(4.0), "z": z}, attrs=attrs or {})
+    path = tmp_path / "f.nc"
+    field.to_netcdf(path)
+    return path
+
+
+def test_a_field_whose_z_runs_downward_gives_the_same_metrics(tmp_path):
+    z = np.linspace(0.0, 0.02, 40)
+    up = field_file(tmp_path, z, {"z_s": 0.02})
+    assert run(["analyze", "armor", up, "-o", tmp_path / "up.csv"])[0] == 0
+    down = tmp_path / "down.nc"
+    xr.load_dataset(up).isel(z=slice(None, None, -1)).to_netcdf(down)
+    assert run(["analyze", "armor", down, "-o", tmp_path / "down.csv"])[0] == 0
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "up.csv"), pd.read_csv(tmp_path / "down.csv"))
+
+
+def test_a_surface_below_the_grid(tmp_path):
+    z = np.linspace(0.01, 0.02, 20)
+    assert_one_sentence(
+        *run(["analyze", "armor", field_file(tmp_path, z), "-o", tmp_path / "m.csv", "--z-s", 0.005])
+    )
+
+
+def test_a_field_file_that_is_not_netcdf(tmp_path):
+    path = tmp_path / "f.nc"
+    path.write_text("not netcdf")
+    assert_one_sentence(*run(["analyze", "armor", path, "-o", tmp_path / "m.csv"]))
+
+
+def test_reproduce_into_a_file(tmp_path):
+    path = tmp_path / "out"
+    path.write_text("x")
+    assert_one_sentence(*run(["reproduce", "--out", path, "--scale", "tiny", "--quiet"]))
+
+
+def test_kinematics_with_too_few_tracks_for_any_depth_bin_says_so(tmp_path):
+    code, err = run(["analyze", "kinematics", particles(tmp_path), "-o", tmp_path / "k", "--z-s", 0.004])
+    assert code in (0, 2) and "Traceback" not in err
+
+
+numbers = st.one_of(
+    st.integers(-10, 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=5),
+    st.booleans(),
+    st.lists(st.integers(), max_size=2),
+)
+keys = st.sampled_from(
+    [
+        "beta_hat",
+        "beta",
+        "S_r",
+        "D_r",
+        "ratio",
+        "z_c_hat",
+        "D_creep",
+        "phi0",
+        "colour",
+        "n_cells",
+        "t_end",
+        "n_out",
+        "spacing",
+        "t_first",
+        "rtol",
+        "atol",
+        "H",
+        "L",
+        "u_mean",
+    ]
+)
+
+
+def toml_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value > 0 else "-inf")
+            if math.isinf(value)
+            else repr(value)
+        )
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "").replace('"', "") + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(map(str, value)) + "]"
+    return str(value)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    tables=st.dictionaries(
+        st.sampled_from(["model", "solver", "scales", "extra"]),
+        st.dictionaries(keys, numbers, max_size=6),
+        max_size=3,
+    )
+)
+def test_fuzzed_model_configs_exit_0_or_2(tmp_path, tables):
+    text = "\n".join(
+        f"[{name}]\n" + "\n".join(f"{k} = {toml_value(v)}" for k, v in table.items())
+        for name, table in tables.items()
+    )
+    path = tmp_path / "fuzz.toml"
+    path.write_text(text + "\n")
+    code, err = run(["model", "run", path, "-o", tmp_path / "fuzz.nc"])
+    assert code in (0, 2) and "Traceback" not in err, (text, err)
+
+
+columns = st.sampled_from(["frame", "t", "x", "z", "d", "species", "particle", "y"])
+cells = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=32),
+    st.integers(-3, 3),
+    st.sampled_from(["small", "large", "medium", None]),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    data=st.dictionaries(columns, st.lists(cells, min_size=0, max_size=6), max_size=8),
+    command=st.sampled_from(["concentration", "kinematics"]),
+)
+def test_fuzzed_particle_tables_exit_0_or_2(tmp_path, data, command):
+    n = min((len(v) for v in data.values()), default=0)
+    table = pd.DataFrame({k: pd.Series(v[:n], dtype=object) for k, v in data.items()})
+    path = tmp_path / "fuzz.csv"
+    table.to_csv(path, index=False)
+    code, err = run(
+        ["analyze", command, path, "-o", tmp_path / ("fuzz.nc" if command == "concentration" else "k")]
+    )
+    assert code in (0, 2) and "Traceback" not in err, (table, err)
+
+
+def test_a_new_threshold_replaces_the_recorded_one_in_the_cut_correction(tmp_path):
+    """`analyze concentration --threshold` on image detections corrects for the threshold it applies,
+    and skips the correction (saying so) below d_s, where it does not hold."""
+    path = particles(tmp_path)
+    table = pd.read_parquet(path)
+    table.attrs = {"source": "images", "species_threshold": 1.56e-3}
+    table.to_parquet(path)
+    modes = {}
+    for threshold in (None, 1.6e-3, 1.4e-3):
+        extra = [] if threshold is None else ["--threshold", threshold]
+        code, err = run(["analyze", "concentration", path, "-o", tmp_path / "f.nc", *extra])
+        assert code == 0, err
+        modes[threshold] = (xr.load_dataset(tmp_path / "f.nc").attrs["mode"], err)
+    assert "cut-corrected for threshold 0.00156" in modes[None][0]
+    assert "cut-corrected for threshold 0.0016" in modes[1.6e-3][0]
+    assert "cut-corrected" not in modes[1.4e-3][0] and "below d_s" in modes[1.4e-3][1]
