@@ -16,7 +16,10 @@ from hypothesis import strategies as st
 
 from bedarmor.cli import main
 
-GOOD_MODEL = "[model]\nbeta_hat = 13.0\nS_r = 0.35\nratio = 318\nz_c_hat = 0.58\nphi0 = 0.3333\n[solver]\nn_cells = 20\nt_end = 1\nn_out = 5\n"
+GOOD_MODEL = (
+    "[model]\nbeta_hat = 13.0\nS_r = 0.35\nratio = 318\nz_c_hat = 0.58\nphi0 = 0.3333\n"
+    "[solver]\nn_cells = 20\nt_end = 1\nn_out = 5\n"
+)
 
 
 def run(argv):
