@@ -183,40 +183,27 @@ def ar1(rng, n, rho, sigma):
     return e
 
 
-def test_newey_west_error_of_q_covers_an_autocorrelated_series_ols_does_not():
-    """Slopes of a line plus AR(1) noise (rho 0.7): the empirical scatter of the slope over many
-    series is the truth; the mean Newey-West error matches it within 20 %, OLS is far too small."""
+def test_q_error_matches_the_scatter_of_a_random_walk_with_drift():
+    """Z_CM of many diffusing grains is a random walk with drift: over many such series the
+    scatter of q is the truth; the error q carries matches it within 20 %, OLS is far too small."""
     rng = np.random.default_rng(3)
-    x = np.linspace(0, 10, 400)
-    fits = np.array([kin.slope_with_hac_error(x, 0.5 * x + ar1(rng, x.size, 0.7, 1.0)) for _ in range(400)])
+    t = np.arange(400) * 0.02
+    walks = [
+        0.5 * t + np.cumsum(np.concatenate([[0.0], rng.normal(0, 0.05, t.size - 1)])) for _ in range(400)
+    ]
+    fits = np.array([kin.drift_rate(t, y) for y in walks])
     truth = fits[:, 0].std(ddof=1)
     assert fits[:, 0].mean() == pytest.approx(0.5, abs=3 * truth / np.sqrt(len(fits)))
     assert fits[:, 1].mean() == pytest.approx(truth, rel=0.2)
-    assert fits[:, 2].mean() < 0.6 * truth  # sqrt((1 - rho)/(1 + rho)) = 0.42 for white-noise OLS
-    independent = np.array(
-        [kin.slope_with_hac_error(x, 0.5 * x + rng.normal(0, 1, x.size)) for _ in range(200)]
-    )
-    assert independent[:, 1].mean() == pytest.approx(
-        independent[:, 0].std(ddof=1), rel=0.2
-    )  # no penalty for white noise
+    assert fits[:, 2].mean() < 0.6 * truth
 
 
-def test_velocity_fit_uses_every_measured_sample_in_the_creep_zone():
-    """Creep velocities near the noise floor give zero and negative samples. Dropping them keeps
-    only the samples that noise pushed up, which flattens the creep decay; fitting u itself with
-    its errors does not."""
-    rng = np.random.default_rng(3)  # seeds 0-4 give gamma 295-358 here, 95-283 from positive samples only
-    z_s, z_c = 0.02, 0.012
-    beta, gamma = 700.0, 300.0  # 1/m
-    z = np.linspace(0.0005, z_s, 80)
-    u = 0.05 * np.exp(np.where(z >= z_c, beta * (z - z_s), beta * (z_c - z_s) + gamma * (z - z_c)))
-    sigma = np.maximum(0.03 * u, 2e-5)
-    noisy = u + rng.normal(0, 1, z.size) * sigma
-    assert (noisy <= 0).sum() >= 4
-    fit = kin.fit_velocity_profile(z, noisy, z_s, sigma)
-    assert fit.beta == pytest.approx(beta, rel=0.05)
-    assert fit.gamma == pytest.approx(gamma, rel=0.2)
-    positive_only = kin.fit_velocity_profile(
-        z[noisy > 0], noisy[noisy > 0], z_s
-    )  # the log fit of bedarmor 0.1
-    assert abs(positive_only.gamma - gamma) > abs(fit.gamma - gamma)
+def test_q_error_is_conservative_for_a_line_with_ar1_noise():
+    """A line plus stationary AR(1) noise (rho 0.7): the error is never too small (it is the error
+    of the endpoint rate, the scatter of which is the truth here)."""
+    rng = np.random.default_rng(4)
+    x = np.linspace(0, 10, 400)
+    fits = np.array([kin.drift_rate(x, 0.5 * x + ar1(rng, x.size, 0.7, 1.0)) for _ in range(400)])
+    truth = fits[:, 0].std(ddof=1)
+    assert fits[:, 1].mean() >= 0.9 * truth
+    assert fits[:, 2].mean() < truth

@@ -23,6 +23,7 @@ _API = {
     "run_model": ("bedarmor.continuum.model", "run"),
     "exact_profile": ("bedarmor.continuum.exact", "exact_profile"),
     "fit_diffusivity": ("bedarmor.continuum.fit", "fit_diffusivity"),
+    "calibrate_model": ("bedarmor.continuum.calibrate", "calibrate"),
     # DEM
     "dem_config": ("bedarmor.dem.settings", "dem_config"),
     "load_dem_config": ("bedarmor.dem.settings", "load_dem_config"),

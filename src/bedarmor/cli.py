@@ -54,6 +54,29 @@ def cmd_model_fit(args):
         pd.DataFrame([result.as_dict()]).to_csv(args.output, index=False)
 
 
+def cmd_model_calibrate(args):
+    from bedarmor.continuum.calibrate import calibrate, write_calibrated
+
+    phi0_path = args.output.with_name(args.output.stem + ".phi0.csv") if args.field else None
+    values = calibrate(
+        args.kinematics,
+        field=args.field,
+        diffusivity=args.diffusivity,
+        ratio=args.ratio,
+        length=args.length,
+        duration=args.duration,
+        phi0_path=phi0_path,
+    )
+    write_calibrated(values, args.output)
+    m = values["model"]
+    print(
+        f"wrote {args.output}: beta_hat = {m['beta_hat']:.3g}, z_c_hat = {m['z_c_hat']:.3g}, S_r = "
+        f"{m['S_r']:.3g}, "
+        f"D_r = {m['D_r']:.3g} ({values['calibration']['diffusivity']}); run it with: bedarmor model run "
+        f"{args.output}"
+    )
+
+
 def cmd_analyze_armor(args):
     from bedarmor.measure.armor import armor_metrics
     from bedarmor.measure.field import read_field
@@ -313,6 +336,27 @@ def build_parser():
     p.add_argument("--quantity", choices=("z_i", "thickness"), default="z_i")
     p.add_argument("-o", "--output", type=Path, help="CSV for the estimate")
     p.set_defaults(func=cmd_model_fit)
+
+    p = model.add_parser("calibrate", help="a model config from a source's measured kinematics (and field)")
+    p.add_argument("kinematics", type=Path, help="output folder of `bedarmor analyze kinematics`")
+    p.add_argument(
+        "--field",
+        type=Path,
+        help="the source's ConcentrationField: phi0 from its first time, t_end from its span",
+    )
+    p.add_argument("-o", "--output", type=Path, required=True, help="model config (TOML) to write")
+    p.add_argument(
+        "--diffusivity",
+        choices=("ratio", "msd"),
+        default="ratio",
+        help="D_r from the bed-load ratio S_rn/D_rn (default, the paper's 318) or from the measured MSD",
+    )
+    p.add_argument("--ratio", type=positive, help="S_rn/D_rn for --diffusivity ratio (default 318)")
+    p.add_argument(
+        "--length", type=positive, default=1.068, help="L [m]: only sets the time unit (default 1.068)"
+    )
+    p.add_argument("--duration", type=positive, help="t_end [s] (default: the field's span, else 60)")
+    p.set_defaults(func=cmd_model_calibrate)
 
     analyze = sub.add_parser(
         "analyze", help="measurements on any source: concentration, armor, kinematics"

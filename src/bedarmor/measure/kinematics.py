@@ -35,9 +35,9 @@ def center_of_mass(table):
 
 @dataclass
 class Rate:
-    """A fitted rate [m/s] over the window [t_start, t_end] s: its least-squares value, the
-    Newey-West standard error (autocorrelation-robust) and the plain OLS one (too small for a
-    correlated series, kept for comparison)."""
+    """A rate [m/s] over the window [t_start, t_end] s with its autocorrelation-robust standard
+    error, and the plain OLS slope error of the same data (too small for a correlated series; kept
+    for comparison)."""
 
     value: float
     stderr: float
@@ -47,7 +47,7 @@ class Rate:
 
 
 def newey_west_lags(u):
-    """Bartlett-kernel truncation lag for the score series u: Andrews' (1991) AR(1) plug-in,
+    """Bartlett-kernel truncation lag for the series u: Andrews' (1991) AR(1) plug-in,
     1.1447 (alpha n)^(1/3) with alpha = 4 rho^2 / ((1 - rho)^2 (1 + rho)^2), rho the lag-1
     autocorrelation of u (clipped to +-0.97); at most n - 1."""
     n = u.size
@@ -56,34 +56,42 @@ def newey_west_lags(u):
     return int(min(np.ceil(1.1447 * (alpha * n) ** (1 / 3)), n - 1))
 
 
-def slope_with_hac_error(x, y, lags=None):
-    """(slope, Newey-West standard error, OLS standard error) of the least-squares line y = a + b x.
-
-    Var(b) = sum_k w_k sum_t u_t u_(t+k) / (sum x~^2)^2 with u = x~ e, x~ = x - mean(x), e the
-    residuals and Bartlett weights w_k = 1 - |k| / (lags + 1) (Newey & West 1987); lags from
-    `newey_west_lags` unless given.
-    """
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    fit = stats.linregress(x, y)
-    centred = x - x.mean()
-    u = centred * (y - fit.intercept - fit.slope * x)
+def long_run_sum_variance(u, lags=None):
+    """Newey-West (Bartlett) estimate of Var(sum u) for a stationary, autocorrelated series u."""
     lags = newey_west_lags(u) if lags is None else lags
     total = u @ u + 2 * sum(
-        (1 - k / (lags + 1)) * (u[k:] @ u[:-k]) for k in range(1, min(lags, x.size - 1) + 1)
+        (1 - k / (lags + 1)) * (u[k:] @ u[:-k]) for k in range(1, min(lags, u.size - 1) + 1)
     )
-    return float(fit.slope), float(np.sqrt(max(total, 0.0)) / (centred @ centred)), float(fit.stderr)
+    return max(float(total), 0.0)
+
+
+def drift_rate(t, y, lags=None):
+    """(rate, standard error, OLS slope error) of a series that accumulates, like Z_CM(t).
+
+    A centre-of-mass separation is a random walk with drift (the sum of many grains' steps), so its
+    residuals about a line are not stationary and no error of the least-squares slope is right.
+    Its increments are: the rate is sum(dy) / sum(dt) over the window, and its error is the
+    Newey-West error of that sum of increments (Newey & West 1987; Andrews' bandwidth). For a line
+    plus stationary noise the same error is conservative (too large, never too small).
+    """
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    dt, dy = np.diff(t), np.diff(y)
+    rate = dy.sum() / dt.sum()
+    u = dy - rate * dt
+    se = np.sqrt(long_run_sum_variance(u, lags)) / dt.sum()
+    return float(rate), float(se), float(stats.linregress(t, y).stderr)
 
 
 def segregation_velocity(com, window=None):
-    """q [m/s]: slope of the Z_CM separation over `window` (t0, t1) s (default: the first quarter
-    of the record), with its Newey-West standard error."""
+    """q [m/s]: the rate of the Z_CM separation over `window` (t0, t1) s (default: the first quarter
+    of the record), with its Newey-West standard error (`drift_rate`)."""
     t = com.index.to_numpy(float)
     t0, t1 = window if window is not None else (t[0], t[0] + 0.25 * (t[-1] - t[0]))
     inside = (t >= t0) & (t <= t1)
     if inside.sum() < 3:
         raise InputError(f"the q window [{t0}, {t1}] s holds {inside.sum()} times; it needs at least 3.")
-    slope, hac, ols = slope_with_hac_error(t[inside], com["separation"].to_numpy(float)[inside])
-    return Rate(slope, hac, float(t0), float(t1), ols)
+    rate, se, ols = drift_rate(t[inside], com["separation"].to_numpy(float)[inside])
+    return Rate(rate, se, float(t0), float(t1), ols)
 
 
 def track_velocities(tracks):

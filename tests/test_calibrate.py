@@ -1,0 +1,158 @@
+"""`model calibrate`: a model config from measured kinematics, for any source (issue 11, part 4)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+import xarray as xr
+
+from bedarmor.cli import main
+from bedarmor.continuum.calibrate import bedload_diffusivity_constant, calibrate
+from bedarmor.continuum.profiles import diffusivity_profile
+from bedarmor.continuum.settings import config_from_dict
+from bedarmor.measure import kinematics as kin
+from bedarmor.measure.particles import SPECIES
+from bedarmor.report.kinematics import write_kinematics
+
+Z_S, Z_C, BETA, GAMMA, U_TOP = 0.02, 0.012, 600.0, 150.0, 0.05  # m, m, 1/m, 1/m, m/s
+U_Z, D = 2e-4, 2e-8  # large-grain rise [m/s] and vertical diffusivity [m^2/s]
+
+
+def u_x(z):
+    return U_TOP * np.exp(np.where(z >= Z_C, BETA * (z - Z_S), BETA * (Z_C - Z_S) + GAMMA * (z - Z_C)))
+
+
+def synthetic_bed(n_tracks=400, n_frames=200, dt=0.02, seed=0):
+    """Tracks of a sheared bed with known kinematics: u_x(z) two exponentials, large grains rising
+    at U_Z with diffusivity D, small grains diffusing in place."""
+    rng = np.random.default_rng(seed)
+    z0 = rng.uniform(0.001, Z_S - 0.001, n_tracks)
+    large = np.arange(n_tracks) % 2 == 0
+    t = np.arange(n_frames) * dt
+    steps = rng.normal(0, np.sqrt(2 * D * dt), (n_tracks, n_frames))
+    steps[:, 0] = 0
+    z = z0[:, None] + np.cumsum(steps, axis=1) + np.where(large, U_Z, 0.0)[:, None] * t
+    x = u_x(z0)[:, None] * t
+    return pd.DataFrame(
+        {
+            "frame": np.tile(np.arange(n_frames), n_tracks),
+            "t": np.tile(t, n_tracks),
+            "x": x.ravel(),
+            "z": z.ravel(),
+            "d": np.repeat(np.where(large, 3e-3, 1.5e-3), n_frames),
+            "species": pd.Categorical(np.repeat(np.where(large, "large", "small"), n_frames), dtype=SPECIES),
+            "particle": np.repeat(np.arange(n_tracks), n_frames),
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    out = tmp_path_factory.mktemp("kinematics")
+    result = kin.analyze(synthetic_bed(), Z_S, dz=1e-3, depth_step=2e-3, max_lag=40)
+    write_kinematics(result, out)
+    return out, result
+
+
+def test_calibration_recovers_the_known_kinematics(measured):
+    folder, result = measured
+    values = calibrate(folder, diffusivity="msd")
+    model, scales = values["model"], values["scales"]
+    assert scales["H"] == Z_S
+    assert model["beta_hat"] == pytest.approx(BETA * Z_S, rel=0.05)
+    assert model["z_c_hat"] == pytest.approx(Z_C / Z_S, abs=0.05)
+    T = scales["L"] / scales["u_mean"]
+    assert model["S_r"] * Z_S / T == pytest.approx(result.q.value, rel=1e-12)  # S_r = T q / H
+    assert abs(result.q.value - U_Z) < 3 * result.q.stderr  # q is the known rise, within its Newey-West error
+    # D_r from the MSD: the model's D_rn averaged over the bed-load zone is the measured D (dimensionless)
+    z_hat = np.linspace(model["z_c_hat"], 1, 2001)
+    mean_D_rn = diffusivity_profile(z_hat, model["beta_hat"], model["D_r"], model["z_c_hat"]).mean()
+    assert mean_D_rn * Z_S**2 / T == pytest.approx(D, rel=0.15)
+    assert model["D_creep"] * Z_S**2 / T == pytest.approx(D, rel=0.25)  # the creep bins diffuse alike
+    config_from_dict({k: v for k, v in values.items() if k != "calibration"})  # a valid config
+
+
+def test_ratio_calibration_uses_the_papers_318(measured):
+    values = calibrate(measured[0])
+    m = values["model"]
+    assert m["S_r"] * m["beta_hat"] / m["D_r"] == pytest.approx(318.0)
+    assert "318" in values["calibration"]["diffusivity"]
+
+
+def test_bedload_diffusivity_constant_inverts_the_zone_average():
+    D_r = bedload_diffusivity_constant(0.01, 13.0, 0.58)
+    z_hat = np.linspace(0.58, 1, 100001)
+    assert diffusivity_profile(z_hat, 13.0, D_r, 0.58).mean() == pytest.approx(0.01, rel=1e-4)
+
+
+def test_calibrate_without_a_fit_is_one_sentence(tmp_path):
+    (tmp_path / "velocity_fit.json").write_text("null")
+    for name in ("summary.json", "profiles.csv", "msd_fit.csv"):
+        (tmp_path / name).write_text("{}" if name.endswith("json") else "z\n")
+    assert main(["model", "calibrate", str(tmp_path), "-o", str(tmp_path / "m.toml")]) == 2
+
+
+def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
+    """DEM frames -> analyze concentration/armor/kinematics -> model calibrate -> model run -> model fit."""
+    config, out, frames = tiny_dem
+    bed = frames[~frames["driven"]]
+    bed.to_parquet(tmp_path / "bed.parquet")
+    z_s = float(frames[frames["frame"] == 0]["z"].max())
+    assert (
+        main(
+            [
+                "analyze",
+                "kinematics",
+                str(tmp_path / "bed.parquet"),
+                "-o",
+                str(tmp_path / "kin"),
+                "--z-s",
+                str(z_s),
+                "--max-lag",
+                "10",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "analyze",
+                "concentration",
+                str(tmp_path / "bed.parquet"),
+                "-o",
+                str(tmp_path / "phi.nc"),
+                "--slice-y",
+                str(config.width_y / 2),
+                "--dz",
+                "7.5e-4",
+                "--z-range",
+                "0",
+                str(z_s),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "model",
+                "calibrate",
+                str(tmp_path / "kin"),
+                "--field",
+                str(tmp_path / "phi.nc"),
+                "-o",
+                str(tmp_path / "model.toml"),
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "model.phi0.csv").exists()
+    assert main(["model", "run", str(tmp_path / "model.toml"), "-o", str(tmp_path / "model.nc")]) == 0
+    predicted = xr.load_dataset(tmp_path / "model.nc")
+    assert predicted["t"].attrs["units"] == "s" and float(predicted["t"][-1]) == pytest.approx(
+        config.shear_time, rel=0.05
+    )
+    assert np.isfinite(predicted["phi_l"]).all()
+    # the model conserves the large grains it starts from
+    phi = predicted["phi_l"].values
+    assert phi[-1].mean() == pytest.approx(phi[0].mean(), abs=1e-6)
