@@ -93,7 +93,8 @@ def test_report_html_renders_its_figures_and_claims_in_chromium(report, tmp_path
     figures = int(re.search(r'data-figures="(\d+)"', dom).group(1))
     rendered = int(re.search(r'data-figures-rendered="(\d+)"', dom).group(1))
     assert figures >= 8 and rendered == figures
-    assert len(re.findall(r"<tr class=\"(holds|fails)\"", dom)) == 11
+    assert len(re.findall(r"<tr class=\"(holds|fails|unjudged)\"", dom)) == 11
+    assert "sensitivity to the estimated creep diffusivity" in dom
     shot = tmp_path / "shot.png"
     subprocess.run(
         [
