@@ -272,6 +272,7 @@ def sensitivity_table(out_dir):
     if not path.exists():
         return None
     table = pd.read_csv(path)
+    table["note"] = table["note"].fillna("")
     return table.round(
         {
             "z_c_hat": 3,
@@ -309,7 +310,8 @@ def write_markdown(out_dir, table, scale, elapsed):
     lines = [
         "# bedarmor reproduction report",
         "",
-        f"bedarmor {__version__}, scale `{scale}`, {elapsed:.0f} s. Every verdict is computed from this "
+        f"bedarmor {__version__}, scale `{scale}`, {elapsed:.0f} s in this call (finished stages are kept). "
+        "Every verdict is computed from this "
         "run's numbers "
         "with the tolerances stated in `bedarmor/report/` (continuum.py, dem.py, images.py, reproduce.py).",
         "",
@@ -366,7 +368,7 @@ figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 </style></head>
 <body>
 <h1>bedarmor reproduction report</h1>
-<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s.
+<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s in this call (finished stages are kept).
 Every verdict is computed from this run's numbers.</p>
 <table id="claims"><thead>
 <tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>scale and source</th><th>verdict</th></tr>
