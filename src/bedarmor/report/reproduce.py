@@ -368,7 +368,8 @@ figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
 </style></head>
 <body>
 <h1>bedarmor reproduction report</h1>
-<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s in this call (finished stages are kept).
+<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s in this call
+(finished stages are kept).
 Every verdict is computed from this run's numbers.</p>
 <table id="claims"><thead>
 <tr><th>#</th><th>claim</th><th>measured now</th><th>paper</th><th>scale and source</th><th>verdict</th></tr>
