@@ -212,3 +212,21 @@ def test_missing_lammps_is_one_sentence_with_the_fix(monkeypatch):
     monkeypatch.setitem(sys.modules, "lammps", None)  # as if the wheel were not installed
     with pytest.raises(InputError, match=r"pip install 'lammps\[mpi\]'"):
         engine.lammps_module()
+
+
+def test_the_column_preset_is_an_eighth_of_the_papers_bed(tmp_path):
+    """The paper's depth and width, 1/8 of its length: 38,812 / 8 grains at 2:1 small:large volume."""
+    config = dem_config(preset_name="column")
+    paper = dem_config(preset_name="paper")
+    assert config.length_x == pytest.approx(paper.length_x / 8) and config.width_y == paper.width_y
+    n_small, n_large = deck.grain_counts(config)
+    paper_small, paper_large = deck.grain_counts(paper)
+    assert (
+        n_small + n_large == 4852
+        and abs(n_large - paper_large / 8) < 1
+        and abs(n_small - paper_small / 8) < 1
+    )
+    assert config.shear_time == 60.0 and config.output_interval == 0.05
+    assert main(["dem", "deck", "--preset", "column", "-o", str(tmp_path / "deck")]) == 0
+    text = (tmp_path / "deck" / "in.bedarmor").read_text()
+    assert "tangential mindlin/force" in text and "4852 atoms" in (tmp_path / "deck" / "bed.data").read_text()
