@@ -312,3 +312,40 @@ def test_detect_record_on_a_dask_cluster(tmp_path, bed):
             progress=False,
         )
     assert sorted(table["frame"].unique()) == [0, 1, 2] and len(table) > 500
+
+
+def test_detect_defaults_to_the_papers_24_hz_and_the_image_bottom_and_names_pixel_columns(tmp_path, bed):
+    config, particles = bed
+    particles[particles["frame"] <= particles["frame"].min() + 1].to_parquet(tmp_path / "bed.parquet")
+    render = [
+        "images",
+        "render",
+        str(tmp_path / "bed.parquet"),
+        "-o",
+        str(tmp_path / "r"),
+        "--y0",
+        str(config.width_y / 2),
+        "--shape",
+        "340",
+        "600",
+        "--x-period",
+        str(config.length_x),
+        "--px-per-mm",
+        "20",
+    ]
+    assert main(render) == 0
+    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
+    common = ["images", "detect", *frames, "--px-per-mm", "20", "--quiet", "--workers", "1"]
+    assert main([*common, "-o", str(tmp_path / "default.parquet")]) == 0
+    assert (
+        main([*common, "-o", str(tmp_path / "explicit.parquet"), "--bottom-row", "339.5", "--fps", "24"]) == 0
+    )
+    default, explicit = (
+        pd.read_parquet(tmp_path / "default.parquet"),
+        pd.read_parquet(tmp_path / "explicit.parquet"),
+    )
+    pd.testing.assert_frame_equal(default, explicit)
+    assert sorted(default["t"].unique()) == pytest.approx([0.0, 1 / 24])
+    np.testing.assert_allclose(default["x_px"], default["column"])
+    np.testing.assert_allclose(default["y_px"], default["row"])
+    np.testing.assert_allclose(default["d_px"], default["d"] * 20e3)

@@ -183,10 +183,12 @@ def cmd_dem_read_dumps(args):
     print(f"wrote {args.output}: {len(table)} rows, {table['frame'].nunique()} frames")
 
 
-def calibration_of(args):
+def calibration_of(args, rows):
+    """The calibration of the command line; --bottom-row defaults to the image's bottom edge."""
     from bedarmor.imaging.calibration import Calibration
 
-    return Calibration(args.px_per_mm, args.bottom_row, args.x0)
+    bottom = args.bottom_row if args.bottom_row is not None else rows - 0.5
+    return Calibration(args.px_per_mm, bottom, args.x0)
 
 
 def cmd_images_render(args):
@@ -198,7 +200,7 @@ def cmd_images_render(args):
         particles,
         args.output,
         args.y0,
-        calibration_of(args),
+        calibration_of(args, args.shape[0]),
         tuple(args.shape),
         args.look,
         thickness=args.thickness,
@@ -216,7 +218,7 @@ def cmd_images_detect(args):
     times = frame_times(len(source), args.fps, args.times)
     table = detect_record(
         source,
-        calibration_of(args),
+        calibration_of(args, source[0].shape[0]),
         times,
         args.output,
         threshold=args.threshold,
@@ -247,7 +249,11 @@ def cmd_images_velocity(args):
     source = FrameSource(args.frames)
     times = frame_times(len(source), args.fps, args.times)
     profile = record_velocity_profile(
-        source, times, calibration_of(args), detections=args.detections, max_shift=args.max_shift
+        source,
+        times,
+        calibration_of(args, source[0].shape[0]),
+        detections=args.detections,
+        max_shift=args.max_shift,
     )
     profile.to_csv(args.output)
     print(
@@ -259,13 +265,17 @@ def cmd_images_velocity(args):
 def add_calibration(p):
     p.add_argument("--px-per-mm", type=positive, required=True, help="image scale [px/mm]")
     p.add_argument(
-        "--bottom-row", type=float, required=True, help="image row of the channel bottom z = 0 [px]"
+        "--bottom-row",
+        type=float,
+        help="image row of the channel bottom z = 0 [px] (default: the image's bottom edge)",
     )
     p.add_argument("--x0", type=float, default=0.0, help="streamwise position of column 0 [m]")
 
 
 def add_times(p):
-    p.add_argument("--fps", type=positive, help="frame rate [1/s] (the paper: 24)")
+    p.add_argument(
+        "--fps", type=positive, default=24.0, help="frame rate [1/s] (default 24, the paper's camera)"
+    )
     p.add_argument("--times", type=Path, help="text/CSV file with one time [s] per frame")
 
 

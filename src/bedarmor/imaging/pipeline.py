@@ -38,10 +38,21 @@ def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.2
 
 
 def detections_table(found, frame, t, calibration, threshold):
-    """Pixel detections of one frame as ParticleTable rows (x, z, apparent d in metres, species)."""
+    """Pixel detections of one frame as ParticleTable rows: x, z, apparent d [m], species, and the
+    image column x_px, row y_px and apparent diameter d_px [px]."""
     x, z = calibration.to_metres(found["column"].to_numpy(), found["row"].to_numpy())
     d = 2 * found["radius"].to_numpy() / calibration.px_per_m
-    return found.assign(frame=frame, t=t, x=x, z=z, d=d, species=classify(d, threshold))
+    return found.assign(
+        frame=frame,
+        t=t,
+        x=x,
+        z=z,
+        d=d,
+        species=classify(d, threshold),
+        x_px=found["column"],
+        y_px=found["row"],
+        d_px=2 * found["radius"],
+    )
 
 
 def process_chunk(paths, indices, times, calibration, settings, threshold):
@@ -60,7 +71,22 @@ def process_chunk(paths, indices, times, calibration, settings, threshold):
                 detect_frame(image, settings), int(index), float(times[index]), calibration, threshold
             )
         )
-    columns = ["frame", "t", "x", "z", "d", "species", "column", "row", "radius", "rays", "rms"]
+    columns = [
+        "frame",
+        "t",
+        "x",
+        "z",
+        "d",
+        "species",
+        "x_px",
+        "y_px",
+        "d_px",
+        "column",
+        "row",
+        "radius",
+        "rays",
+        "rms",
+    ]
     table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
     return table, errors
 
