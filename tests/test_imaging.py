@@ -349,3 +349,47 @@ def test_detect_defaults_to_the_papers_24_hz_and_the_image_bottom_and_names_pixe
     np.testing.assert_allclose(default["x_px"], default["column"])
     np.testing.assert_allclose(default["y_px"], default["row"])
     np.testing.assert_allclose(default["d_px"], default["d"] * 20e3)
+
+
+def test_overlay_draws_each_detection_and_writes_a_video(tmp_path, bed):
+    from bedarmor.imaging.overlay import draw_detections
+
+    frames, truth = rendered(bed, Look.clean())
+    raw = detect_all(frames[:2], truth[truth["frame"] <= truth["frame"].min() + 1])
+    found = pd.concat([detections_table(part, n, float(n), CAL, None) for n, part in raw.groupby("frame")])
+    first = found[found["frame"] == found["frame"].min()]
+    picture = draw_detections(frames[0], first)
+    assert picture.shape == (*frames[0].shape, 3) and picture.dtype == np.uint8
+    red = (picture[..., 0] > 200) & (picture[..., 1] < 80)
+    cyan = (picture[..., 2] > 200) & (picture[..., 0] < 80)
+    assert red.any() and cyan.any()  # both species drawn in their colours
+    row = first[first["species"] == "large"].iloc[0]
+    ring = np.hypot(
+        *np.mgrid[: picture.shape[0], : picture.shape[1]][::-1]
+        - np.array([row.column, row.row])[:, None, None]
+    )
+    on_ring = np.abs(ring - row.radius) < 1.0
+    assert (
+        red[on_ring].mean() > 0.3 and red[ring < row.radius - 2].mean() < 0.02
+    )  # a ring on the measured edge
+    stack = tmp_path / "stack.tif"
+    tifffile.imwrite(stack, (frames[:2] * 30000).astype(np.uint16))
+    found.assign(frame=found["frame"] - found["frame"].min()).to_parquet(tmp_path / "det.parquet")
+    assert (
+        main(
+            [
+                "images",
+                "overlay",
+                str(stack),
+                "--detections",
+                str(tmp_path / "det.parquet"),
+                "-o",
+                str(tmp_path / "ov"),
+                "--video",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert len(list((tmp_path / "ov").glob("overlay-*.png"))) == 2
+    assert iio.improps(tmp_path / "ov" / "overlay.mp4", plugin="pyav").shape[0] == 2

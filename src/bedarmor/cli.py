@@ -262,6 +262,22 @@ def cmd_images_velocity(args):
     )
 
 
+def cmd_images_overlay(args):
+    from bedarmor.imaging.frames import FrameSource
+    from bedarmor.imaging.overlay import write_overlays
+    from bedarmor.measure.particles import read_particles
+
+    written = write_overlays(
+        FrameSource(args.frames),
+        read_particles(args.detections),
+        args.output,
+        video=args.video,
+        fps=args.fps,
+        progress=not args.quiet,
+    )
+    print(f"wrote {len(written)} files to {args.output}")
+
+
 def add_calibration(p):
     p.add_argument("--px-per-mm", type=positive, required=True, help="image scale [px/mm]")
     p.add_argument(
@@ -482,6 +498,14 @@ def build_parser():
     p.add_argument("--profile", type=Path, help="u_x(z) CSV from `images velocity` for the first prediction")
     p.add_argument("--memory", type=int, default=0, help="frames a grain may vanish and keep its id")
     p.set_defaults(func=cmd_images_track)
+    p = images.add_parser("overlay", help="draw every detection on its frame (PNG, and MP4 with --video)")
+    p.add_argument("frames", type=Path, nargs="+", help="the frames the detections came from")
+    p.add_argument("--detections", type=Path, required=True, help="detections or tracks (Parquet)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("--video", action="store_true", help="also write overlay.mp4 (PyAV)")
+    p.add_argument("--fps", type=positive, default=24.0, help="video frame rate (default 24)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_images_overlay)
     p = images.add_parser("velocity", help="u_x(z) by row-wise cross-correlation of successive frames")
     p.add_argument("frames", type=Path, nargs="+")
     p.add_argument("-o", "--output", type=Path, required=True, help="CSV with z [m], u_x [m/s]")

@@ -3,6 +3,7 @@ whole pipeline, and what it measures is compared with the DEM's own numbers (cla
 
 from pathlib import Path
 
+import imageio.v3 as iio
 import matplotlib
 
 matplotlib.use("Agg")
@@ -15,6 +16,7 @@ from bedarmor.imaging import classify as cl
 from bedarmor.imaging import motion, score
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames_io import write_rendering
+from bedarmor.imaging.overlay import draw_detections
 from bedarmor.imaging.pipeline import detect_record
 from bedarmor.report import verdicts
 from bedarmor.report.verdicts import claim_row
@@ -76,6 +78,11 @@ def reproduce_images(out_dir, dem_folder, config, max_frames=48, progress=True, 
     )
     scores, matches, _ = score.detection_scores(truth, found, shape, calibration.px_per_m, 4.0)
     figure_sizes(found, truth, matches, Path(out_dir) / "figS2D_apparent_diameters.png")
+    first = int(found["frame"].min())
+    iio.imwrite(
+        Path(out_dir) / "figS2B_detections_overlay.png",
+        draw_detections(iio.imread(paths[first]), found[found["frame"] == first]),
+    )
     numbers = {
         "phi_rms": phi_rms,
         "u_median_error": u_median,
