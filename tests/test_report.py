@@ -5,6 +5,7 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -144,3 +145,13 @@ def test_a_dem_folder_from_other_settings_is_refused(tmp_path, tiny_dem):
     with pytest.raises(InputError, match=r"u_top: 0.08 -> 0.05"):
         run_many([(other, out)], progress=False, parallel=False)
     run_many([(config, out)], progress=False, parallel=False)  # the same settings: kept, nothing rerun
+
+
+def test_the_model_is_sampled_at_the_dem_times_even_where_they_nearly_meet_its_grid():
+    """DEM times are steps x dt (0.25000000000000006 s); the model's grid has 0.25 s: one time, not two."""
+    from bedarmor.report.dem import FAST, model_at_dem_times
+
+    dem_times = np.arange(0, 500_001, 1000) * 1e-5
+    metrics = model_at_dem_times(FAST, dem_times)
+    assert np.all(np.diff(metrics.index.to_numpy()) > 0)
+    assert np.interp(dem_times, metrics.index, metrics.index) == pytest.approx(dem_times, abs=1e-9)

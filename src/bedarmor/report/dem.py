@@ -195,9 +195,10 @@ def source_of(scale, config):
 def model_at_dem_times(case, dem_times, t_end=60.0):
     """ArmorMetrics of the case's continuum run sampled at the DEM's own times (and on to t_end [s])."""
     paper = next(run for run in paper_runs() if run.config.name == case.model_run)
+    grid = np.linspace(0, max(t_end, dem_times[-1]), 241)
     times = np.unique(
-        np.concatenate([[0.0], np.asarray(dem_times, float), np.linspace(0, max(t_end, dem_times[-1]), 241)])
-    )
+        np.round(np.concatenate([[0.0], np.asarray(dem_times, float), grid]), 9)
+    )  # 1 ns: no near-twins
     return armor_metrics(run_model(paper.config, t_hat=times / paper.config.scales.T), t_adv=paper.t_adv)
 
 
