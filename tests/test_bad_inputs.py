@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pandas as pd
+import pytest
 import xarray as xr
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -148,37 +149,20 @@ def detections(tmp_path, calibration=True):
     return path
 
 
-def test_track_with_a_missing_profile(tmp_path):
-    assert_one_sentence(
-        *run(
-            [
-                "images",
-                "track",
-                detections(tmp_path),
-                "-o",
-                tmp_path / "t.parquet",
-                "--profile",
-                tmp_path / "missing.csv",
-            ]
-        )
-    )
-
-
-def test_track_with_a_profile_lacking_columns(tmp_path):
-    (tmp_path / "u.csv").write_text("depth,speed\n0.001,0.002\n")
-    assert_one_sentence(
-        *run(
-            [
-                "images",
-                "track",
-                detections(tmp_path),
-                "-o",
-                tmp_path / "t.parquet",
-                "--profile",
-                tmp_path / "u.csv",
-            ]
-        )
-    )
+@pytest.mark.parametrize("profile", [None, "depth,speed\n0.001,0.002\n"], ids=["missing", "wrong-columns"])
+def test_track_with_a_bad_profile(tmp_path, profile):
+    if profile is not None:
+        (tmp_path / "u.csv").write_text(profile)
+    command = [
+        "images",
+        "track",
+        detections(tmp_path),
+        "-o",
+        tmp_path / "t.parquet",
+        "--profile",
+        tmp_path / "u.csv",
+    ]
+    assert_one_sentence(*run(command))
 
 
 def test_track_with_a_profile_but_detections_without_calibration(tmp_path):
