@@ -155,3 +155,19 @@ def test_the_model_is_sampled_at_the_dem_times_even_where_they_nearly_meet_its_g
     metrics = model_at_dem_times(FAST, dem_times)
     assert np.all(np.diff(metrics.index.to_numpy()) > 0)
     assert np.interp(dem_times, metrics.index, metrics.index) == pytest.approx(dem_times, abs=1e-9)
+
+
+def test_a_dem_folder_made_by_another_bedarmor_is_refused(tmp_path, tiny_dem):
+    import json
+
+    from bedarmor.dem.run import check_same_config
+    from bedarmor.errors import InputError
+
+    config, out, _ = tiny_dem
+    check_same_config(out, config)  # made by this version: fine
+    copy = tmp_path / "old"
+    copy.mkdir()
+    (copy / "config.toml").write_text((out / "config.toml").read_text())
+    (copy / "provenance.json").write_text(json.dumps({"bedarmor": "0.1.0"}))
+    with pytest.raises(InputError, match="made by bedarmor 0.1.0"):
+        check_same_config(copy, config)

@@ -2,6 +2,7 @@
 
 Output folder:
   config.toml          the exact settings used
+  provenance.json      the bedarmor and LAMMPS versions and the contact law
   bed.data             the random insertion (LAMMPS data file)
   settle.json          settling time, rms speed, packing fraction and bed height
   particles/           the ParticleTable, one Parquet file per frame (frame-000123.parquet)
@@ -20,7 +21,9 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from bedarmor._version import __version__
 from bedarmor.dem import deck
+from bedarmor.dem.contact import contact_model
 from bedarmor.dem.engine import new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
@@ -262,9 +265,21 @@ def shear(lmp, config, outputs, start_step, progress):
 
 
 def check_same_config(out_dir, config):
-    """Refuse to continue or reuse a run in out_dir that was started with other settings."""
+    """Refuse to continue or reuse a run in out_dir that was started with other settings, or by
+    another bedarmor (its contact law or deck may differ): provenance.json records the version."""
     saved = Path(out_dir) / "config.toml"
-    if saved.exists() and saved.read_text() != config.to_toml():
+    if not saved.exists():
+        return
+    provenance = Path(out_dir) / "provenance.json"
+    made_by = (
+        json.loads(provenance.read_text()).get("bedarmor") if provenance.exists() else "an unrecorded version"
+    )
+    if made_by != __version__:
+        raise InputError(
+            f"{str(out_dir)!r} holds a DEM run made by bedarmor {made_by}, not {__version__}; "
+            "choose another folder or remove it."
+        )
+    if saved.read_text() != config.to_toml():
         old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
         changed = next((k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)), "a setting")
         raise InputError(
@@ -311,6 +326,8 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         check_same_config(out, config)
     if rank == 0:
         (out / "config.toml").write_text(config.to_toml())
+        provenance = {"bedarmor": __version__, "lammps": lmp.version(), "contact": contact_model(config)}
+        (out / "provenance.json").write_text(json.dumps(provenance, indent=2))
     if saved is None:
         prepare(lmp, config, outputs, progress)
         start = 0
