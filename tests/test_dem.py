@@ -230,3 +230,17 @@ def test_the_column_preset_is_an_eighth_of_the_papers_bed(tmp_path):
     assert main(["dem", "deck", "--preset", "column", "-o", str(tmp_path / "deck")]) == 0
     text = (tmp_path / "deck" / "in.bedarmor").read_text()
     assert "tangential mindlin/force" in text and "4852 atoms" in (tmp_path / "deck" / "bed.data").read_text()
+
+
+def test_the_dense_record_holds_every_dense_interval_of_its_window(tmp_path):
+    """Frames every 0.004 s over the first 0.04 s beside the 0.02-s ones; the same grains, times on the
+    grid."""
+    config = dem_config(
+        {"shear_time": 0.06, "dense_interval": 0.004, "dense_window": 0.04}, preset_name="tiny"
+    )
+    run_dem(config, tmp_path / "run", progress=False)
+    dense, sparse = read_frames(tmp_path / "run", dense=True), read_frames(tmp_path / "run")
+    assert sorted(dense["t"].unique()) == pytest.approx(np.arange(0, 0.0401, 0.004), abs=1e-9)
+    assert sorted(sparse["t"].unique()) == pytest.approx([0.0, 0.02, 0.04, 0.06], abs=1e-9)
+    same = dense[dense["t"].round(9) == 0.02].set_index("particle")["z"]
+    np.testing.assert_array_equal(same, sparse[sparse["t"].round(9) == 0.02].set_index("particle")["z"])

@@ -6,6 +6,7 @@ Output folder:
   bed.data             the random insertion (LAMMPS data file)
   settle.json          settling time, rms speed, packing fraction and bed height
   particles/           the ParticleTable, one Parquet file per frame (frame-000123.parquet)
+  particles_dense/     with dense_interval: frames every dense_interval over the first dense_window s
   thermo.csv           step, t, atoms, ke, rms speed of the bed, top of the bed
   restart/             LAMMPS restart files every restart_interval (for --resume)
   log.lammps           LAMMPS's own log
@@ -102,18 +103,21 @@ class Outputs:
         self.root = Path(out_dir)
         self.rank = rank
         self.frames = self.root / "particles"
+        self.dense = self.root / "particles_dense"
         self.restarts = self.root / "restart"
         self.thermo = self.root / "thermo.csv"
         if rank == 0:
             for folder in (self.root, self.frames, self.restarts):
                 folder.mkdir(parents=True, exist_ok=True)
 
-    def write_frame(self, table):
+    def write_frame(self, table, dense=False):
         if self.rank == 0:
+            folder = self.dense if dense else self.frames
+            folder.mkdir(exist_ok=True)
             frame = int(table["frame"].iloc[0])
-            partial = self.frames / f".frame-{frame:06d}.parquet"
+            partial = folder / f".frame-{frame:06d}.parquet"
             table.to_parquet(partial, index=False)
-            partial.rename(self.frames / f"frame-{frame:06d}.parquet")  # a frame appears whole or not at all
+            partial.rename(folder / f"frame-{frame:06d}.parquet")  # a frame appears whole or not at all
 
     def append_thermo(self, rows):
         if self.rank == 0 and rows:
@@ -134,13 +138,14 @@ class Outputs:
                 if old.name != name:
                     old.unlink()
 
-    def drop_after(self, step, steps_per_frame):
+    def drop_after(self, step, steps_per_frame, steps_per_dense=None):
         """Remove frames and thermo rows later than `step` (written after the restart we resume from)."""
         if self.rank != 0:
             return
-        for path in self.frames.glob("frame-*.parquet"):
-            if int(path.stem.split("-")[1]) * steps_per_frame > step:
-                path.unlink()
+        for folder, per in ((self.frames, steps_per_frame), (self.dense, steps_per_dense)):
+            for path in folder.glob("frame-*.parquet") if per else ():
+                if int(path.stem.split("-")[1]) * per > step:
+                    path.unlink()
         if self.thermo.exists():
             thermo = pd.read_csv(self.thermo)
             thermo[thermo["step"] <= step].to_csv(self.thermo, index=False)
@@ -206,7 +211,10 @@ def prepare(lmp, config, outputs, progress):
     lmp.commands_list(deck.top_layer_commands(config))
     lmp.command("reset_timestep 0")
     lmp.command("run 0 post no")
-    outputs.write_frame(snapshot(lmp, config, 0, 0.0))
+    first = snapshot(lmp, config, 0, 0.0)
+    outputs.write_frame(first)
+    if config.dense_interval:
+        outputs.write_frame(first, dense=True)
     outputs.append_thermo([thermo_row(lmp, config)])
     write_restart(lmp, outputs, 0)
 
@@ -234,6 +242,8 @@ def shear(lmp, config, outputs, start_step, progress):
     per_thermo = max(min(config.steps(config.thermo_interval), per_frame), 1)
     per_restart = per_frame * int(round(config.restart_interval / config.output_interval))
     end = config.steps(config.shear_time)
+    per_dense = config.steps(config.dense_interval) if config.dense_interval else None
+    dense_end = config.steps(config.dense_window) if per_dense else -1
     step = start_step
     started, n_atoms = time.perf_counter(), lmp.get_natoms()
     with tqdm(
@@ -246,6 +256,8 @@ def shear(lmp, config, outputs, start_step, progress):
     ) as bar:
         while step < end:
             target = min((step // per_frame + 1) * per_frame, end)
+            if per_dense and step < dense_end:
+                target = min(target, (step // per_dense + 1) * per_dense)
             rows = []
             while step < target:
                 n = min(per_thermo - step % per_thermo, target - step)
@@ -255,6 +267,10 @@ def shear(lmp, config, outputs, start_step, progress):
                     rows.append(thermo_row(lmp, config))
             if step % per_frame == 0:
                 outputs.write_frame(snapshot(lmp, config, step // per_frame, step * config.timestep))
+            if per_dense and step % per_dense == 0 and step <= dense_end:
+                outputs.write_frame(
+                    snapshot(lmp, config, step // per_dense, step * config.timestep), dense=True
+                )
             outputs.append_thermo(rows)
             if step % per_restart == 0 or step == end:
                 write_restart(lmp, outputs, step)
@@ -333,7 +349,8 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         start = 0
     else:
         start, restart_file = saved
-        outputs.drop_after(start, config.steps(config.output_interval))
+        per_dense = config.steps(config.dense_interval) if config.dense_interval else None
+        outputs.drop_after(start, config.steps(config.output_interval), per_dense)
         restore(lmp, config, restart_file)
     rate = shear(lmp, config, outputs, start, progress)
     if rank == 0:
@@ -351,7 +368,7 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
     return out
 
 
-def read_frames(out_dir, frames=None) -> pd.DataFrame:
+def read_frames(out_dir, frames=None, dense: bool = False) -> pd.DataFrame:
     """The ParticleTable of a DEM run.
 
     Parameters
@@ -360,6 +377,8 @@ def read_frames(out_dir, frames=None) -> pd.DataFrame:
         The run's output folder.
     frames : iterable of int, optional
         Frame numbers to read (default: all).
+    dense : bool
+        Read the dense record (particles_dense/, every dense_interval) instead.
 
     Returns
     -------
@@ -367,7 +386,7 @@ def read_frames(out_dir, frames=None) -> pd.DataFrame:
         frame, t [s], x, y, z, d [m], species, particle, vx, vz [m/s], driven; sorted by frame and
         particle.
     """
-    folder = Path(out_dir) / "particles"
+    folder = Path(out_dir) / ("particles_dense" if dense else "particles")
     paths = sorted(folder.glob("frame-*.parquet"))
     if frames is not None:
         wanted = set(frames)

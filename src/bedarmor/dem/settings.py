@@ -56,6 +56,14 @@ DEM_KEYS = {
     ),
     "shear_time": Key("duration of shearing [s] (the paper: 60)", low=0.0, low_open=True, required=True),
     "output_interval": Key("time between particle frames [s]", low=0.0, low_open=True, default=0.05),
+    "dense_interval": Key(
+        "time between the frames of the dense record for short-lag MSD [s] (none by default)",
+        low=0.0,
+        low_open=True,
+    ),
+    "dense_window": Key(
+        "the dense record covers the first this many seconds of shear", low=0.0, low_open=True, default=3.0
+    ),
     "restart_interval": Key(
         "time between restart files [s] (a multiple of output_interval)", low=0.0, low_open=True, default=1.0
     ),
@@ -96,6 +104,8 @@ class DemConfig:
     settle_speed: float = DEM_KEYS["settle_speed"].default
     u_top: float = DEM_KEYS["u_top"].default
     output_interval: float = DEM_KEYS["output_interval"].default
+    dense_interval: float | None = DEM_KEYS["dense_interval"].default
+    dense_window: float = DEM_KEYS["dense_window"].default
     restart_interval: float = DEM_KEYS["restart_interval"].default
     thermo_interval: float = DEM_KEYS["thermo_interval"].default
     skin: float = DEM_KEYS["skin"].default
