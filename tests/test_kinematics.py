@@ -207,3 +207,38 @@ def test_q_error_is_conservative_for_a_line_with_ar1_noise():
     truth = fits[:, 0].std(ddof=1)
     assert fits[:, 1].mean() >= 0.9 * truth
     assert fits[:, 2].mean() < truth
+
+
+def test_profile_errors_cover_grains_that_move_together():
+    """Every grain of a bin shares a slowly varying common velocity (a creeping bed moves as a block)
+    plus its own noise. Over many records the scatter of the bin mean is the truth; errors that treat
+    tracks as independent miss the common part, the time-clustered error covers it."""
+    rng = np.random.default_rng(8)
+    n_tracks, n_frames, dt = 100, 400, 0.01
+    means, errors, track_only = [], [], []
+    for _ in range(150):
+        common = ar1(rng, n_frames, 0.95, 0.1)  # correlated over ~20 frames, shorter than a time block
+        vx = common[None, :] + rng.normal(0, 0.5, (n_tracks, n_frames))
+        tracks = pd.DataFrame(
+            {
+                "frame": np.tile(np.arange(n_frames), n_tracks),
+                "t": np.tile(np.arange(n_frames) * dt, n_tracks),
+                "x": 0.0,
+                "z": 0.005,
+                "d": 3e-3,
+                "species": "large",
+                "particle": np.repeat(np.arange(n_tracks), n_frames),
+                "vx": vx.ravel(),
+                "vz": 0.0,
+            }
+        )
+        profile = kin.velocity_profiles(tracks, 0.01, (0.0, 0.01))
+        means.append(profile["u_x"].iloc[0])
+        errors.append(profile["u_x_se"].iloc[0])
+        _, se, _ = kin.clustered_mean(
+            np.zeros(len(tracks), int), tracks["vx"].to_numpy(), tracks["particle"].to_numpy(), 1
+        )
+        track_only.append(se[0])
+    truth = np.std(means, ddof=1)
+    assert np.mean(track_only) < 0.2 * truth
+    assert 0.5 * truth < np.mean(errors) < 1.5 * truth  # measured 0.75 x: ten blocks of a 20-frame memory

@@ -156,10 +156,29 @@ def z_bins(z, dz, z_range=None):
     return low + dz * np.arange(n + 1)
 
 
+TIME_BLOCKS = 10  # blocks of the record that the time-clustered errors treat as independent
+
+
+def time_blocks(t, n_blocks=TIME_BLOCKS):
+    """Block number of each sample time t [s]: n_blocks equal spans of the record (one block if it
+    has fewer than 2 n_blocks distinct times)."""
+    t = np.asarray(t, float)
+    if np.unique(t).size < 2 * n_blocks:
+        return np.zeros(t.size, dtype=np.int64)
+    span = (t.max() - t.min()) or 1.0
+    return np.minimum(((t - t.min()) / span * n_blocks).astype(np.int64), n_blocks - 1)
+
+
 def velocity_profiles(tracks, dz, z_range=None):
     """Depth-binned u_x (all grains), u_z,l and u_z,s [m/s] with standard errors: a DataFrame indexed by z
-    [m]."""
+    [m].
+
+    The error is the larger of two cluster-robust ones: each track as one unit (samples along a
+    track are correlated), and each of TIME_BLOCKS spans of the record as one unit (grains that
+    move together, as in a creeping bed, are correlated in time across tracks).
+    """
     samples = track_velocities(tracks)
+    blocks = time_blocks(samples["t"].to_numpy())
     edges = z_bins(samples["z"], dz, z_range)
     n_bins = edges.size - 1
     index = np.clip(np.searchsorted(edges, samples["z"].to_numpy(), side="right") - 1, 0, n_bins - 1)
@@ -171,9 +190,11 @@ def velocity_profiles(tracks, dz, z_range=None):
         "u_z_s": (inside & (samples["species"] == "small").to_numpy(), "vz"),
     }
     for name, (keep, column) in selections.items():
-        mean, se, n = clustered_mean(
-            index[keep], samples[column].to_numpy()[keep], samples["particle"].to_numpy()[keep], n_bins
-        )
+        values = samples[column].to_numpy()[keep]
+        mean, se, n = clustered_mean(index[keep], values, samples["particle"].to_numpy()[keep], n_bins)
+        if blocks.max() > 0:
+            _, se_time, _ = clustered_mean(index[keep], values, blocks[keep], n_bins)
+            se = np.fmax(se, se_time)
         out[name], out[f"{name}_se"], out[f"n_{name}"] = mean, se, n
     return out
 
@@ -466,23 +487,27 @@ def creep_velocity(profiles, z_c):
 
 
 def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
-    """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe, tracks."""
+    """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe, tracks.
+
+    Bins with fewer than two lags in the fit range are left out.
+    """
     rows = []
     for depth in msd["depth"].values:
-        curve = msd["msd"].sel(depth=depth)
-        if np.isfinite(curve.values).sum() >= 2:
-            fit = fit_msd(msd["lag"].values, curve.values, lag_range)
-            mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
-            rows.append(
-                {
-                    "depth": depth,
-                    "D_z": fit.D_z,
-                    "u_z_fit": fit.u_z,
-                    "u_z_mean": mean_uz,
-                    "Pe": peclet(mean_uz, fit.D_z),
-                    "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
-                }
-            )
+        try:
+            fit = fit_msd(msd["lag"].values, msd["msd"].sel(depth=depth).values, lag_range)
+        except InputError:
+            continue
+        mean_uz = profiles["u_z_l"].iloc[np.argmin(np.abs(profiles.index.to_numpy() - (z_s - depth)))]
+        rows.append(
+            {
+                "depth": depth,
+                "D_z": fit.D_z,
+                "u_z_fit": fit.u_z,
+                "u_z_mean": mean_uz,
+                "Pe": peclet(mean_uz, fit.D_z),
+                "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
+            }
+        )
     return pd.DataFrame(rows, columns=["depth", "D_z", "u_z_fit", "u_z_mean", "Pe", "n_tracks"])
 
 
@@ -615,5 +640,8 @@ def analyze(
         exponents = msd_exponents(msd)
     except InputError:
         exponents = None
-    bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range) if fit is not None else None
+    try:
+        bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range) if fit is not None else None
+    except InputError:  # no populated MSD bin in the bed-load zone: not measured
+        bedload = None
     return KinematicsResult(z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload)
