@@ -171,3 +171,18 @@ def test_a_dem_folder_made_by_another_bedarmor_is_refused(tmp_path, tiny_dem):
     (copy / "provenance.json").write_text(json.dumps({"bedarmor": "0.1.0"}))
     with pytest.raises(InputError, match="made by bedarmor 0.1.0"):
         check_same_config(copy, config)
+
+
+def test_a_dem_folder_whose_config_file_differs_only_in_layout_is_kept(tmp_path, tiny_dem):
+    """A config.toml written without a key that has a default (an older layout) is the same run."""
+    from bedarmor.dem.run import check_same_config
+
+    config, out, _ = tiny_dem
+    copy = tmp_path / "run"
+    copy.mkdir()
+    text = "\n".join(
+        line for line in (out / "config.toml").read_text().splitlines() if "dense_window" not in line
+    )
+    (copy / "config.toml").write_text(text + "\n")
+    (copy / "provenance.json").write_text((out / "provenance.json").read_text())
+    check_same_config(copy, config)

@@ -295,12 +295,13 @@ def check_same_config(out_dir, config):
             f"{str(out_dir)!r} holds a DEM run made by bedarmor {made_by}, not {__version__}; "
             "choose another folder or remove it."
         )
-    if saved.read_text() != config.to_toml():
-        old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
-        changed = next((k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)), "a setting")
+    old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
+    changed = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+    if changed:
+        key = changed[0]
         raise InputError(
-            f"{str(out_dir)!r} holds a DEM run with other settings ({changed}: {old.get(changed)!r} -> "
-            f"{new.get(changed)!r}); choose another folder or remove it."
+            f"{str(out_dir)!r} holds a DEM run with other settings ({key}: {old.get(key)!r} -> "
+            f"{new.get(key)!r}); choose another folder or remove it."
         )
 
 
