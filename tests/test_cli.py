@@ -60,3 +60,32 @@ def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
 def test_scale_prints_the_field_estimate(capsys):
     assert main(["scale"]) == 0
     assert "t_adv = 3000 s" in capsys.readouterr().out
+
+
+def test_every_command_has_working_help(capsys):
+    import pytest
+
+    commands = [
+        [],
+        ["model", "run"],
+        ["model", "fit"],
+        ["model", "calibrate"],
+        ["analyze", "concentration"],
+        ["analyze", "armor"],
+        ["analyze", "kinematics"],
+        ["dem", "run"],
+        ["dem", "deck"],
+        ["dem", "read-dumps"],
+        ["images", "render"],
+        ["images", "detect"],
+        ["images", "track"],
+        ["images", "velocity"],
+        ["images", "overlay"],
+        ["reproduce"],
+        ["scale"],
+    ]
+    for command in commands:
+        with pytest.raises(SystemExit) as done:
+            main([*command, "--help"])
+        assert done.value.code == 0, command
+        assert "usage: bedarmor" in capsys.readouterr().out
