@@ -176,10 +176,10 @@ def figure_thickness(results, model_metrics, path):
     plt.close(fig)
 
 
-TIMESTEP_STATUS = {  # docs/dem.md, "Time step"
+TIMESTEP_STATUS = {  # docs/dem.md, "Time step" and "Time step, with the corrected law"
     2e-6: "the paper's",
-    5e-6: "validated (docs/dem.md)",
-    1e-5: "not validated: q 30 % above 2e-6 s at 1.4 standard errors in the 3-seed study (docs/dem.md)",
+    5e-6: "not validated: the corrected-law profile study did not accept it (docs/dem.md)",
+    1e-5: "not validated: rejected by the corrected-law profile study; q 30 % high in the old-law study (docs/dem.md)",
 }
 
 
