@@ -179,7 +179,8 @@ def figure_thickness(results, model_metrics, path):
 TIMESTEP_STATUS = {  # docs/dem.md, "Time step" and "Time step, with the corrected law"
     2e-6: "the paper's",
     5e-6: "not validated: the corrected-law profile study did not accept it (docs/dem.md)",
-    1e-5: "not validated: rejected by the corrected-law profile study; q 30 % high in the old-law study (docs/dem.md)",
+    1e-5: "not validated: rejected by the corrected-law profile study; q 30 % high in the old-law study "
+    "(docs/dem.md)",
 }
 
 
