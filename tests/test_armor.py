@@ -46,3 +46,34 @@ def test_running_mean_keeps_linear_trends_in_the_interior():
     t = np.arange(0.0, 100.0, 1.0)
     smoothed = running_mean(3 * t + 1, t, 10.0)
     np.testing.assert_allclose(smoothed[10:-10], (3 * t + 1)[10:-10])
+
+
+def test_two_stage_fit_recovers_a_rapid_then_slow_growth_with_honest_errors():
+    """h(t) = a rapid line then a slow one, plus AR(1) noise: over many series the fitted rates
+    scatter about the truth and the reported errors match that scatter within a factor 2."""
+    from bedarmor.measure.armor import two_stage_fit
+
+    rng = np.random.default_rng(2)
+    t = np.linspace(0, 60, 241)
+    truth = np.where(t < 8, 0.4 * t, 3.2 + 0.02 * (t - 8))  # mm: 0.4 mm/s rapid, 0.02 mm/s slow, break at 8 s
+    fits = []
+    for _ in range(100):
+        noise = np.zeros(t.size)
+        for i in range(1, t.size):
+            noise[i] = 0.8 * noise[i - 1] + rng.normal(0, 0.05)
+        fits.append(two_stage_fit(t, truth + noise))
+    rapid = np.array([f.rapid for f in fits])
+    slow = np.array([f.slow for f in fits])
+    assert np.mean(rapid) == pytest.approx(0.4, rel=0.05) and np.mean(slow) == pytest.approx(0.02, abs=0.003)
+    assert np.median([f.t_break for f in fits]) == pytest.approx(8.0, abs=0.5)
+    for values, errors in ((rapid, [f.rapid_se for f in fits]), (slow, [f.slow_se for f in fits])):
+        assert 0.5 < np.mean(errors) / np.std(values, ddof=1) < 2.0
+    assert np.median([f.ratio for f in fits]) == pytest.approx(20, rel=0.25)
+
+
+def test_two_stage_fit_needs_eight_samples():
+    from bedarmor.errors import InputError
+    from bedarmor.measure.armor import two_stage_fit
+
+    with pytest.raises(InputError, match="at least 8"):
+        two_stage_fit(np.arange(7.0), np.arange(7.0))

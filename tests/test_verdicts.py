@@ -142,3 +142,18 @@ def test_images(phi, u, holds):
 )
 def test_field_scale_end_points_within_a_factor_one_and_a_half(low, high, holds):
     assert v.field_scale(low, high).holds is holds
+
+
+def test_two_stage_is_not_judged_where_a_slow_stage_cannot_show():
+    assert v.two_stage("small", 0.4, 0.02, 20.0, 2.0).holds is None
+
+
+@pytest.mark.parametrize(
+    "ratio, se, holds", [(3.0, 0.99, True), (2.99, 0.1, False), (3.5, 1.26, False), (20.0, 2.0, True)]
+)
+def test_two_stage_ratio_well_above_one(ratio, se, holds):
+    assert v.two_stage("column", 0.4, 0.4 / ratio, ratio, se).holds is holds
+
+
+def test_two_stage_without_growth_is_no():
+    assert v.two_stage("column", -0.1, 0.02, -5.0, 1.0).holds is False

@@ -9,9 +9,12 @@
 - t/t_adv and J/J(0), with J(0) the first finite flux of the record.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 import xarray as xr
+from scipy import optimize
 
 from bedarmor.errors import InputError
 
@@ -169,3 +172,69 @@ def depletion_below(field, metrics, layer):
         "phi_below_start": float(np.nanmean(phi[:3, below])),
         "phi_below_end": float(np.nanmean(phi[-3:, below])),
     }
+
+
+@dataclass
+class TwoStageFit:
+    """Armor thickness h(t) as two joined lines: rapid rate [units of h per unit of t] before
+    t_break, slow after; standard errors inflated for the autocorrelation of the residuals."""
+
+    t_break: float
+    rapid: float
+    rapid_se: float
+    slow: float
+    slow_se: float
+
+    @property
+    def ratio(self):
+        return self.rapid / self.slow if self.slow != 0 else np.inf
+
+    @property
+    def ratio_se(self):
+        """First-order error of rapid / slow."""
+        if self.slow == 0:
+            return np.inf
+        return abs(self.ratio) * np.hypot(self.rapid_se / self.rapid, self.slow_se / self.slow)
+
+
+def _joined_lines(params, t):
+    h0, rapid, slow, t_break = params
+    return h0 + np.where(t < t_break, rapid * t, rapid * t_break + slow * (t - t_break))
+
+
+def two_stage_fit(t, thickness):
+    """Least-squares TwoStageFit of a thickness series (NaN samples skipped; needs >= 8).
+
+    The breakpoint is searched over the sample times, then refined jointly. Errors: the Gauss-Newton
+    covariance times (1 + rho) / (1 - rho), rho the lag-1 autocorrelation of the residuals (an
+    AR(1) correction: a running-mean-smoothed thickness is strongly correlated in time).
+    """
+    t, h = np.asarray(t, float), np.asarray(thickness, float)
+    keep = np.isfinite(t) & np.isfinite(h)
+    t, h = t[keep], h[keep]
+    if t.size < 8:
+        raise InputError(f"a two-stage fit needs at least 8 measured thickness samples (got {t.size}).")
+    best = None
+    for k in range(3, t.size - 3):
+        rapid = np.polyfit(t[: k + 1], h[: k + 1], 1)
+        slow = np.polyfit(t[k:], h[k:], 1)
+        guess = [rapid[1], rapid[0], slow[0], t[k]]
+        cost = np.sum((_joined_lines(guess, t) - h) ** 2)
+        if best is None or cost < best[0]:
+            best = (cost, guess)
+    bounds = ([-np.inf, -np.inf, -np.inf, t[1]], [np.inf, np.inf, np.inf, t[-2]])
+    solution = optimize.least_squares(lambda p: _joined_lines(p, t) - h, best[1], bounds=bounds)
+    residual = solution.fun
+    rho = float(np.clip(residual[1:] @ residual[:-1] / max(residual @ residual, 1e-300), 0.0, 0.99))
+    dof = max(t.size - 4, 1)
+    covariance = (
+        np.linalg.pinv(solution.jac.T @ solution.jac) * (residual @ residual) / dof * (1 + rho) / (1 - rho)
+    )
+    _, rapid, slow, t_break = solution.x
+    return TwoStageFit(
+        float(t_break),
+        float(rapid),
+        float(np.sqrt(covariance[1, 1])),
+        float(slow),
+        float(np.sqrt(covariance[2, 2])),
+    )

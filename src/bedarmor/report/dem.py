@@ -23,8 +23,9 @@ from bedarmor.dem.batch import run_many
 from bedarmor.dem.run import read_frames
 from bedarmor.dem.settings import dem_config
 from bedarmor.dem.sheets import sheet_field
+from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
-from bedarmor.measure.armor import armor_metrics, depletion_below
+from bedarmor.measure.armor import armor_metrics, depletion_below, two_stage_fit
 from bedarmor.report import verdicts
 from bedarmor.report.kinematics import figure_msd, figure_profiles
 from bedarmor.report.verdicts import claim_row
@@ -72,6 +73,21 @@ def run_dem_stage(out_dir, scale, progress=True, parallel=True):
     return folders
 
 
+def two_stage_numbers(metrics):
+    """The two-stage fit of the armor thickness [m, m/s] as flat numbers (NaN without enough samples)."""
+    try:
+        fit = two_stage_fit(metrics.index.to_numpy(), metrics["thickness"].to_numpy())
+    except InputError:
+        return dict.fromkeys(("t_break", "rapid_rate", "slow_rate", "stage_ratio", "stage_ratio_se"), np.nan)
+    return {
+        "t_break": fit.t_break,
+        "rapid_rate": fit.rapid,
+        "slow_rate": fit.slow,
+        "stage_ratio": fit.ratio,
+        "stage_ratio_se": fit.ratio_se,
+    }
+
+
 def analyze_run(folder, config):
     """All measurements of one DEM run, written beside it; returns (numbers, field, metrics, kinematics,
     frames)."""
@@ -100,6 +116,7 @@ def analyze_run(folder, config):
         **result.summary(),
         "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
         **depletion_below(field, metrics, 2 * config.d_small),
+        **two_stage_numbers(metrics),
     }
     (folder / "measurements.json").write_text(json.dumps(numbers, indent=2))
     figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
@@ -260,6 +277,19 @@ def claims(numbers, model_metrics, results, scale, config):
             f"{fast['phi_below_end']:.2f} at the end (u_top 0.08)",
             "almost entirely depleted (Fig. 4C)",
             verdicts.depletion(fast["phi_below_start"], fast["phi_below_end"]),
+            scale,
+            source,
+        ),
+        claim_row(
+            "3d",
+            "DEM: two-stage armoring, a rapid then a slow growth of the armor (Fig. 4D)",
+            f"thickness rates {fast['rapid_rate'] * 1e3:.3f} mm/s until t = {fast['t_break']:.2f} s, then "
+            f"{fast['slow_rate'] * 1e3:.4f} mm/s: ratio {fast['stage_ratio']:.2f} "
+            f"+- {fast['stage_ratio_se']:.2f} (u_top 0.08)",
+            "fast segregation, then a slow stage driven by creep",
+            verdicts.two_stage(
+                scale, fast["rapid_rate"], fast["slow_rate"], fast["stage_ratio"], fast["stage_ratio_se"]
+            ),
             scale,
             source,
         ),

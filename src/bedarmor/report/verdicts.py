@@ -133,6 +133,23 @@ def depletion(phi_start, phi_end):
     )
 
 
+TWO_STAGE_RATIO = 3.0  # "well above 1": rapid/slow at least this, and 2 errors above 1
+
+
+def two_stage(scale, rapid, slow, ratio, ratio_se):
+    """3d: rapid > 0 and rapid/slow >= TWO_STAGE_RATIO with ratio - 2 SE > 1 (JUDGING_SCALES only)."""
+    if scale not in JUDGING_SCALES:
+        return Verdict(None, f"a slow stage cannot show in the {scale} scale's few seconds")
+    if not np.all(np.isfinite([rapid, slow])):
+        return Verdict(None, "no armor thickness series to fit")
+    if not rapid > 0:
+        return Verdict(False, "the armor does not grow in the first stage")
+    return judged(
+        ratio >= TWO_STAGE_RATIO and ratio - 2 * ratio_se > 1,
+        f"rapid/slow = {ratio:.2f} +- {ratio_se:.2f} is not well above 1",
+    )
+
+
 def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
     """4: DEM thicknesses > 0 and ordered; at JUDGING_SCALES also DEM/model within THICKNESS_FACTOR."""
     if not (dem_slow > 0 and dem_fast > 0):
