@@ -195,31 +195,32 @@ def test_frame_sources_read_stacks_and_times(tmp_path):
     assert len(clip) == 5 and clip[4].shape == (32, 48)
 
 
+def render_with_cli(tmp_path, config, particles, calibration):
+    """`images render` of particles into tmp_path/r (340 x 600 px, the cell tiled in x); the frame paths."""
+    particles.to_parquet(tmp_path / "bed.parquet")
+    command = [
+        "images",
+        "render",
+        str(tmp_path / "bed.parquet"),
+        "-o",
+        str(tmp_path / "r"),
+        "--y0",
+        str(config.width_y / 2),
+        "--shape",
+        "340",
+        "600",
+        "--x-period",
+        str(config.length_x),
+        *calibration,
+    ]
+    assert main(command) == 0
+    return sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
+
+
 def test_images_cli_end_to_end(tmp_path, bed):
     config, particles = bed
-    particles[particles["frame"] <= 23].to_parquet(tmp_path / "bed.parquet")
     calibration = ["--px-per-mm", "20", "--bottom-row", "330"]
-    assert (
-        main(
-            [
-                "images",
-                "render",
-                str(tmp_path / "bed.parquet"),
-                "-o",
-                str(tmp_path / "r"),
-                "--y0",
-                str(config.width_y / 2),
-                "--shape",
-                "340",
-                "600",
-                "--x-period",
-                str(config.length_x),
-                *calibration,
-            ]
-        )
-        == 0
-    )
-    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
+    frames = render_with_cli(tmp_path, config, particles[particles["frame"] <= 23], calibration)
     times = ["--times", str(tmp_path / "r" / "times.csv")]
     assert (
         main(
@@ -316,25 +317,9 @@ def test_detect_record_on_a_dask_cluster(tmp_path, bed):
 
 def test_detect_defaults_to_the_papers_24_hz_and_the_image_bottom_and_names_pixel_columns(tmp_path, bed):
     config, particles = bed
-    particles[particles["frame"] <= particles["frame"].min() + 1].to_parquet(tmp_path / "bed.parquet")
-    render = [
-        "images",
-        "render",
-        str(tmp_path / "bed.parquet"),
-        "-o",
-        str(tmp_path / "r"),
-        "--y0",
-        str(config.width_y / 2),
-        "--shape",
-        "340",
-        "600",
-        "--x-period",
-        str(config.length_x),
-        "--px-per-mm",
-        "20",
-    ]
-    assert main(render) == 0
-    frames = sorted(str(p) for p in (tmp_path / "r" / "frames").glob("*.tif"))
+    frames = render_with_cli(
+        tmp_path, config, particles[particles["frame"] <= particles["frame"].min() + 1], ["--px-per-mm", "20"]
+    )
     common = ["images", "detect", *frames, "--px-per-mm", "20", "--quiet", "--workers", "1"]
     assert main([*common, "-o", str(tmp_path / "default.parquet")]) == 0
     assert (

@@ -104,6 +104,10 @@ def test_thickness_is_never_yes_at_a_scale_that_cannot_judge_it():
     assert v.thickness_vs_model("small", 2e-3, 1e-3, 1e-3, 2e-3).holds is False  # wrong order
 
 
+def test_a_model_without_armor_fails_the_magnitude_test():
+    assert v.thickness_vs_model("column", 1e-3, 2e-3, 0.0, 2e-3).holds is False
+
+
 @pytest.mark.parametrize("dem_fast, holds", [(3.99e-3, True), (4.01e-3, False), (1.01e-3, True)])
 def test_thickness_within_a_factor_two_at_the_column_scale(dem_fast, holds):
     assert v.thickness_vs_model("column", 1e-3, dem_fast, 1e-3, 2e-3).holds is holds

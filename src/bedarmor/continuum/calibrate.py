@@ -195,12 +195,8 @@ def write_calibrated(values, path):
     path = Path(path)
     config = {k: v for k, v in values.items() if k != "calibration"}
     model = dict(config["model"])
-    if isinstance(model["phi0"], str):
-        model["phi0"] = (
-            str(Path(model["phi0"]).resolve().relative_to(path.parent.resolve()))
-            if Path(model["phi0"]).resolve().is_relative_to(path.parent.resolve())
-            else model["phi0"]
-        )
+    if isinstance(model["phi0"], str) and Path(model["phi0"]).resolve().parent == path.parent.resolve():
+        model["phi0"] = Path(model["phi0"]).name  # beside the config: found from its folder
     config["model"] = model
     config_from_dict(config, base_dir=path.parent)
     comments = "".join(f"# {key}: {value}\n" for key, value in values.get("calibration", {}).items())

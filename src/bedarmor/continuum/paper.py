@@ -107,17 +107,10 @@ def paper_run(row, est, n_cells=None, duration=None, frame_interval=None):
     )
 
 
-def paper_runs(n_cells=None, duration=None, frame_interval=None, **estimate_overrides):
-    """The five PaperRuns in Table S1 order.
-
-    n_cells, duration [s], frame_interval [s]: solver and sampling overrides; estimate_overrides:
-    replaced estimates (e.g. creep_diffusivity [m^2/s] for a sensitivity study).
-    """
+def paper_runs(n_cells=None, duration=None, frame_interval=None):
+    """The five PaperRuns in Table S1 order; n_cells, duration [s], frame_interval [s] override the
+    estimates."""
     est = estimates()
-    unknown = sorted(set(estimate_overrides) - set(est))
-    if unknown:
-        raise InputError(f"unknown estimate {unknown[0]!r}; the estimates are {', '.join(est)}.")
-    est.update(estimate_overrides)
     return [paper_run(row, est, n_cells, duration, frame_interval) for row in table_s1().itertuples()]
 
 

@@ -73,6 +73,11 @@ def run_dem_stage(out_dir, scale, progress=True, parallel=True):
     return folders
 
 
+def bedload_depth(kinematics):
+    """Depth of the bed-load/creep boundary below the surface [m] (None without a velocity fit)."""
+    return kinematics.z_s - kinematics.fit.z_c if kinematics.fit else None
+
+
 def two_stage_numbers(metrics):
     """The two-stage fit of the armor thickness [m, m/s] as flat numbers (NaN without enough samples)."""
     try:
@@ -120,7 +125,7 @@ def analyze_run(folder, config):
     }
     (folder / "measurements.json").write_text(json.dumps(numbers, indent=2))
     figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
-    figure_msd(result.msd, folder / "msd.png", z_s - result.fit.z_c)
+    figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
 
 
@@ -358,7 +363,7 @@ def reproduce_dem(out_dir, scale, progress=True, parallel=True):
                 Path(out_dir) / "fig2A_dem_velocity_profiles.png",
             )
             figure_msd(
-                kinematics.msd, Path(out_dir) / "fig2B_dem_msd_by_depth.png", n["z_s"] - kinematics.fit.z_c
+                kinematics.msd, Path(out_dir) / "fig2B_dem_msd_by_depth.png", bedload_depth(kinematics)
             )
             figure_snapshots(frames, config, Path(out_dir) / "fig4BC_dem_snapshots.png")
     model = {case.name: model_at_dem_times(case, results[case.name].index.to_numpy()) for case in CASES}

@@ -230,6 +230,7 @@ def used_settings(scale):
     """Every setting of the reproduction: the model estimates, both DEM runs, the image rendering."""
     from bedarmor.report import dem, images
 
+    dt = dem.stage_config(scale, dem.FAST).timestep
     return {
         "scale": scale,
         "paper_estimates": estimates(),
@@ -237,10 +238,7 @@ def used_settings(scale):
             f"u_top_{round(case.u_top * 100)}cm_per_s": dem.stage_config(scale, case).to_dict()["dem"]
             for case in dem.CASES
         },
-        "dem_timestep": {
-            "dt": dem.stage_config(scale, dem.FAST).timestep,
-            "status": dem.TIMESTEP_STATUS.get(dem.stage_config(scale, dem.FAST).timestep, "not studied"),
-        },
+        "dem_timestep": {"dt": dt, "status": dem.TIMESTEP_STATUS.get(dt, "not studied")},
         "stage_hashes": {name: digest(inputs) for name, inputs in stage_inputs(scale).items()},
         "images": {
             "px_per_mm": images.PX_PER_MM,

@@ -158,12 +158,10 @@ def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
         return Verdict(False, "the armor is not thicker at the higher drive")
     if scale not in JUDGING_SCALES:
         return Verdict(None, f"magnitudes not judged at the {scale} scale (shallow, short beds)")
-    ratios = (
-        np.array([dem_slow / model_slow, dem_fast / model_fast])
-        if model_slow > 0 and model_fast > 0
-        else [np.inf]
-    )
-    ok = np.all((np.asarray(ratios) >= 1 / THICKNESS_FACTOR) & (np.asarray(ratios) <= THICKNESS_FACTOR))
+    if not (model_slow > 0 and model_fast > 0):
+        return Verdict(False, "the model has no armor at the DEM's last time")
+    ratios = np.array([dem_slow / model_slow, dem_fast / model_fast])
+    ok = np.all((ratios >= 1 / THICKNESS_FACTOR) & (ratios <= THICKNESS_FACTOR))
     return judged(ok, "DEM and model thickness differ by more than a factor 2")
 
 
