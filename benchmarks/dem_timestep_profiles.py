@@ -1,7 +1,7 @@
 """Is a larger DEM time step safe? Profiles of one sheared state at several dt (issue 11, part 2).
 
     python benchmarks/dem_timestep_profiles.py [--preset column] [--dt 2e-6 5e-6 1e-5] [--seconds 1.0]
-                                               [--blocks 10] [--out docs/dem_timestep]
+                                               [--blocks 10] [--copies 1] [--out docs/dem_timestep]
 
 1. One sheared state (cached in benchmarks/_state/profiles-PRESET/): the preset inserted, settled,
    driven and sheared for --warmup s at the preset's dt.
@@ -13,9 +13,18 @@
 4. A dt is accepted when, in every bin where u_x > 1 % of its maximum, all three profiles agree
    with the smallest dt's within 2 combined standard errors. The largest accepted dt is printed.
 Writes profiles.csv, verdict.csv and profiles.png under --out.
+
+With --copies K > 1 (the ensemble study): copy 0 is the sheared state itself; copy k >= 1 is that
+state with every bed grain's velocity kicked by seeded Gaussian noise (1 % of u_top per
+component, seed k) and then sheared --decorrelate s more at the smallest dt, so each copy has its
+own history. Every dt is run from every copy; a copy's profile is its --seconds time average,
+and the standard error of a dt's profile is the scatter between copies / sqrt(K), so it contains
+the difference between realisations that the block errors of one run miss. Finished (copy, dt)
+runs are cached in benchmarks/_state/profiles-PRESET/ensemble/, so the study resumes.
 """
 
 import argparse
+import ctypes
 import json
 import time
 from dataclasses import replace
@@ -102,6 +111,58 @@ def block_profiles(config, restart, dt, seconds, blocks, edges):
     return out, time.perf_counter() - started
 
 
+def perturbed_copy(config, restart, copy, decorrelate, dt):
+    """Restart file of copy `copy`: velocities kicked (seed = copy), then `decorrelate` s of shear at dt."""
+    from bedarmor.dem import deck
+    from bedarmor.dem.engine import new_lammps
+
+    folder = restart.parent.parent.parent / "ensemble"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"copy-{copy}.restart"
+    if copy == 0 or path.exists():
+        return restart if copy == 0 else path
+    run_config = replace(config, dt=dt, dt_fraction=None)
+    lmp = new_lammps()
+    lmp.commands_list([*deck.restart_commands(run_config, restart), "thermo 100000", "run 0 post no"])
+    types, _, _, v = sample(lmp)
+    rng = np.random.default_rng(copy)
+    kick = rng.normal(0.0, 0.01 * config.u_top, v.shape)
+    v[types != deck.DRIVEN] += kick[types != deck.DRIVEN]
+    flat = np.ascontiguousarray(v.ravel())
+    lmp.scatter_atoms("v", 1, 3, flat.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+    lmp.command(f"run {run_config.steps(decorrelate)} pre yes post no")
+    lmp.command(f"write_restart {path}")
+    lmp.close()
+    return path
+
+
+def ensemble_profiles(config, restart, args, edges):
+    """Per dt: {quantity: (copies, n_bins)} time-averaged profiles, one row per copy (cached)."""
+    cache = restart.parent.parent.parent / "ensemble"
+    cache.mkdir(exist_ok=True)
+    reference = min(args.dt)
+    out = {}
+    for copy in range(args.copies):
+        state = perturbed_copy(config, restart, copy, args.decorrelate, reference)
+        for dt in sorted(args.dt):
+            path = cache / f"copy-{copy}-dt-{dt:.0e}-{args.seconds:g}s.npz"
+            if not path.exists():
+                blocks, wall = block_profiles(config, state, dt, args.seconds, args.blocks, edges)
+                np.savez(path, wall=wall, **{k: np.nanmean(v, axis=0) for k, v in blocks.items()})
+                print(f"copy {copy}, dt {dt:.0e} s: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
+            saved = np.load(path)
+            for name in ("u_x", "packing", "T"):
+                out.setdefault(dt, {}).setdefault(name, []).append(saved[name])
+    return {dt: {k: np.array(v) for k, v in by.items()} for dt, by in out.items()}
+
+
+def profile_rows(edges, dt, name, mean, se):
+    """Rows of profiles.csv for one dt and quantity."""
+    return [
+        dict(dt=dt, quantity=name, z=z, mean=m, se=s) for z, m, s in zip(edges[:-1] + np.diff(edges) / 2, mean, se)
+    ]
+
+
 def main():
     import warnings
 
@@ -114,23 +175,26 @@ def main():
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--blocks", type=int, default=10)
     parser.add_argument("--warmup", type=float, default=0.5, help="shear before the comparison [s]")
+    parser.add_argument("--copies", type=int, default=1, help="perturbed copies of the state (ensemble)")
+    parser.add_argument("--decorrelate", type=float, default=0.1, help="shear of each copy after its kick [s]")
     parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_timestep")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     config, restart = sheared_state(args.preset, args.warmup)
     edges = np.arange(0.0, 0.045, config.d_small / 2)
-    rows, blocks_by_dt = [], {}
-    for dt in sorted(args.dt):
-        blocks, wall = block_profiles(config, restart, dt, args.seconds, args.blocks, edges)
-        blocks_by_dt[dt] = blocks
-        print(f"dt {dt:.0e} s: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
-        for name, values in blocks.items():
+    rows = []
+    if args.copies > 1:
+        samples = ensemble_profiles(config, restart, args, edges)  # per copy: one time average
+    else:
+        samples = {}
+        for dt in sorted(args.dt):
+            samples[dt], wall = block_profiles(config, restart, dt, args.seconds, args.blocks, edges)
+            print(f"dt {dt:.0e} s: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
+    for dt, by_quantity in samples.items():
+        for name, values in by_quantity.items():
             mean = np.nanmean(values, axis=0)
             se = np.nanstd(values, axis=0, ddof=1) / np.sqrt(np.isfinite(values).sum(axis=0))
-            rows += [
-                dict(dt=dt, quantity=name, z=z, mean=m, se=s)
-                for z, m, s in zip(edges[:-1] + np.diff(edges) / 2, mean, se)
-            ]
+            rows += profile_rows(edges, dt, name, mean, se)
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "profiles.csv", index=False)
     reference = min(args.dt)
