@@ -159,7 +159,8 @@ def ensemble_profiles(config, restart, args, edges):
 def profile_rows(edges, dt, name, mean, se):
     """Rows of profiles.csv for one dt and quantity."""
     return [
-        dict(dt=dt, quantity=name, z=z, mean=m, se=s) for z, m, s in zip(edges[:-1] + np.diff(edges) / 2, mean, se)
+        dict(dt=dt, quantity=name, z=z, mean=m, se=s)
+        for z, m, s in zip(edges[:-1] + np.diff(edges) / 2, mean, se)
     ]
 
 
@@ -176,7 +177,9 @@ def main():
     parser.add_argument("--blocks", type=int, default=10)
     parser.add_argument("--warmup", type=float, default=0.5, help="shear before the comparison [s]")
     parser.add_argument("--copies", type=int, default=1, help="perturbed copies of the state (ensemble)")
-    parser.add_argument("--decorrelate", type=float, default=0.1, help="shear of each copy after its kick [s]")
+    parser.add_argument(
+        "--decorrelate", type=float, default=0.1, help="shear of each copy after its kick [s]"
+    )
     parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_timestep")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

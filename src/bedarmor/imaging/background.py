@@ -9,6 +9,10 @@ in the fluid and 1 inside grains, whatever the illumination did.
 
 import numpy as np
 from scipy import ndimage, sparse
+from skimage.filters import threshold_otsu
+
+EROSION = 2  # blocks of fluid given up beside every grain edge
+FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows stripes down to ~30 px)
 
 
 def block_mean(image, factor):
@@ -24,35 +28,119 @@ def block_mean(image, factor):
     )
 
 
-def normalized_convolution(values, mask, sigma):
-    """G_sigma*(values mask) / G_sigma*(mask): a smooth fill of values from where mask is 1."""
+def coarse_convolution(values, mask, sigma, factor=4):
+    """normalized_convolution at a large sigma [blocks], computed on blocks `factor` times larger and
+    interpolated back (the result is smooth at that scale anyway)."""
+    rows, cols = values.shape
+    coarse_values, coarse_mask = block_mean(values * mask, factor), block_mean(mask.astype(float), factor)
+    total, weight = normalized_convolution(coarse_values, coarse_mask, sigma / factor, masked=False)
+    return tuple(_expand(a, (rows, cols), factor) for a in (total, weight))
+
+
+def _expand(array, shape, factor):
+    """Each coarse cell repeated factor x factor times, cropped or edge-padded to shape."""
+    out = np.repeat(np.repeat(array, factor, axis=0), factor, axis=1)
+    pad = [(0, max(s - o, 0)) for s, o in zip(shape, out.shape)]
+    return np.pad(out, pad, mode="edge")[: shape[0], : shape[1]]
+
+
+def normalized_convolution(values, mask, sigma, masked=True):
+    """(G_sigma*(values mask), G_sigma*(mask)): their ratio is a smooth fill of values from where mask is
+    1 (masked=False: values already multiplied by the mask)."""
     weight = ndimage.gaussian_filter(mask.astype(float), sigma, truncate=3.0)
-    total = ndimage.gaussian_filter(values * mask, sigma, truncate=3.0)
+    total = ndimage.gaussian_filter(values * mask if masked else values, sigma, truncate=3.0)
     return total, weight
 
 
 def fluid_brightness(image, grain_px, factor=4):
     """B(x, z) on the full grid: the fluid's brightness, interpolated across grains.
 
-    grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale).
+    grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale). On
+    factor x factor blocks, the fluid is told from the grains twice: first against a smooth envelope
+    of the brightest blocks, then against the first B, which follows the stripes, so that a stripe's
+    trough is not taken for a grain when the grains are far from black (`plane_fill` each time).
     """
     small = block_mean(image, factor).astype(float)
-    envelope = ndimage.gaussian_filter(
-        ndimage.maximum_filter(small, size=max(int(1.2 * grain_px / factor), 3)), grain_px / factor
-    )
-    fluid = small > 0.6 * envelope
-    fine_total, fine_weight = normalized_convolution(small, fluid, 1.5)
-    coarse_total, coarse_weight = normalized_convolution(small, fluid, grain_px / factor)
-    blend = 1e-3  # the coarse estimate only matters where the fine one has no support
-    brightness = (fine_total + blend * coarse_total) / np.maximum(fine_weight + blend * coarse_weight, 1e-12)
-    brightness = np.where(
-        fine_weight + coarse_weight > 1e-9,
-        brightness,
-        np.nanmedian(small[fluid]) if fluid.any() else small.max(),
-    )
+    coarse = grain_px / factor
+    envelope = ndimage.gaussian_filter(ndimage.maximum_filter(small, size=max(int(1.2 * coarse), 3)), coarse)
+    brightness = envelope
+    for _ in range(2):
+        fluid = fluid_blocks(small / np.maximum(brightness, 1e-12))
+        brightness = plane_fill(small, fluid, coarse_convolution(small, fluid, coarse))
     rows = upsampling_matrix(image.shape[0], brightness.shape[0], factor)
     cols = upsampling_matrix(image.shape[1], brightness.shape[1], factor)
     return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32)
+
+
+def fluid_blocks(ratio):
+    """Fluid blocks from their brightness relative to the fluid's estimate: above Otsu's split between
+    the grains' level and the fluid's, less EROSION blocks at each edge (blocks that straddle an edge
+    or lie in its blurred tail are not fluid)."""
+    split = threshold_otsu(ratio) if np.ptp(ratio) > 0 else 0.6
+    return ndimage.binary_erosion(ratio > split, iterations=EROSION)
+
+
+def plane_fill(small, fluid, coarse_sums):
+    """B on the block grid: a local plane through the fluid blocks under a Gaussian window of FINE_SCALE
+    blocks (normalized differential convolution, Knutsson & Westin 1993), so that a stripe's or a
+    gradient's slope carries on across the strip beside a grain; the windowed mean where under 30 %
+    of the window is fluid, and the coarse mean (coarse_sums) where the fine window holds none."""
+    sums = local_moments(small, fluid.astype(float), FINE_SCALE)
+    mean = fill(sums["v"], sums["1"], *coarse_sums, small, fluid)
+    enough = sums["1"] > 0.3 * 2 * np.pi * FINE_SCALE**2
+    plane = np.where(enough, plane_value(sums), np.nan)
+    return np.where(np.isfinite(plane), plane, mean)
+
+
+def fill(fine_total, fine_weight, coarse_total, coarse_weight, small, fluid):
+    """Windowed mean of the fluid blocks: the fine window's, the coarse one's where the fine window holds
+    no fluid, the median fluid block where neither does."""
+    blend = 1e-3  # the coarse estimate only matters where the fine one has no support
+    mean = (fine_total + blend * coarse_total) / np.maximum(fine_weight + blend * coarse_weight, 1e-12)
+    fallback = np.median(small[fluid]) if fluid.any() else small.max()
+    return np.where(fine_weight + coarse_weight > 1e-9, mean, fallback)
+
+
+def local_moments(values, weight, sigma):
+    """Gaussian-windowed sums of weight x {1, dx, dy, dx^2, dx dy, dy^2} and of weight x values x {1, dx,
+    dy} around every block (offsets in blocks), by separable correlation (float32)."""
+    radius = int(np.ceil(3 * sigma))
+    t = np.arange(-radius, radius + 1, dtype=np.float32)
+    g = np.exp(-(t**2) / (2 * sigma**2))
+    kernels = (g, t * g, t * t * g)
+
+    def along(array, axis, order):
+        return ndimage.correlate1d(array, kernels[order], axis=axis, mode="constant")
+
+    w = weight.astype(np.float32)
+    wv = (weight * values).astype(np.float32)
+    w_rows = [along(w, 0, k) for k in range(3)]  # windowed along y with y^0, y^1, y^2
+    wv_rows = [along(wv, 0, k) for k in range(2)]
+    return {
+        "1": along(w_rows[0], 1, 0),
+        "x": along(w_rows[0], 1, 1),
+        "xx": along(w_rows[0], 1, 2),
+        "y": along(w_rows[1], 1, 0),
+        "xy": along(w_rows[1], 1, 1),
+        "yy": along(w_rows[2], 1, 0),
+        "v": along(wv_rows[0], 1, 0),
+        "vx": along(wv_rows[0], 1, 1),
+        "vy": along(wv_rows[1], 1, 0),
+    }
+
+
+def plane_value(m):
+    """Value at the centre of the weighted least-squares plane from local_moments (Cramer's rule for
+    the constant term of the 3 x 3 normal equations); NaN where ill-posed."""
+    s1, sx, sy, sxx, sxy, syy = m["1"], m["x"], m["y"], m["xx"], m["xy"], m["yy"]
+    v, vx, vy = m["v"], m["vx"], m["vy"]
+    cof_xx = sxx * syy - sxy * sxy
+    cof_xy = sx * syy - sxy * sy
+    cof_xz = sx * sxy - sxx * sy
+    det = s1 * cof_xx - sx * cof_xy + sy * cof_xz
+    numerator = v * cof_xx - sx * (vx * syy - sxy * vy) + sy * (vx * sxy - sxx * vy)
+    ok = det > 1e-3 * np.maximum(s1, 1e-12) ** 3
+    return np.where(ok, numerator / np.where(ok, det, 1.0), np.nan)
 
 
 def upsampling_matrix(n_full, n_blocks, factor):

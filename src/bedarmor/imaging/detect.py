@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 from skimage.feature import peak_local_max
 
 from bedarmor.imaging.background import block_mean, grain_map
+from bedarmor.imaging.edges import measure_edge
 
 
 @dataclass(frozen=True)
@@ -119,40 +120,112 @@ def strongest_apart(positions, radii):
     return kept
 
 
+OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as open
+
+
 @numba.njit(cache=True)
-def _edge_points(grain, cx, cy, radius, n_rays):
-    """Edge points (x, y) where the grain map first falls below 1/2 along rays from (cx, cy); NaN if none."""
+def _bilinear(grain, x, y):
+    """Grain map at (x, y) by bilinear interpolation; -1 outside the image."""
     rows, cols = grain.shape
+    if x < 0 or y < 0 or x >= cols - 1 or y >= rows - 1:
+        return -1.0
+    j, i = int(x), int(y)
+    fx, fy = x - j, y - i
+    return (
+        grain[i, j] * (1 - fx) * (1 - fy)
+        + grain[i, j + 1] * fx * (1 - fy)
+        + grain[i + 1, j] * (1 - fx) * fy
+        + grain[i + 1, j + 1] * fx * fy
+    )
+
+
+@numba.njit(cache=True)
+def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.5):
+    """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
+    along rays from (cx, cy), starting at start x radius (NaN if none), and whether each ray is open:
+    within OPEN_REACH px beyond
+    its edge the map (3-sample mean) falls below level - 1/4 and never climbs 0.3 above its minimum,
+    i.e. the ray ends in fluid, not in a touching neighbour whose blur would pull the crossing
+    outward."""
     points = np.full((n_rays, 2), np.nan)
+    is_open = np.zeros(n_rays, dtype=np.bool_)
     step = 0.5
     for k in range(n_rays):
         angle = 2 * np.pi * k / n_rays
         dx, dy = np.cos(angle), np.sin(angle)
+        level = levels[k]
         previous = -1.0
-        r = 0.5 * radius
+        r = start * radius
+        edge = np.nan
         while r <= 1.5 * radius + 2:
-            x, y = cx + r * dx, cy + r * dy
-            if x < 0 or y < 0 or x >= cols - 1 or y >= rows - 1:
+            value = _bilinear(grain, cx + r * dx, cy + r * dy)
+            if value == -1.0:
                 break
-            j, i = int(x), int(y)
-            fx, fy = x - j, y - i
-            value = (
-                grain[i, j] * (1 - fx) * (1 - fy)
-                + grain[i, j + 1] * fx * (1 - fy)
-                + grain[i + 1, j] * (1 - fx) * fy
-                + grain[i + 1, j + 1] * fx * fy
-            )
             if previous < 0:
-                if value < 0.5:
+                if value < level:
                     break  # the ray does not start inside a grain
-            elif value < 0.5:
-                t = (previous - 0.5) / (previous - value)
-                edge = r - step + t * step
+            elif value < level:
+                edge = r - step + (previous - level) / (previous - value) * step
                 points[k, 0], points[k, 1] = cx + edge * dx, cy + edge * dy
                 break
             previous = value
             r += step
-    return points
+        if not np.isfinite(edge):
+            continue
+        lowest, a, b = np.inf, np.nan, np.nan
+        ok = True
+        for m in range(int(OPEN_REACH / step) + 3):
+            value = _bilinear(grain, cx + (edge + m * step) * dx, cy + (edge + m * step) * dy)
+            if value == -1.0:
+                ok = False
+                break
+            if m >= 2:
+                mean = (a + b + value) / 3
+                lowest = min(lowest, mean)
+                if mean > lowest + 0.3:
+                    ok = False
+                    break
+            a, b = b, value
+        is_open[k] = ok and lowest < level - 0.25
+    return points, is_open
+
+
+@numba.njit(cache=True)
+def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
+    """Per ray, the level half-way between this grain's interior and the fluid around it: the grain map
+    `inset` px inside and outside the circle (outside samples darker than 1/2, neighbours, left out),
+    each the median over the ray and its `reach` neighbours on either side. It cancels the error of
+    the background estimate, including its variation around the grain (stripes). 0.5 where a ray's
+    neighbourhood has no sample on one side."""
+    inside = np.full(n_rays, np.nan)
+    outside = np.full(n_rays, np.nan)
+    depth = min(inset, 0.5 * radius)
+    for k in range(n_rays):
+        angle = 2 * np.pi * k / n_rays
+        dx, dy = np.cos(angle), np.sin(angle)
+        a = _bilinear(grain, cx + (radius - depth) * dx, cy + (radius - depth) * dy)
+        b = _bilinear(grain, cx + (radius + inset) * dx, cy + (radius + inset) * dy)
+        if a != -1.0:
+            inside[k] = a
+        if b != -1.0 and b < 0.5:
+            outside[k] = b
+    levels = np.full(n_rays, 0.5)
+    window_in = np.empty(2 * reach + 1)
+    window_out = np.empty(2 * reach + 1)
+    for k in range(n_rays):
+        n_in = n_out = 0
+        for m in range(-reach, reach + 1):
+            q = (k + m) % n_rays
+            if np.isfinite(inside[q]):
+                window_in[n_in] = inside[q]
+                n_in += 1
+            if np.isfinite(outside[q]):
+                window_out[n_out] = outside[q]
+                n_out += 1
+        if n_in > 0 and n_out > 0:
+            level = 0.5 * (np.median(window_in[:n_in]) + np.median(window_out[:n_out]))
+            levels[k] = min(max(level, 0.3), 0.7)
+    return levels
 
 
 @numba.njit(cache=True)
@@ -220,9 +293,14 @@ def _refine(grain, cx, cy, radius, n_rays, min_rays):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
     failure."""
     used, rms = 0, np.nan
-    for _ in range(2):
-        points = _edge_points(grain, cx, cy, radius, n_rays)
+    levels = np.full(n_rays, 0.5)
+    for attempt in range(2):
+        if attempt == 1:
+            levels = _local_levels(grain, cx, cy, radius, n_rays)
+        points, is_open = _edge_points(grain, cx, cy, radius, n_rays, levels, 0.5 if attempt == 0 else 0.8)
         ok = np.isfinite(points[:, 0])
+        if is_open.sum() >= min_rays:
+            ok = is_open
         if ok.sum() < min_rays:
             return cx, cy, radius, 0, np.nan
         x, y = points[ok, 0], points[ok, 1]
@@ -250,19 +328,28 @@ def refine_all(grain, found, n_rays, min_rays, r_low, r_high):
     return out
 
 
-def detect_frame(image, settings, grain=None):
-    """Detections in one frame: DataFrame of column, row, radius [px], rays, rms [px]."""
+def detect_frame(image, settings, grain=None, edge=None):
+    """Detections in one frame: DataFrame of column, row, radius [px], rays, rms [px].
+
+    Radii are corrected by the frame's measured edge (`edges`; in attrs["edge"]), or by `edge`, an
+    EdgeModel measured on an earlier frame of the same record (faster; the optics do not change)."""
     grain = grain_map(image, 2 * settings.r_max) if grain is None else grain
     response, radii = radial_symmetry(grain, settings)
+    grain = grain.astype(np.float64)
     refined = refine_all(
-        grain.astype(np.float64),
+        grain,
         candidates(response, radii),
         settings.n_rays,
         settings.min_rays,
         0.8 * settings.r_min,
         1.2 * settings.r_max,
     )
-    table = pd.DataFrame(refined[refined[:, 3] > 0], columns=["column", "row", "radius", "rays", "rms"])
+    refined = refined[refined[:, 3] > 0]
+    if edge is None or edge.grains == 0:
+        edge = measure_edge(grain, refined, settings.n_rays)
+    refined[:, 2] = edge.corrected_radius(refined[:, 2])
+    table = pd.DataFrame(refined, columns=["column", "row", "radius", "rays", "rms"])
+    table.attrs["edge"] = edge
     return deduplicate(table)
 
 

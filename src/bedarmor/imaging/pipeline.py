@@ -57,20 +57,19 @@ def detections_table(found, frame, t, calibration, threshold):
 
 def process_chunk(paths, indices, times, calibration, settings, threshold):
     """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
-    error)])."""
+    error)]). The edge model measured on the chunk's first frame corrects the radii of all of them."""
     source = FrameSource(paths)
     tables, errors = [], []
+    edge = None
     for index in indices:
         try:
             image = source[index]
         except Exception as err:  # readers raise many kinds for damaged or truncated files
             errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
             continue
-        tables.append(
-            detections_table(
-                detect_frame(image, settings), int(index), float(times[index]), calibration, threshold
-            )
-        )
+        found = detect_frame(image, settings, edge=edge)
+        edge = found.attrs["edge"]
+        tables.append(detections_table(found, int(index), float(times[index]), calibration, threshold))
     columns = [
         "frame",
         "t",
@@ -88,6 +87,7 @@ def process_chunk(paths, indices, times, calibration, settings, threshold):
         "rms",
     ]
     table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
+    table.attrs["edge"] = asdict(edge) if edge is not None else None
     return table, errors
 
 
@@ -99,6 +99,7 @@ def _write_chunk(work, number, table, errors):
     partial = work / f".chunk-{number:06d}.parquet"
     table.to_parquet(partial, index=False)
     (work / f"chunk-{number:06d}.errors.json").write_text(json.dumps(errors))
+    (work / f"chunk-{number:06d}.edge.json").write_text(json.dumps(table.attrs.get("edge")))
     partial.rename(work / f"chunk-{number:06d}.parquet")
 
 
@@ -197,11 +198,14 @@ def _assemble(work, output, calibration, threshold, n_chunks):
     errors = [
         e for k in range(n_chunks) for e in json.loads((work / f"chunk-{k:06d}.errors.json").read_text())
     ]
+    edge_files = [work / f"chunk-{k:06d}.edge.json" for k in range(n_chunks)]
+    edges = [json.loads(path.read_text()) if path.exists() else None for path in edge_files]
     table = pd.concat(tables, ignore_index=True)
     table.attrs = {
         "source": "images",
         "species_threshold": threshold,
         "calibration": json.dumps(asdict(calibration)),
+        "edge_models": json.dumps(edges),  # per chunk: the measured blur, halo and edge offset [px]
     }
     table.to_parquet(output, index=False)
     if errors:

@@ -2,9 +2,12 @@
 
 The sheet |y - y0| <= thickness/2 cuts each sphere in a disk of radius sqrt(R^2 - dy^2) (dy its
 centre's distance to the sheet, 0 inside). The dyed fluid glows; grains are dark. A frame is
-    I = I0 * background(x, z) * stripes(x, z) * (1 - contrast * coverage), blurred, with noise,
-where coverage is the exact-edge anti-aliased union of the disks, background a smooth gradient
-and stripes a sinusoidal modulation (the index-mismatch stripes of the paper's Fig. S2).
+    I = I0 * background(x, z) * stripes(x, z) * (1 - contrast * coverage + halo * ring),
+blurred by a Gaussian point-spread function, with shot (Poisson) and read (Gaussian) noise, where
+coverage is the exact-edge anti-aliased union of the disks, ring a bright rim outside each disk
+that decays as exp(-distance / halo_width) (the refraction halo of partial index matching),
+background a smooth gradient and stripes a sinusoidal modulation (the index-mismatch stripes of
+the paper's Fig. S2). contrast < 1 leaves the grain interior partly bright.
 """
 
 from dataclasses import dataclass
@@ -19,9 +22,12 @@ from bedarmor.measure.concentration import laser_sheet
 
 @dataclass(frozen=True)
 class Look:
-    """Image degradations: gradient (relative amplitude of the smooth background), stripes (relative
-    amplitude) with wavelength [px] and angle [deg], blur sigma [px], photons at full brightness
-    (Poisson noise; 0 = none), contrast of a grain against the fluid."""
+    """Optics and noise of a camera: gradient (relative amplitude of the smooth background), stripes
+    (relative amplitude) with wavelength [px] and angle [deg], blur (sigma of the Gaussian
+    point-spread function) [px], photons at full brightness (Poisson noise; 0 = none), contrast of
+    a grain against the fluid (1 = black grains; partial index matching leaves them brighter),
+    halo (brightness of the rim outside each grain, relative to the fluid) with halo_width [px],
+    read_noise (Gaussian, relative to full brightness)."""
 
     gradient: float = 0.0
     stripes: float = 0.0
@@ -30,6 +36,9 @@ class Look:
     blur: float = 0.8
     photons: float = 0.0
     contrast: float = 0.8
+    halo: float = 0.0
+    halo_width: float = 2.0
+    read_noise: float = 0.0
 
     @classmethod
     def clean(cls):
@@ -40,20 +49,35 @@ class Look:
         """Background variation, stripes and shot noise at levels like the paper's raw image (Fig. S2A)."""
         return cls(gradient=0.3, stripes=0.15, blur=1.0, photons=400.0)
 
+    @classmethod
+    def hard(cls):
+        """Wide blur, a halo, grains far from black, read noise: the worst optics the pipeline is held to."""
+        return cls(
+            gradient=0.3, stripes=0.15, blur=1.6, photons=400.0, contrast=0.45, halo=0.25, read_noise=0.01
+        )
+
 
 @numba.njit(cache=True)
-def _draw_disks(shape, columns, rows, radii):
-    """Coverage in [0, 1] of the union of disks, with a one-pixel linear edge ramp (exact at the edge)."""
+def _draw_disks(shape, columns, rows, radii, halo_width):
+    """Coverage in [0, 1] of the union of disks, with a one-pixel linear edge ramp (exact at the edge),
+    and the halo ring: exp(-distance outside the nearest edge / halo_width), 0 inside a disk."""
     coverage = np.zeros(shape, dtype=np.float32)
+    ring = np.zeros(shape, dtype=np.float32)
     n_rows, n_cols = shape
+    reach = 6.0 * halo_width if halo_width > 0 else 0.0
     for k in range(columns.size):
         c, r, radius = columns[k], rows[k], radii[k]
-        for i in range(max(int(r - radius - 1), 0), min(int(r + radius + 2), n_rows)):
-            for j in range(max(int(c - radius - 1), 0), min(int(c + radius + 2), n_cols)):
-                value = min(max(radius - np.sqrt((i - r) ** 2 + (j - c) ** 2) + 0.5, 0.0), 1.0)
+        for i in range(max(int(r - radius - reach - 1), 0), min(int(r + radius + reach + 2), n_rows)):
+            for j in range(max(int(c - radius - reach - 1), 0), min(int(c + radius + reach + 2), n_cols)):
+                outside = np.sqrt((i - r) ** 2 + (j - c) ** 2) - radius
+                value = min(max(0.5 - outside, 0.0), 1.0)
                 if value > coverage[i, j]:
                     coverage[i, j] = value
-    return coverage
+                if halo_width > 0 and outside > -0.5:
+                    rim = np.exp(-max(outside, 0.0) / halo_width)  # blended by (1 - coverage) in the frame
+                    if rim > ring[i, j]:
+                        ring[i, j] = rim
+    return coverage, ring
 
 
 def illumination(shape, look, seed=0):
@@ -77,14 +101,22 @@ def render_frame(section, calibration, shape, look=Look(), seed=0):
     cols)."""
     columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
     radii = 0.5 * section["d"].to_numpy() * calibration.px_per_m
-    coverage = _draw_disks(
-        shape, columns.astype(np.float64), rows.astype(np.float64), radii.astype(np.float64)
+    coverage, ring = _draw_disks(
+        shape,
+        columns.astype(np.float64),
+        rows.astype(np.float64),
+        radii.astype(np.float64),
+        float(look.halo_width if look.halo else 0.0),
     )
-    image = illumination(shape, look, seed) * (1 - look.contrast * coverage)
+    rim = look.halo * ring * (1 - coverage)
+    image = illumination(shape, look, seed) * (1 - look.contrast * coverage + rim)
     if look.blur > 0:
         image = ndimage.gaussian_filter(image, look.blur)
+    rng = np.random.default_rng(seed + 1)
     if look.photons > 0:
-        image = np.random.default_rng(seed + 1).poisson(np.clip(image, 0, None) * look.photons) / look.photons
+        image = rng.poisson(np.clip(image, 0, None) * look.photons) / look.photons
+    if look.read_noise > 0:
+        image = image + rng.normal(0.0, look.read_noise, image.shape)
     return image.astype(np.float32)
 
 
