@@ -332,7 +332,8 @@ def detect_frame(image, settings, grain=None, edge=None):
     """Detections in one frame: DataFrame of column, row, radius [px], rays, rms [px].
 
     Radii are corrected by the frame's measured edge (`edges`; in attrs["edge"]), or by `edge`, an
-    EdgeModel measured on an earlier frame of the same record (faster; the optics do not change)."""
+    EdgeModel measured on an earlier frame of the same record (faster; the optics do not change);
+    EdgeModel() switches the correction off."""
     grain = grain_map(image, 2 * settings.r_max) if grain is None else grain
     response, radii = radial_symmetry(grain, settings)
     grain = grain.astype(np.float64)
@@ -345,7 +346,7 @@ def detect_frame(image, settings, grain=None, edge=None):
         1.2 * settings.r_max,
     )
     refined = refined[refined[:, 3] > 0]
-    if edge is None or edge.grains == 0:
+    if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
     table = pd.DataFrame(refined, columns=["column", "row", "radius", "rays", "rms"])

@@ -12,13 +12,15 @@ grain interior that is not fully dark moves it further. So each frame measures i
        g(x) = g_out + (g_in - g_out) [Phi((x0 - x) / sigma) - a EMG(x - x0; sigma, w)],
    EMG the exponentially modified Gaussian: a bright rim a exp(-(x - x0) / w) beyond the edge,
    blurred by the same point-spread function (a = 0 fits a plain blurred step).
-3. The ESF is aligned on each grain's own crossing, so x0 is the offset of the true edge from the
-   crossing on a straight edge. On a disk the offset also depends on the radius: the blur moves the
-   crossing of a curved edge inward (by ~sigma^2 / 2R), and a small disk's interior never reaches
-   the grain level. So the detector's own measurement (crossing, local level, crossing again) is
-   simulated on the exact radial profile of a blurred disk with that halo (a Gaussian blur in polar
-   coordinates, the Hankel form with the Bessel I0 kernel), for true radii from 2 to 80 px; each
-   radius R becomes R + x0 + [offset(R) - offset(straight edge)] from that table.
+3. The detector's own measurement (a crossing of 1/2, the local level half-way between the grain's
+   interior and the fluid around it, a crossing of that level) is simulated on the exact radial
+   profile of a disk with that blur and halo (a Gaussian blur in polar coordinates: the Hankel form
+   with the Bessel I0 kernel), for true radii from 2 to 80 px. That table of true - measured radius
+   holds the halo's pull (a bright rim moves the crossing inward), the curvature's (the blur moves a
+   curved edge's crossing inward by ~sigma^2 / 2R) and a small disk's (its interior never reaches
+   the grain level), and each radius is corrected by it. The fitted x0, the offset of the ESF's own
+   step from its crossing, is kept as a check of the fit (~0 when the model describes the edge),
+   not used: it also absorbs the background estimate's small errors next to the grains.
 """
 
 from dataclasses import dataclass
@@ -37,7 +39,7 @@ MAX_HALO_WIDTH = 3.0  # px: a refraction halo is a thin rim; a longer, shallow t
 
 @dataclass(frozen=True)
 class EdgeModel:
-    """A frame's measured edge: offset x0 of the true edge from the 1/2 crossing (planar) [px], the
+    """A frame's measured edge: offset x0 of the fitted step from the ESF's crossing [px] (a check), the
     point-spread sigma [px], halo amplitude a (relative to the grain's contrast) and width w [px], the
     number of grains it was measured from (0: not measured, no correction)."""
 
@@ -52,10 +54,10 @@ class EdgeModel:
         radius = np.asarray(radius, float)
         if self.grains == 0:
             return radius
-        measured, offset, straight = offset_table(  # quantized: frames of one record share a table
+        measured, offset, _ = offset_table(  # quantized: frames of one record share a table
             round(self.sigma * 20) / 20, round(self.halo * 20) / 20, round(max(self.halo_width, 0.3) * 4) / 4
         )
-        return radius + self.x0 + np.interp(radius, measured, offset) - straight
+        return radius + np.interp(radius, measured, offset)
 
 
 @numba.njit(cache=True)

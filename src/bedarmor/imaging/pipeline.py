@@ -57,7 +57,8 @@ def detections_table(found, frame, t, calibration, threshold):
 
 def process_chunk(paths, indices, times, calibration, settings, threshold):
     """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
-    error)]). The edge model measured on the chunk's first frame corrects the radii of all of them."""
+    error)]). The edge model measured on the chunk's first frame with grains corrects the radii of the
+    frames after it."""
     source = FrameSource(paths)
     tables, errors = [], []
     edge = None
@@ -68,7 +69,8 @@ def process_chunk(paths, indices, times, calibration, settings, threshold):
             errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
             continue
         found = detect_frame(image, settings, edge=edge)
-        edge = found.attrs["edge"]
+        if edge is None and found.attrs["edge"].grains:  # measured on the first frame that can, then reused
+            edge = found.attrs["edge"]
         tables.append(detections_table(found, int(index), float(times[index]), calibration, threshold))
     columns = [
         "frame",

@@ -57,6 +57,26 @@ class Look:
         )
 
 
+def look_grid():
+    """The looks the detector is held to, by name: the clean, realistic and hard presets, and PSF sigma
+    0.5-2 px with and without a halo (0.3), for grains near black (contrast 0.8) and, up to sigma
+    1.6 px, far from black (0.45); each with the realistic gradient, stripes, shot and read noise."""
+    looks = {"clean": Look.clean(), "realistic": Look.realistic(), "hard": Look.hard()}
+    for contrast, blurs in ((0.8, (0.5, 1.0, 1.6, 2.0)), (0.45, (0.5, 1.0, 1.6))):
+        for blur in blurs:
+            for halo in (0.0, 0.3):
+                looks[f"sigma {blur:g} px, halo {halo:g}, contrast {contrast:g}"] = Look(
+                    gradient=0.3,
+                    stripes=0.15,
+                    blur=blur,
+                    photons=400.0,
+                    contrast=contrast,
+                    halo=halo,
+                    read_noise=0.01,
+                )
+    return looks
+
+
 @numba.njit(cache=True)
 def _draw_disks(shape, columns, rows, radii, halo_width):
     """Coverage in [0, 1] of the union of disks, with a one-pixel linear edge ramp (exact at the edge),

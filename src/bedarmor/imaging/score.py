@@ -46,7 +46,8 @@ def detection_scores(truth, found, shape, px_per_m, r_min):
     """(scores dict, matches DataFrame, scored truth index) over all frames.
 
     truth: column, row [px], d [m], frame; found: column, row, radius [px], frame. Scores: recall,
-    precision, f1, centre_rms_px, diameter_rms_px, n_truth. matches: truth, found, dx, dy, dd [px].
+    precision, f1, centre_rms_px, diameter_rms_px, diameter_bias_px (mean measured - true),
+    small_centre_rms_px (grains whose true species is small), n_truth. matches: truth, found, dx, dy, dd [px].
     """
     truth = truth.assign(radius=0.5 * truth["d"] * px_per_m)
     n_truth = n_found = hits_truth = hits_found = 0
@@ -74,6 +75,7 @@ def detection_scores(truth, found, shape, px_per_m, r_min):
             )
         )
     matches = pd.concat(matches, ignore_index=True)
+    small = (truth.loc[matches["truth"], "species"] == "small").to_numpy() if "species" in truth else None
     recall, precision = hits_truth / max(n_truth, 1), hits_found / max(n_found, 1)
     scores = {
         "recall": recall,
@@ -81,6 +83,12 @@ def detection_scores(truth, found, shape, px_per_m, r_min):
         "f1": 2 * recall * precision / max(recall + precision, 1e-12),
         "centre_rms_px": float(np.sqrt(np.mean(matches["dx"] ** 2 + matches["dy"] ** 2))),
         "diameter_rms_px": float(np.sqrt(np.mean(matches["dd"] ** 2))),
+        "diameter_bias_px": float(np.mean(matches["dd"])),
+        "small_centre_rms_px": (
+            float(np.sqrt(np.mean(matches["dx"][small] ** 2 + matches["dy"][small] ** 2)))
+            if small is not None and small.any()
+            else float("nan")
+        ),
         "n_truth": n_truth,
     }
     return scores, matches, np.concatenate(scored)

@@ -1,0 +1,112 @@
+"""Sizes and centres that do not depend on the optics: the detector on a grid of looks (blur, halo,
+partial index matching, noise), and the edge model against exact blurred disks."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import ndimage
+
+from bedarmor.imaging import classify as cl
+from bedarmor.imaging import edges, score
+from bedarmor.imaging.calibration import Calibration
+from bedarmor.imaging.detect import detect_frame
+from bedarmor.imaging.pipeline import detections_table, settings_for
+from bedarmor.imaging.render import Look, look_grid, render
+
+CAL = Calibration(px_per_mm=20.0, bottom_row=330.0)
+SHAPE = (340, 1200)
+CENTRE_GOAL = {"clean": 0.1, "realistic": 0.2, "hard": 0.35}  # small-grain centre RMS [px], issue 12
+
+
+@pytest.fixture(scope="module")
+def bed(tiny_dem):
+    config, _, frames = tiny_dem
+    return config, frames[~frames["driven"] & frames["frame"].isin([20, 24, 28])]
+
+
+def detect_rendered(bed, look):
+    """(truth, detections as a ParticleTable) of three frames rendered with `look`."""
+    config, particles = bed
+    images, truth = render(particles, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+    settings = settings_for(CAL)
+    threshold = cl.default_threshold(0.4 / CAL.px_per_m)
+    tables = []
+    for number, image in zip(sorted(truth["frame"].unique()), images):
+        found = detect_frame(image, settings)
+        tables.append(detections_table(found, int(number), float(number), CAL, threshold))
+    table = pd.concat(tables, ignore_index=True)
+    table.attrs["species_threshold"] = threshold
+    return truth, table
+
+
+@pytest.mark.parametrize("name, look", list(look_grid().items()))
+def test_sizes_centres_and_phi_l_hold_on_every_look(bed, name, look):
+    truth, found = detect_rendered(bed, look)
+    scores, _, _ = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, 4.0)
+    assert scores["n_truth"] > 600
+    assert scores["recall"] >= 0.98 and scores["precision"] >= 0.98
+    assert abs(scores["diameter_bias_px"]) <= 0.2
+    assert scores["diameter_rms_px"] <= 0.5
+    assert scores["small_centre_rms_px"] <= CENTRE_GOAL.get(name, 0.35)
+    phi_rms, _ = score.concentration_rms(
+        found, truth, CAL, SHAPE, 7.5e-4, cut_threshold=found.attrs["species_threshold"]
+    )
+    assert phi_rms <= 0.05
+
+
+def test_the_old_half_level_edge_fails_on_these_looks(bed):
+    """The grid can fail: with the edge correction switched off, the hard look's sizes are biased."""
+    truth, found = detect_rendered(bed, Look.hard())
+    scores, _, _ = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, 4.0)
+    config, particles = bed
+    images, _ = render(particles, config.width_y / 2, CAL, SHAPE, Look.hard(), x_period=config.length_x)
+    raw = detect_frame(images[0], settings_for(CAL), edge=edges.EdgeModel())  # no correction
+    frame0 = truth[truth["frame"] == truth["frame"].min()]
+    uncorrected, _, _ = score.detection_scores(
+        frame0, raw.assign(frame=frame0["frame"].iloc[0]), SHAPE, CAL.px_per_m, 4.0
+    )
+    assert uncorrected["diameter_bias_px"] < -0.3 < scores["diameter_bias_px"]
+
+
+def supersampled_disk_profile(radius, sigma, halo, halo_width, rho, factor=8):
+    """Radial profile of a disk (+ halo) drawn on a fine grid and blurred by ndimage (independent of
+    edges.blurred_disk)."""
+    half = int(radius + 8 * sigma + 8 * halo_width + 4)
+    step = 1.0 / factor
+    coords = (np.arange(-half * factor, half * factor) + 0.5) * step
+    x, y = np.meshgrid(coords, coords)
+    r = np.hypot(x, y)
+    u = np.where(r < radius, 1.0, -halo * np.exp(-(r - radius) / halo_width))
+    blurred = ndimage.gaussian_filter(u, sigma * factor)
+    row = blurred[half * factor]  # the profile along +x from the centre
+    return np.interp(rho, coords, row)
+
+
+@pytest.mark.parametrize("radius, sigma, halo", [(6.0, 1.0, 0.0), (15.0, 2.0, 0.0), (10.0, 1.5, 0.5)])
+def test_blurred_disk_matches_a_supersampled_blurred_disk(radius, sigma, halo):
+    rho = np.linspace(0.5 * radius, radius + 6, 25)
+    exact = edges.blurred_disk(rho, radius, sigma, halo, 2.0)
+    brute = supersampled_disk_profile(radius, sigma, halo, 2.0, rho)
+    assert np.max(np.abs(exact - brute)) < 5e-3  # the fine grid draws the disk to 1/8 px
+
+
+def test_radius_offsets_follow_the_curvature_law_and_vanish_on_a_sharp_edge():
+    measured, offset, straight = edges.offset_table(2.0, 0.0, 1.0)
+    assert straight == pytest.approx(0.0, abs=1e-9)  # a straight, halo-free edge is found where it is
+    large = measured > 30
+    assert offset[large] == pytest.approx(2.0**2 / (2 * measured[large]), abs=0.02)  # sigma^2 / 2R
+    sharp_measured, sharp_offset, _ = edges.offset_table(0.3, 0.0, 1.0)
+    assert np.max(np.abs(sharp_offset[sharp_measured > 4])) < 0.02
+    _, _, with_halo = edges.offset_table(1.0, 0.5, 1.5)
+    assert with_halo > 0.1  # a bright rim pulls the crossing inward, and the table puts it back
+
+
+def test_the_edge_fit_recovers_blur_and_halo_from_a_model_profile():
+    truth = dict(g_in=0.95, g_out=0.02, x0=0.3, sigma=1.4, halo=0.4, halo_width=1.8)
+    esf = edges.blurred_edge(edges.OFFSETS, *truth.values())
+    fitted = edges.fit_edge(esf, np.full(50, 15.0))
+    assert fitted.x0 == pytest.approx(0.3, abs=1e-3)
+    assert fitted.sigma == pytest.approx(1.4, abs=1e-3)
+    assert fitted.halo == pytest.approx(0.4, abs=1e-2)
+    assert fitted.grains == 50
+    assert edges.fit_edge(None, np.array([])).corrected_radius(10.0) == 10.0  # nothing measured: no change
