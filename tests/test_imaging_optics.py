@@ -110,3 +110,27 @@ def test_the_edge_fit_recovers_blur_and_halo_from_a_model_profile():
     assert fitted.halo == pytest.approx(0.4, abs=1e-2)
     assert fitted.grains == 50
     assert edges.fit_edge(None, np.array([])).corrected_radius(10.0) == 10.0  # nothing measured: no change
+
+
+def test_isolated_disk_centres_sit_between_the_cramer_rao_bound_and_three_times_it():
+    """On shot noise alone the bound is the floor: the detector cannot beat it, and is held within 3x."""
+    look = Look(blur=1.0, photons=400.0, contrast=0.8)
+    rng = np.random.default_rng(4)
+    columns = np.arange(40, 1160, 40) + rng.uniform(-0.5, 0.5, 28)
+    rows = np.full(28, 60.0) + rng.uniform(-0.5, 0.5, 28)
+    calibration = Calibration(px_per_mm=20.0, bottom_row=120.0)
+    x, z = calibration.to_metres(columns, rows)
+    radius = 12.0
+    errors = []
+    for seed in range(4):
+        section = pd.DataFrame({"x": x, "z": z, "d": 2 * radius / calibration.px_per_m})
+        from bedarmor.imaging.render import render_frame
+
+        image = render_frame(section, calibration, (120, 1200), look, seed=seed)
+        found = detect_frame(image, settings_for(calibration))
+        truth = pd.DataFrame({"column": columns, "row": rows, "d": section["d"], "frame": 0})
+        _, matches, _ = score.detection_scores(truth, found.assign(frame=0), (120, 1200), 2e4, 4.0)
+        errors.append(np.hypot(matches["dx"], matches["dy"]))
+    rms = float(np.sqrt(np.mean(np.concatenate(errors) ** 2)))
+    bound = score.centre_crb(look, radius)
+    assert bound < rms < 3 * bound

@@ -159,3 +159,31 @@ def concentration_rms(found, truth, calibration, shape, dz, min_packing=0.2, cut
     field = concentration_field(found, dz, z_range=z_range, width=width, cut_threshold=cut_threshold)
     dense = true_field["packing"].values > min_packing
     return float(np.sqrt(np.nanmean((field["phi_l"].values - true_field["phi_l"].values)[dense] ** 2))), field
+
+
+def centre_crb(look, radius, size=None):
+    """Cramér–Rao bound [px] on the 2-D centre RMS of one isolated disk of apparent radius `radius` [px]
+    seen with `look` (render.Look): sqrt(2 / I), I the Fisher information of its centre's x from every
+    pixel, with shot noise (mean / photons) and read noise added in variance, the fluid level known.
+
+    The image model is the renderer's: 1 - contrast x P + halo x ring, P the disk blurred by the
+    point-spread function (its exact profile, edges.blurred_disk, with the pixel's own width added
+    in variance). A bound for one grain alone: neighbours and an unknown background only raise it.
+    """
+    from bedarmor.imaging.edges import blurred_disk
+
+    sigma = np.sqrt(look.blur**2 + 1 / 12)
+    half = int(radius + 6 * sigma + 6 * look.halo_width + 3) if size is None else size
+    y, x = np.mgrid[-half : half + 1, -half : half + 1].astype(float)
+    rho = np.hypot(x, y).ravel()
+    grid = np.linspace(0.0, rho.max() + 1, 4000)
+    halo = look.halo / look.contrast if look.contrast > 0 else 0.0
+    profile = blurred_disk(grid, radius, sigma, halo, max(look.halo_width, 0.3))
+    slope = np.gradient(profile, grid)
+    mean = 1 - look.contrast * np.interp(rho, grid, profile)
+    d_mean = -look.contrast * np.interp(rho, grid, slope) * (-x.ravel() / np.maximum(rho, 1e-9))
+    variance = (np.clip(mean, 1e-6, None) / look.photons if look.photons > 0 else 0.0) + look.read_noise**2
+    if np.all(variance == 0):
+        return 0.0
+    information = np.sum(d_mean**2 / np.maximum(variance, 1e-12))
+    return float(np.sqrt(2 / information))
