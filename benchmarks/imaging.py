@@ -1,13 +1,20 @@
-"""Image-pipeline accuracy and speed on rendered laser-sheet frames, bedarmor vs trackpy.locate (issue 5).
+"""Image-pipeline accuracy and speed on rendered laser-sheet frames, bedarmor vs trackpy.locate (issues 5, 12)
 
-    python benchmarks/imaging.py [--frames 24] [--workers 2]
+
+    python benchmarks/imaging.py [--frames 24] [--workers 2] [--steady 100] [--skip-sweep] [--only-speed]
 
 It runs (once, cached under benchmarks/_state/imaging-bed) a short DEM of the `small` preset sheared
-at 0.08 m/s with frames at the paper's 24 Hz, renders them at 20 px/mm into 1200 x 600 frames
-(clean, and with gradient, stripes and shot noise), and prints for each set: recall, precision,
-F1, centre and diameter RMS [px], phi_l(z) RMS against the true species, the share of true
-frame-to-frame links recovered, the u_x(z) error of cross-correlation velocimetry, and frames/s
-(bedarmor on `--workers` processes, including reading the TIFF frames; trackpy.locate on one).
+at 0.08 m/s with frames at the paper's 24 Hz and renders them at 20 px/mm into 1200 x 600 frames.
+1. For the clean, realistic and hard looks: recall, precision, F1, centre and diameter RMS and the
+   diameter bias [px], the small grains' centre RMS beside its Cramer-Rao bound, phi_l(z) RMS
+   against the true species, the share of true frame-to-frame links recovered, the u_x(z) error of
+   cross-correlation velocimetry, and trackpy.locate on the same frames.
+2. The sweep: diameter bias and RMS and the small grains' centre RMS on every look of
+   render.look_grid() (PSF sigma 0.5-2 px, halo, contrast 0.45, noise) and on the corner beyond it
+   (sigma 2 px with contrast 0.45), on 6 frames each.
+3. Speed: `images detect` on --workers processes over --steady frames (the record repeated),
+   written as 8-bit PNG and as 16-bit TIFF, reading included and start-up excluded (the time of a
+   24-frame run is subtracted from that of a 24 + steady-frame run).
 """
 
 import argparse
@@ -27,9 +34,9 @@ from bedarmor.imaging import classify as cl
 from bedarmor.imaging import motion, score
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames import FrameSource
-from bedarmor.imaging.frames_io import write_rendering
+from bedarmor.imaging.frames_io import FULL_SCALE, write_rendering
 from bedarmor.imaging.pipeline import detect_record
-from bedarmor.imaging.render import Look
+from bedarmor.imaging.render import Look, look_grid
 
 STATE = Path(__file__).resolve().parent / "_state" / "imaging-bed"
 SHAPE = (600, 1200)
@@ -55,23 +62,45 @@ def bed(n_frames):
     return config, frames[~frames["driven"]]
 
 
-SUSTAINED_COPIES = 8
-
-
-def sustained_rate(paths, times, workers, folder):
-    """frames/s of `images detect` over the record repeated SUSTAINED_COPIES times (start-up amortized)."""
-    copies = folder / "copies"
-    copies.mkdir()
+def repeated(paths, n, folder):
+    """n paths cycling through `paths` (symlinks in folder), so a short record stands for a long one."""
+    folder.mkdir(parents=True, exist_ok=True)
     many = []
-    for k in range(SUSTAINED_COPIES):
-        for path in paths:
-            target = copies / f"{k:02d}-{path.name}"
-            target.symlink_to(path)
-            many.append(target)
-    all_times = np.arange(len(many)) * float(np.median(np.diff(times)))
-    start = time.perf_counter()
-    detect_record(many, CAL, all_times, folder / "many.parquet", workers=workers, chunk=24, progress=False)
-    return len(many) / (time.perf_counter() - start)
+    for k in range(n):
+        source = paths[k % len(paths)]
+        target = folder / f"{k:06d}{source.suffix}"
+        if not target.exists():
+            target.symlink_to(source)
+        many.append(target)
+    return many
+
+
+def steady_rate(paths, interval, workers, folder, steady):
+    """frames/s of `images detect` on `steady` more frames than a 24-frame run (start-up excluded)."""
+    walls = []
+    for n in (24, 24 + steady):
+        many = repeated(paths, n, folder / f"frames-{n}")
+        start = time.perf_counter()
+        detect_record(
+            many, CAL, np.arange(n) * interval, folder / f"many-{n}.parquet", workers=workers, progress=False
+        )
+        walls.append(time.perf_counter() - start)
+    return steady / (walls[1] - walls[0])
+
+
+def write_formats(folder):
+    """The 16-bit TIFF frames of a rendering also as 8-bit PNGs (fluid at ~200 of 255): {format: paths}."""
+    import imageio.v3 as iio
+
+    tiffs = sorted((folder / "frames").glob("*.tif"))
+    (folder / "png8").mkdir()
+    pngs = []
+    for path in tiffs:
+        image = FrameSource([path])[0] / FULL_SCALE
+        target = folder / "png8" / (path.stem + ".png")
+        iio.imwrite(target, np.clip(image * 200, 0, 255).astype(np.uint8))
+        pngs.append(target)
+    return {"8-bit PNG": pngs, "16-bit TIFF": tiffs}
 
 
 def tracks_vs_velocimetry(tracks, profile, dz=5e-4):
@@ -113,26 +142,35 @@ def trackpy_scores(frames, truth):
     return scores, rate
 
 
-def evaluate(name, look, config, particles, workers):
-    folder = Path(tempfile.mkdtemp(prefix=f"bedarmor-{name}-"))
+def render_set(name, look, config, particles, n_frames=None):
+    """A temporary folder with the rendered frames (16-bit TIFF), truth and times of `look`."""
+    folder = Path(tempfile.mkdtemp(prefix=f"bedarmor-{name.replace(' ', '').replace(',', '-')}-"))
+    if n_frames:
+        particles = particles[particles["frame"].isin(sorted(particles["frame"].unique())[:n_frames])]
     write_rendering(particles, folder, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+    return folder
+
+
+def size_scores(look, folder, workers):
+    """Detection scores of a rendered set, the detections and the small grains' centre Cramer-Rao bound."""
     truth = pd.read_parquet(folder / "truth.parquet")
     paths = sorted((folder / "frames").glob("*.tif"))
     times = pd.read_csv(folder / "times.csv")["t"].to_numpy()
-    interval = float(np.median(np.diff(times)))
-    start = time.perf_counter()
-    found = detect_record(
-        paths,
-        CAL,
-        times,
-        folder / "detections.parquet",
-        workers=workers,
-        chunk=max(len(paths) // (2 * workers), 1),
-        progress=False,
-    )
-    rate = len(paths) / (time.perf_counter() - start)
+    found = detect_record(paths, CAL, times, folder / "detections.parquet", workers=workers, progress=False)
     scores, matches, scored = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, R_MIN)
-    phi_rms, _ = score.concentration_rms(found, truth, CAL, SHAPE, 7.5e-4)
+    small = truth[(truth["species"] == "small") & (0.5 * truth["d"] * CAL.px_per_m >= R_MIN)]
+    bound = score.centre_crb(look, float(np.median(0.5 * small["d"] * CAL.px_per_m)))
+    return scores, matches, scored, truth, found, bound
+
+
+def evaluate(name, look, config, particles, workers):
+    folder = render_set(name, look, config, particles)
+    scores, matches, scored, truth, found, bound = size_scores(look, folder, workers)
+    paths = sorted((folder / "frames").glob("*.tif"))
+    interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
+    phi_rms, _ = score.concentration_rms(
+        found, truth, CAL, SHAPE, 7.5e-4, cut_threshold=found.attrs["species_threshold"]
+    )
     paper = found.assign(species=cl.classify(found["d"], cl.PAPER_THRESHOLD))
     paper.attrs = {}
     paper_rms, _ = score.concentration_rms(paper, truth, CAL, SHAPE, 7.5e-4)
@@ -146,16 +184,13 @@ def evaluate(name, look, config, particles, workers):
     )
     frames = [FrameSource(paths)[k] for k in range(len(paths))]
     tp_scores, tp_rate = trackpy_scores(frames, truth)
-    sustained = sustained_rate(paths, times, workers, folder)
     shutil.rmtree(folder)
     print(f"\n{name} ({len(paths)} frames {SHAPE[1]} x {SHAPE[0]}, {scores['n_truth']} scored grains):")
     print(
         f"  bedarmor: recall {scores['recall']:.4f} precision {scores['precision']:.4f} F1 "
-        f"{scores['f1']:.4f} "
-        f"centre RMS {scores['centre_rms_px']:.3f} px, diameter RMS {scores['diameter_rms_px']:.3f} px, "
-        f"{rate:.1f} frames/s on {workers} processes "
-        f"({sustained:.1f} frames/s sustained over {SUSTAINED_COPIES * len(paths)} frames, TIFF reading and "
-        "start-up included)"
+        f"{scores['f1']:.4f}, centre RMS {scores['centre_rms_px']:.3f} px (small grains "
+        f"{scores['small_centre_rms_px']:.3f} px; Cramer-Rao bound {bound:.3f} px), diameter bias "
+        f"{scores['diameter_bias_px']:+.3f} px, RMS {scores['diameter_rms_px']:.3f} px"
     )
     print(
         f"  trackpy.locate: recall {tp_scores['recall']:.4f} precision {tp_scores['precision']:.4f} F1 "
@@ -173,16 +208,64 @@ def evaluate(name, look, config, particles, workers):
     )
 
 
+def sweep(config, particles, workers):
+    """Diameter bias / RMS and small-grain centre RMS on every look of the grid and beyond it (6 frames)."""
+    looks = look_grid()
+    beyond = {
+        f"sigma 2 px, halo {h:g}, contrast 0.45 (beyond the grid)": Look(
+            gradient=0.3, stripes=0.15, blur=2.0, photons=400.0, contrast=0.45, halo=h, read_noise=0.01
+        )
+        for h in (0.0, 0.3)
+    }
+    print(
+        "\nsweep of looks (6 frames each): diameter bias, RMS [px]; small-grain centre RMS, bound [px]; phi_l"
+    )
+    for name, look in {**looks, **beyond}.items():
+        folder = render_set(name, look, config, particles, n_frames=6)
+        scores, _, _, truth, found, bound = size_scores(look, folder, workers)
+        phi_rms, _ = score.concentration_rms(
+            found, truth, CAL, SHAPE, 7.5e-4, cut_threshold=found.attrs["species_threshold"]
+        )
+        shutil.rmtree(folder)
+        print(
+            f"  {name:48s} F1 {scores['f1']:.3f}  bias {scores['diameter_bias_px']:+.3f}  RMS "
+            f"{scores['diameter_rms_px']:.3f}  centre {scores['small_centre_rms_px']:.3f} (bound {bound:.3f})"
+            f"  phi_l RMS {phi_rms:.3f}",
+            flush=True,
+        )
+
+
+def speed(config, particles, workers, steady):
+    """Steady frames/s of `images detect` on 8-bit PNG and 16-bit TIFF frames of the realistic look."""
+    folder = render_set("speed", Look.realistic(), config, particles)
+    interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
+    print(
+        f"\nspeed ({SHAPE[1]} x {SHAPE[0]}, realistic look, {workers} processes, {steady} frames after a "
+        "24-frame start):"
+    )
+    for label, paths in write_formats(folder).items():
+        rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
+        print(f"  {label}: {rate:.1f} frames/s (reading included, start-up excluded)", flush=True)
+    shutil.rmtree(folder)
+
+
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--frames", type=int, default=24)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--steady", type=int, default=100, help="frames timed after the start-up run")
+    parser.add_argument("--skip-sweep", action="store_true")
+    parser.add_argument("--only-speed", action="store_true")
     args = parser.parse_args()
     config, particles = bed(args.frames)
-    for name, look in (("clean", Look.clean()), ("realistic", Look.realistic())):
-        evaluate(name, look, config, particles, args.workers)
+    if not args.only_speed:
+        for name, look in (("clean", Look.clean()), ("realistic", Look.realistic()), ("hard", Look.hard())):
+            evaluate(name, look, config, particles, args.workers)
+        if not args.skip_sweep:
+            sweep(config, particles, args.workers)
+    speed(config, particles, args.workers, args.steady)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows st
 
 
 def block_mean(image, factor):
-    """Mean over factor x factor blocks (the image is cropped to a multiple of factor)."""
+    """Mean over factor x factor blocks (the image is cropped to a multiple of factor), float32."""
     rows, cols = (s // factor * factor for s in image.shape)
     image = np.asarray(image[:rows, :cols], dtype=np.float32)
     return (
@@ -52,24 +52,35 @@ def normalized_convolution(values, mask, sigma, masked=True):
     return total, weight
 
 
-def fluid_brightness(image, grain_px, factor=4):
-    """B(x, z) on the full grid: the fluid's brightness, interpolated across grains.
+def fluid_brightness(image, grain_px, factor=4, previous=None):
+    """B(x, z) on the full grid and on factor x factor blocks: the fluid's brightness, interpolated
+    across grains.
 
-    grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale). On
-    factor x factor blocks, the fluid is told from the grains twice: first against a smooth envelope
-    of the brightest blocks, then against the first B, which follows the stripes, so that a stripe's
-    trough is not taken for a grain when the grains are far from black (`plane_fill` each time).
+    grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale). The fluid
+    blocks are told from the grains twice: first against a smooth envelope of the brightest blocks,
+    then against the first B, which follows the stripes, so that a stripe's trough is not taken for a
+    grain when the grains are far from black (`plane_fill` each time). `previous`: the block B of an
+    earlier frame of the same record (the lighting changes slowly): then one pass against it.
     """
     small = block_mean(image, factor).astype(float)
     coarse = grain_px / factor
-    envelope = ndimage.gaussian_filter(ndimage.maximum_filter(small, size=max(int(1.2 * coarse), 3)), coarse)
-    brightness = envelope
-    for _ in range(2):
+    same = previous is not None and previous.shape == small.shape
+    brightness = previous if same else envelope(small, coarse)
+    for _ in range(1 if same else 2):
         fluid = fluid_blocks(small / np.maximum(brightness, 1e-12))
         brightness = plane_fill(small, fluid, coarse_convolution(small, fluid, coarse))
     rows = upsampling_matrix(image.shape[0], brightness.shape[0], factor)
     cols = upsampling_matrix(image.shape[1], brightness.shape[1], factor)
-    return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32)
+    return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32), brightness
+
+
+def envelope(small, coarse, factor=4):
+    """A smooth envelope of the brightest blocks (a maximum filter over 1.2 grain diameters, then a
+    Gaussian of one diameter), on blocks `factor` times larger and repeated back."""
+    big = block_mean(small, factor)
+    size = max(int(1.2 * coarse / factor), 3)
+    smooth = ndimage.gaussian_filter(ndimage.maximum_filter(big, size=size), coarse / factor, truncate=3.0)
+    return _expand(smooth, small.shape, factor)
 
 
 def fluid_blocks(ratio):
@@ -157,10 +168,17 @@ def upsampling_matrix(n_full, n_blocks, factor):
     )
 
 
-def grain_map(image, grain_px):
-    """(1 - I / B) / contrast: ~0 in the fluid, ~1 inside grains; contrast is measured from the frame."""
-    darkness = 1.0 - image / fluid_brightness(image, grain_px)
+def grain_map(image, grain_px, previous=None):
+    """(1 - I / B) / contrast: ~0 in the fluid, ~1 inside grains; contrast is measured from the frame.
+    `previous`: see fluid_brightness; grain_map_and_background also returns this frame's block B."""
+    return grain_map_and_background(image, grain_px, previous)[0]
+
+
+def grain_map_and_background(image, grain_px, previous=None):
+    """(grain map, block B) of a frame (see grain_map and fluid_brightness)."""
+    full, blocks = fluid_brightness(image, grain_px, previous=previous)
+    darkness = 1.0 - image / full
     sample = darkness[::3, ::3]  # statistics of the grain level from every ninth pixel
     solid = sample > 0.5 * np.percentile(sample, 99)
     contrast = np.median(sample[solid]) if solid.any() else 1.0
-    return (darkness / max(contrast, 1e-6)).astype(np.float32)
+    return (darkness / max(contrast, 1e-6)).astype(np.float32), blocks

@@ -18,9 +18,8 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage
 from scipy.spatial import cKDTree
-from skimage.feature import peak_local_max
 
-from bedarmor.imaging.background import block_mean, grain_map
+from bedarmor.imaging.background import block_mean, grain_map_and_background
 from bedarmor.imaging.edges import measure_edge
 
 
@@ -30,11 +29,12 @@ class DetectorSettings:
 
     r_min: float
     r_max: float
-    radius_ratio: float = 1.5  # successive probe radii differ by this factor (linear in log R)
+    radius_ratio: float = 1.7  # successive probe radii differ by this factor (linear in log R)
     n_rays: int = 48
     alpha: float = 2.0  # radial strictness of Loy & Zelinsky
     gradient_threshold: float = 0.1  # relative to the largest gradient
     min_rays: int = 10
+    scale: int = 2  # the radial-symmetry vote runs on the grain map reduced by this factor
 
 
 def probe_radii(settings, scale=2):
@@ -72,33 +72,86 @@ def radial_symmetry(grain, settings, scale=2):
     magnitude = np.hypot(gx, gy)
     radii = probe_radii(settings, scale)
     O, M = _vote(gx, gy, magnitude, settings.gradient_threshold * magnitude.max(), radii)
+    widths = np.array([box_width(0.25 * n) for n in radii], dtype=np.int64)
+    return _response(O, M, radii.astype(np.float32), widths, np.float32(settings.alpha)), radii
+
+
+def box_width(sigma):
+    """Width [px] of a box filter that, applied twice, has the variance of a Gaussian of width sigma."""
+    return max(int(round(np.sqrt(6 * sigma**2 + 1))), 1)
+
+
+@numba.njit(cache=True)
+def _box(image, width, axis):
+    """Running mean of `width` samples along an axis (0 or 1), centred, clamped at the ends (along axis 0
+    whole rows are added and dropped, so both run through memory in order)."""
+    rows, cols = image.shape
+    out = np.empty_like(image)
+    half = width // 2
+    scale = 1.0 / width
+    if axis == 0:
+        total = np.zeros(cols, dtype=np.float64)
+        for k in range(-half, width - half):
+            q = min(max(k, 0), rows - 1)
+            for j in range(cols):
+                total[j] += image[q, j]
+        for k in range(rows):
+            add, drop = min(k + width - half, rows - 1), min(max(k - half, 0), rows - 1)
+            for j in range(cols):
+                out[k, j] = total[j] * scale
+                total[j] += image[add, j] - image[drop, j]
+        return out
+    for i in range(rows):
+        total = 0.0
+        for k in range(-half, width - half):
+            total += image[i, min(max(k, 0), cols - 1)]
+        for k in range(cols):
+            out[i, k] = total * scale
+            total += image[i, min(k + width - half, cols - 1)] - image[i, min(max(k - half, 0), cols - 1)]
+    return out
+
+
+@numba.njit(cache=True)
+def _response(O, M, radii, widths, alpha):
+    """S_n = smoothed(M_n / k_n (min(O_n, k_n) / k_n)^alpha) x n per probe radius n, smoothed by two
+    box passes per axis of widths[n] (an approximate Gaussian of 0.25 n): a disk of radius n peaks
+    alike at every n."""
     response = np.empty_like(O)
-    for k, n in enumerate(radii):
-        kn = 9.9 if n > 1 else 8.0
-        F = M[k] / kn * (np.minimum(O[k], kn) / kn) ** settings.alpha
-        response[k] = (
-            ndimage.gaussian_filter(F, 0.25 * n, truncate=2.0) * n
-        )  # a disk of radius n peaks alike at every n
-    return response, radii
+    for k in range(radii.size):
+        kn = 9.9 if radii[k] > 1 else 8.0
+        strictness = np.minimum(O[k], kn) / kn
+        F = M[k] / kn * (strictness * strictness if alpha == 2 else strictness**alpha)
+        if widths[k] > 1:
+            for axis in (0, 1):
+                F = _box(_box(F, widths[k], axis), widths[k], axis)
+        response[k] = F * radii[k]
+    return response
 
 
 def candidates(response, radii, scale=2):
     """(column, row, radius) in full-resolution pixels of the peaks of the (x, z, R) response."""
     best = response.max(axis=0)
-    peaks = peak_local_max(
-        best, min_distance=max(int(radii[0] * 0.7), 1), threshold_rel=0.08, exclude_border=False
+    distance = max(int(radii[0] * 0.7), 1)
+    is_peak = (best == ndimage.maximum_filter(best, 2 * distance + 1, mode="nearest")) & (
+        best > 0.08 * best.max()
     )
-    out = []
-    for i, j in peaks:
-        k = int(np.argmax(response[:, i, j]))
-        log_r = np.log(radii[k])
-        if 0 < k < radii.size - 1:  # quadratic fit in log R
-            a, b, c = response[k - 1, i, j], response[k, i, j], response[k + 1, i, j]
-            curvature = a - 2 * b + c
-            if curvature < 0:
-                log_r += 0.5 * (a - c) / curvature * np.log(radii[1] / radii[0])
-        out.append(((j + 0.5) * scale - 0.5, (i + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]))
-    return merge_candidates(np.array(out).reshape(-1, 4))
+    peaks = np.argwhere(is_peak)  # local maxima above 8 % of the strongest (skimage.peak_local_max's rule)
+    i, j = peaks[:, 0], peaks[:, 1]
+    along = response[:, i, j]  # (radii, peaks)
+    k = np.argmax(along, axis=0)
+    log_r = np.log(radii[k])
+    inner = (k > 0) & (k < radii.size - 1)  # a quadratic fit in log R around the best radius
+    a = along[np.clip(k - 1, 0, None), np.arange(k.size)]
+    b = along[k, np.arange(k.size)]
+    c = along[np.clip(k + 1, None, radii.size - 1), np.arange(k.size)]
+    curvature = a - 2 * b + c
+    fit = inner & (curvature < 0)
+    step = np.log(radii[1] / radii[0]) if radii.size > 1 else 0.0
+    log_r[fit] += 0.5 * (a[fit] - c[fit]) / curvature[fit] * step
+    out = np.column_stack(
+        [(j + 0.5) * scale - 0.5, (i + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]]
+    )
+    return merge_candidates(out.reshape(-1, 4))
 
 
 def merge_candidates(found):
@@ -114,8 +167,13 @@ def strongest_apart(positions, radii):
     kept = np.ones(len(positions), dtype=bool)
     if len(positions) < 2:
         return kept
-    for i, j in sorted(cKDTree(positions).query_pairs(0.5 * radii.max())):  # i < j: i is the stronger
-        if kept[i] and np.hypot(*(positions[i] - positions[j])) < 0.5 * max(radii[i], radii[j]):
+    pairs = cKDTree(positions).query_pairs(0.5 * radii.max(), output_type="ndarray")  # i < j: i stronger
+    if len(pairs) == 0:
+        return kept
+    distance = np.hypot(*(positions[pairs[:, 0]] - positions[pairs[:, 1]]).T)
+    close = pairs[distance < 0.5 * np.maximum(radii[pairs[:, 0]], radii[pairs[:, 1]])]
+    for i, j in close[np.lexsort((close[:, 1], close[:, 0]))]:
+        if kept[i]:
             kept[j] = False
     return kept
 
@@ -140,16 +198,17 @@ def _bilinear(grain, x, y):
 
 
 @numba.njit(cache=True)
-def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.5):
+def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.6):
     """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
-    along rays from (cx, cy), starting at start x radius (NaN if none), and whether each ray is open:
-    within OPEN_REACH px beyond
-    its edge the map (3-sample mean) falls below level - 1/4 and never climbs 0.3 above its minimum,
-    i.e. the ray ends in fluid, not in a touching neighbour whose blur would pull the crossing
-    outward."""
+    along rays from (cx, cy), starting at start x radius (NaN if none), and whether each ray is open.
+
+    A ray marches in 1-px steps; the step that crosses the level is halved once and the crossing
+    interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
+    edge, the map (3-sample mean, 1-px samples) falls below level - 1/4 and never climbs 0.3 above its
+    minimum: it ends in fluid, not in a touching neighbour whose blur would pull the crossing outward.
+    """
     points = np.full((n_rays, 2), np.nan)
     is_open = np.zeros(n_rays, dtype=np.bool_)
-    step = 0.5
     for k in range(n_rays):
         angle = 2 * np.pi * k / n_rays
         dx, dy = np.cos(angle), np.sin(angle)
@@ -165,17 +224,21 @@ def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.5):
                 if value < level:
                     break  # the ray does not start inside a grain
             elif value < level:
-                edge = r - step + (previous - level) / (previous - value) * step
+                middle = _bilinear(grain, cx + (r - 0.5) * dx, cy + (r - 0.5) * dy)
+                if middle < level:
+                    edge = r - 1.0 + 0.5 * (previous - level) / (previous - middle)
+                else:
+                    edge = r - 0.5 + 0.5 * (middle - level) / (middle - value)
                 points[k, 0], points[k, 1] = cx + edge * dx, cy + edge * dy
                 break
             previous = value
-            r += step
+            r += 1.0
         if not np.isfinite(edge):
             continue
         lowest, a, b = np.inf, np.nan, np.nan
         ok = True
-        for m in range(int(OPEN_REACH / step) + 3):
-            value = _bilinear(grain, cx + (edge + m * step) * dx, cy + (edge + m * step) * dy)
+        for m in range(int(OPEN_REACH) + 3):
+            value = _bilinear(grain, cx + (edge + m) * dx, cy + (edge + m) * dy)
             if value == -1.0:
                 ok = False
                 break
@@ -188,6 +251,19 @@ def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.5):
             a, b = b, value
         is_open[k] = ok and lowest < level - 0.25
     return points, is_open
+
+
+@numba.njit(cache=True)
+def _median_in_place(values, n):
+    """Median of values[:n] (insertion sort in place: n is small)."""
+    for i in range(1, n):
+        v = values[i]
+        j = i - 1
+        while j >= 0 and values[j] > v:
+            values[j + 1] = values[j]
+            j -= 1
+        values[j + 1] = v
+    return values[n // 2] if n % 2 else 0.5 * (values[n // 2 - 1] + values[n // 2])
 
 
 @numba.njit(cache=True)
@@ -223,7 +299,7 @@ def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
                 window_out[n_out] = outside[q]
                 n_out += 1
         if n_in > 0 and n_out > 0:
-            level = 0.5 * (np.median(window_in[:n_in]) + np.median(window_out[:n_out]))
+            level = 0.5 * (_median_in_place(window_in, n_in) + _median_in_place(window_out, n_out))
             levels[k] = min(max(level, 0.3), 0.7)
     return levels
 
@@ -291,13 +367,17 @@ def fit_circle(x, y):
 @numba.njit(cache=True)
 def _refine(grain, cx, cy, radius, n_rays, min_rays):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
-    failure."""
+    failure. The first round (half the rays, level 1/2, from 0.6 R) places the circle; the second (all
+    rays, each at its local level, from 0.8 R) measures it."""
     used, rms = 0, np.nan
-    levels = np.full(n_rays, 0.5)
     for attempt in range(2):
-        if attempt == 1:
-            levels = _local_levels(grain, cx, cy, radius, n_rays)
-        points, is_open = _edge_points(grain, cx, cy, radius, n_rays, levels, 0.5 if attempt == 0 else 0.8)
+        if attempt == 0:
+            rays, start = max(n_rays // 2, min_rays + 2), 0.6
+            levels = np.full(rays, 0.5)
+        else:
+            rays, start = n_rays, 0.8
+            levels = _local_levels(grain, cx, cy, radius, rays)
+        points, is_open = _edge_points(grain, cx, cy, radius, rays, levels, start)
         ok = np.isfinite(points[:, 0])
         if is_open.sum() >= min_rays:
             ok = is_open
@@ -334,12 +414,21 @@ def detect_frame(image, settings, grain=None, edge=None):
     Radii are corrected by the frame's measured edge (`edges`; in attrs["edge"]), or by `edge`, an
     EdgeModel measured on an earlier frame of the same record (faster; the optics do not change);
     EdgeModel() switches the correction off."""
-    grain = grain_map(image, 2 * settings.r_max) if grain is None else grain
-    response, radii = radial_symmetry(grain, settings)
+    table, edge, _ = detect_in_record(image, settings, edge, grain=grain)
+    table.attrs["edge"] = edge
+    return table
+
+
+def detect_in_record(image, settings, edge=None, background=None, grain=None):
+    """(detections, edge model, block background) of one frame of a record: `edge` and `background`
+    (the block B of the frame before) carry over from earlier frames when given (see detect_frame)."""
+    if grain is None:
+        grain, background = grain_map_and_background(image, 2 * settings.r_max, background)
+    response, radii = radial_symmetry(grain, settings, settings.scale)
     grain = grain.astype(np.float64)
     refined = refine_all(
         grain,
-        candidates(response, radii),
+        candidates(response, radii, settings.scale),
         settings.n_rays,
         settings.min_rays,
         0.8 * settings.r_min,
@@ -349,14 +438,13 @@ def detect_frame(image, settings, grain=None, edge=None):
     if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
-    table = pd.DataFrame(refined, columns=["column", "row", "radius", "rays", "rms"])
-    table.attrs["edge"] = edge
-    return deduplicate(table)
+    table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
+    return table, edge, background
 
 
-def deduplicate(table):
-    """One detection per grain: of two detections of one grain, the one fitted with more rays (then smaller
-    rms)."""
-    table = table.sort_values(["rays", "rms"], ascending=[False, True]).reset_index(drop=True)
-    kept = strongest_apart(table[["column", "row"]].to_numpy(), table["radius"].to_numpy())
-    return table[kept].sort_values(["row", "column"]).reset_index(drop=True)
+def deduplicate(found):
+    """One detection per grain among refined detections (n, 5: column, row, radius, rays, rms): of two
+    detections of one grain, the one fitted with more rays (then smaller rms); sorted by row, column."""
+    found = found[np.lexsort((found[:, 4], -found[:, 3]))]
+    found = found[strongest_apart(found[:, :2], found[:, 2])]
+    return found[np.lexsort((found[:, 0], found[:, 1]))]

@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 from bedarmor.errors import InputError
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.classify import classify, default_threshold
-from bedarmor.imaging.detect import DetectorSettings, detect_frame
+from bedarmor.imaging.detect import DetectorSettings, detect_in_record
 from bedarmor.imaging.frames import FrameSource
 from bedarmor.physics import D_LARGE, D_SMALL
 
@@ -40,55 +40,49 @@ def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.2
 def detections_table(found, frame, t, calibration, threshold):
     """Pixel detections of one frame as ParticleTable rows: x, z, apparent d [m], species, and the
     image column x_px, row y_px and apparent diameter d_px [px]."""
-    x, z = calibration.to_metres(found["column"].to_numpy(), found["row"].to_numpy())
-    d = 2 * found["radius"].to_numpy() / calibration.px_per_m
-    return found.assign(
-        frame=frame,
-        t=t,
-        x=x,
-        z=z,
-        d=d,
-        species=classify(d, threshold),
-        x_px=found["column"],
-        y_px=found["row"],
-        d_px=2 * found["radius"],
+    column, row, radius = (found[name].to_numpy() for name in ("column", "row", "radius"))
+    x, z = calibration.to_metres(column, row)
+    d = 2 * radius / calibration.px_per_m
+    return pd.DataFrame(
+        {
+            "frame": np.full(column.size, frame),
+            "t": np.full(column.size, t),
+            "x": x,
+            "z": z,
+            "d": d,
+            "species": classify(d, threshold),
+            "x_px": column,
+            "y_px": row,
+            "d_px": 2 * radius,
+            "column": column,
+            "row": row,
+            "radius": radius,
+            "rays": found["rays"].to_numpy(),
+            "rms": found["rms"].to_numpy(),
+        }
     )
 
 
 def process_chunk(paths, indices, times, calibration, settings, threshold):
     """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
     error)]). The edge model measured on the chunk's first frame with grains corrects the radii of the
-    frames after it."""
+    frames after it, and each frame's background estimate starts from the one before."""
     source = FrameSource(paths)
     tables, errors = [], []
-    edge = None
+    edge = background = None
     for index in indices:
         try:
             image = source[index]
         except Exception as err:  # readers raise many kinds for damaged or truncated files
             errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
             continue
-        found = detect_frame(image, settings, edge=edge)
-        if edge is None and found.attrs["edge"].grains:  # measured on the first frame that can, then reused
-            edge = found.attrs["edge"]
+        found, measured, background = detect_in_record(image, settings, edge, background)
+        if measured.grains:  # measured on the first frame that can be, then reused
+            edge = measured
         tables.append(detections_table(found, int(index), float(times[index]), calibration, threshold))
-    columns = [
-        "frame",
-        "t",
-        "x",
-        "z",
-        "d",
-        "species",
-        "x_px",
-        "y_px",
-        "d_px",
-        "column",
-        "row",
-        "radius",
-        "rays",
-        "rms",
-    ]
-    table = pd.concat(tables, ignore_index=True)[columns] if tables else pd.DataFrame(columns=columns)
+    columns = ["frame", "t", "x", "z", "d", "species", "x_px", "y_px", "d_px", "column", "row", "radius"]
+    columns += ["rays", "rms"]
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=columns)
     table.attrs["edge"] = asdict(edge) if edge is not None else None
     return table, errors
 
