@@ -295,6 +295,30 @@ def add_times(p):
     p.add_argument("--times", type=Path, help="text/CSV file with one time [s] per frame")
 
 
+def cmd_experiment(args):
+    from bedarmor.report.experiment import ExperimentSettings, run_experiment
+
+    settings = ExperimentSettings(
+        px_per_mm=args.px_per_mm,
+        bottom_row=args.bottom_row,
+        x0=args.x0,
+        fps=args.fps,
+        threshold=args.threshold,
+        search_range=args.search_range,
+        dz=args.dz,
+        time_bin=args.time_bin,
+        diffusivity=args.diffusivity,
+        ratio=args.ratio,
+        workers=args.workers,
+    )
+    summary = run_experiment(args.frames, args.output, settings, fresh=args.fresh, quiet=args.quiet)
+    print(
+        f"wrote {args.output}/report.html: q = {summary['q'] * 1e3:.3g} mm/s, beta H = "
+        f"{summary['beta_hat']:.3g}, Pe = {summary['Pe']:.3g}; model thickness RMS "
+        f"{summary['thickness_rms'] * 1e3:.3g} mm"
+    )
+
+
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
@@ -471,7 +495,7 @@ def build_parser():
     p.add_argument("--y0", type=float, required=True, help="sheet position [m]")
     p.add_argument("--thickness", type=non_negative, default=0.0, help="sheet thickness [m] (default 0)")
     p.add_argument("--shape", type=int, nargs=2, default=[600, 1200], metavar=("ROWS", "COLS"))
-    p.add_argument("--look", choices=("clean", "realistic"), default="realistic")
+    p.add_argument("--look", choices=("clean", "realistic", "hard"), default="realistic")
     p.add_argument("--x-period", type=positive, help="periodic cell length [m] to tile in x")
     p.add_argument("--seed", type=int, default=0)
     add_calibration(p)
@@ -518,6 +542,38 @@ def build_parser():
     )
     p.add_argument("--max-shift", type=int, help="largest displacement searched [px]")
     p.set_defaults(func=cmd_images_velocity)
+
+    p = sub.add_parser(
+        "experiment",
+        help="frames -> detect, velocity, track, concentration, armor, kinematics, calibrated model, report",
+    )
+    p.add_argument("frames", type=Path, nargs="+", help="a TIFF stack, a video, or image files (time order)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="experiment folder (resumable)")
+    add_calibration(p)
+    p.add_argument(
+        "--fps", type=positive, default=24.0, help="frame rate [1/s] (default 24, the paper's camera)"
+    )
+    p.add_argument(
+        "--threshold",
+        type=positive,
+        help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px)",
+    )
+    p.add_argument("--search-range", type=positive, default=8.0, help="tracking radius after prediction [px]")
+    p.add_argument("--dz", type=positive, default=7.5e-4, help="concentration and profile bins [m] (d_s/2)")
+    p.add_argument("--time-bin", type=positive, help="phi_l(z, t) averaging window [s] (default 10 frames)")
+    p.add_argument(
+        "--diffusivity",
+        choices=("ratio", "msd"),
+        default="ratio",
+        help="the model's D_r from S_rn/D_rn (default, the paper's 318) or from the measured MSD",
+    )
+    p.add_argument("--ratio", type=positive, help="S_rn/D_rn for --diffusivity ratio (default 318)")
+    p.add_argument("--workers", type=positive_int, default=2, help="detection processes (default 2)")
+    p.add_argument(
+        "--fresh", action="store_true", help="first remove an earlier experiment's outputs from -o"
+    )
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
     p.add_argument("--out", type=Path, default=Path("results"))

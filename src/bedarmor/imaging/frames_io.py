@@ -19,7 +19,8 @@ def write_rendering(
     fast to read), truth.parquet, times.csv."""
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
-    style = Look.realistic() if look == "realistic" else Look.clean() if look == "clean" else look
+    presets = {"clean": Look.clean, "realistic": Look.realistic, "hard": Look.hard}
+    style = presets[look]() if isinstance(look, str) else look
     frames, truth = render(
         particles, y0, calibration, shape, style, thickness=thickness, x_period=x_period, seed=seed
     )
