@@ -9,7 +9,8 @@ The main verbs, loaded on first use (PEP 562), so ``import bedarmor`` stays ligh
 Sources: `run_model`, `exact_profile`, `fit_diffusivity` (continuum); `run_dem`, `read_frames`,
 `dem_config` (DEM on LAMMPS); `render`, `detect_record`, `track`, `velocity_profile` (images).
 Measurements on any of them: `particle_table`, `concentration_field`, `armor_metrics`,
-`analyze_kinematics`. The paper end to end: `reproduce`.
+`analyze_kinematics`. End to end: `reproduce` (the paper), `run_experiment` with `ExperimentSettings`
+(an experiment's frames to its calibrated model).
 """
 
 from importlib import import_module
@@ -43,8 +44,10 @@ _API = {
     "read_field": ("bedarmor.measure.field", "read_field"),
     "armor_metrics": ("bedarmor.measure.armor", "armor_metrics"),
     "analyze_kinematics": ("bedarmor.measure.kinematics", "analyze"),
-    # the paper
+    # end to end
     "reproduce": ("bedarmor.report.reproduce", "reproduce"),
+    "run_experiment": ("bedarmor.report.experiment", "run_experiment"),
+    "ExperimentSettings": ("bedarmor.report.experiment", "ExperimentSettings"),
 }
 
 __all__ = ["__version__", *_API]

@@ -114,7 +114,9 @@ def say(message, quiet):
         print(message, file=sys.stderr, flush=True)
 
 
-def run_experiment(frames, out_dir, settings: ExperimentSettings, fresh=False, quiet=False):
+def run_experiment(
+    frames, out_dir, settings: ExperimentSettings, fresh: bool = False, quiet: bool = False
+) -> dict:
     """Run every stage not yet done and write the report; returns the summary dict (also summary.json).
 
     Parameters
