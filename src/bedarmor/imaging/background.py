@@ -11,6 +11,7 @@ import numpy as np
 from scipy import ndimage, sparse
 from skimage.filters import threshold_otsu
 
+LIGHTING_CHANGE = 0.02  # median relative change of B between frames that restarts its estimate
 EROSION = 2  # blocks of fluid given up beside every grain edge
 FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows stripes down to ~30 px)
 
@@ -60,18 +61,27 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     blocks are told from the grains twice: first against a smooth envelope of the brightest blocks,
     then against the first B, which follows the stripes, so that a stripe's trough is not taken for a
     grain when the grains are far from black (`plane_fill` each time). `previous`: the block B of an
-    earlier frame of the same record (the lighting changes slowly): then one pass against it.
+    earlier frame of the same record: then one pass against it, kept unless B moved by more than
+    LIGHTING_CHANGE (median relative change), when both passes are made afresh.
     """
     small = block_mean(image, factor).astype(float)
     coarse = grain_px / factor
-    same = previous is not None and previous.shape == small.shape
-    brightness = previous if same else envelope(small, coarse)
-    for _ in range(1 if same else 2):
-        fluid = fluid_blocks(small / np.maximum(brightness, 1e-12))
-        brightness = plane_fill(small, fluid, coarse_convolution(small, fluid, coarse))
+    brightness = None
+    if previous is not None and previous.shape == small.shape:
+        brightness = fill_pass(small, previous, coarse)
+        if np.median(np.abs(brightness / np.maximum(previous, 1e-12) - 1)) > LIGHTING_CHANGE:
+            brightness = None  # the lighting changed: start again from the envelope
+    if brightness is None:
+        brightness = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
     rows = upsampling_matrix(image.shape[0], brightness.shape[0], factor)
     cols = upsampling_matrix(image.shape[1], brightness.shape[1], factor)
     return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32), brightness
+
+
+def fill_pass(small, reference, coarse):
+    """One estimate of B on the blocks: fluid blocks told against `reference`, then `plane_fill`."""
+    fluid = fluid_blocks(small / np.maximum(reference, 1e-12))
+    return plane_fill(small, fluid, coarse_convolution(small, fluid, coarse))
 
 
 def envelope(small, coarse, factor=4):

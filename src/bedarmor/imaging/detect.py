@@ -434,12 +434,22 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
         0.8 * settings.r_min,
         1.2 * settings.r_max,
     )
-    refined = refined[refined[:, 3] > 0]
+    refined = well_fitted(refined[refined[:, 3] > 0])
     if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
     table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
     return table, edge, background
+
+
+def well_fitted(found, factor=4.0, relative=0.08):
+    """Refined detections (n, 5) whose circle fits its edge points: rms residual at most `factor` x the
+    frame's median rms or `relative` x the radius, whichever is larger. A circle forced onto a blob
+    of two touching small caps leaves residuals far above the frame's typical ones."""
+    if len(found) == 0:
+        return found
+    limit = np.maximum(factor * np.median(found[:, 4]), relative * found[:, 2])
+    return found[found[:, 4] <= limit]
 
 
 def deduplicate(found):

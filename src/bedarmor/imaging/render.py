@@ -116,9 +116,9 @@ def illumination(shape, look, seed=0):
     return (1 + look.gradient * smooth) * (1 + look.stripes * stripes)
 
 
-def render_frame(section, calibration, shape, look=Look(), seed=0):
+def render_frame(section, calibration, shape, look=Look(), seed=0, lighting_seed=None):
     """One image (float32, fluid near 1) of a 2-D section (x, z, d [m]) at a calibration and shape (rows,
-    cols)."""
+    cols); `seed` draws the noise, `lighting_seed` (default `seed`) the gradient and stripes."""
     columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
     radii = 0.5 * section["d"].to_numpy() * calibration.px_per_m
     coverage, ring = _draw_disks(
@@ -129,7 +129,8 @@ def render_frame(section, calibration, shape, look=Look(), seed=0):
         float(look.halo_width if look.halo else 0.0),
     )
     rim = look.halo * ring * (1 - coverage)
-    image = illumination(shape, look, seed) * (1 - look.contrast * coverage + rim)
+    lighting = illumination(shape, look, seed if lighting_seed is None else lighting_seed)
+    image = lighting * (1 - look.contrast * coverage + rim)
     if look.blur > 0:
         image = ndimage.gaussian_filter(image, look.blur)
     rng = np.random.default_rng(seed + 1)
@@ -168,7 +169,8 @@ def render(
         A periodic DEM cell length [m], tiled in x to fill the frame (copy k of a grain gets
         particle id + (k + 1) x 10^digits, so every drawn disk has its own id).
     seed : int
-        Seed of the noise.
+        Seed of the lighting (fixed through the record, as the sheet and its stripes are fixed in the
+        lab) and of the noise (new in every frame).
 
     Returns
     -------
@@ -203,5 +205,5 @@ def render(
     section = section[visible].assign(column=columns[visible], row=rows[visible])
     frames = []
     for k, (_, part) in enumerate(section.groupby("frame", sort=True)):
-        frames.append(render_frame(part, calibration, shape, look, seed + 7919 * k))
+        frames.append(render_frame(part, calibration, shape, look, seed + 7919 * k, lighting_seed=seed))
     return np.stack(frames), section.reset_index(drop=True)
