@@ -1,7 +1,7 @@
 """Image-pipeline accuracy and speed on rendered laser-sheet frames, bedarmor vs trackpy.locate (issues 5, 12)
 
 
-    python benchmarks/imaging.py [--frames 24] [--workers 2] [--steady 100] [--skip-sweep] [--only-speed]
+    python benchmarks/imaging.py [--frames 24] [--workers 2] [--steady 100] [--skip-sweep] [--only-speed] [--skip-speed]
 
 It runs (once, cached under benchmarks/_state/imaging-bed) a short DEM of the `small` preset sheared
 at 0.08 m/s with frames at the paper's 24 Hz and renders them at 20 px/mm into 1200 x 600 frames.
@@ -258,6 +258,7 @@ def main():
     parser.add_argument("--steady", type=int, default=100, help="frames timed after the start-up run")
     parser.add_argument("--skip-sweep", action="store_true")
     parser.add_argument("--only-speed", action="store_true")
+    parser.add_argument("--skip-speed", action="store_true")
     args = parser.parse_args()
     config, particles = bed(args.frames)
     if not args.only_speed:
@@ -265,7 +266,8 @@ def main():
             evaluate(name, look, config, particles, args.workers)
         if not args.skip_sweep:
             sweep(config, particles, args.workers)
-    speed(config, particles, args.workers, args.steady)
+    if not args.skip_speed:
+        speed(config, particles, args.workers, args.steady)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from scipy.special import erfc, i0e
 OFFSETS = np.arange(-6.0, 7.01, 0.5)  # px from the 1/2-level edge, inward negative
 MIN_RADIUS = 8.0  # px: smaller grains are not used to measure the ESF
 MAX_HALO_WIDTH = 3.0  # px: a refraction halo is a thin rim; a longer, shallow tail is background error
+MIN_HALO_WIDTH = 1.0  # px: a narrower rim is blurred into a shift of the step, which the fit cannot tell apart
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ def fit_edge(esf, radii):
     x, y = OFFSETS[ok], esf[ok]
     inner, outer = float(np.median(y[:3])), float(np.median(y[-3:]))
     start = [inner, outer, 0.0, 1.0, 0.05, 2.0]
-    bounds = ([-1, -1, -4, 0.2, 0.0, 0.3], [3, 1, 4, 5.0, 3.0, MAX_HALO_WIDTH])
+    bounds = ([-1, -1, -4, 0.2, 0.0, MIN_HALO_WIDTH], [3, 1, 4, 5.0, 3.0, MAX_HALO_WIDTH])
     fit = least_squares(lambda p: blurred_edge(x, *p) - y, start, bounds=bounds, x_scale="jac")
     g_in, g_out, x0, sigma, halo, width = fit.x
     return EdgeModel(

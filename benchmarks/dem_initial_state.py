@@ -1,0 +1,121 @@
+"""Where does the DEM bed's initial segregation come from? (issue 11, part 2, "Initial state").
+
+    python benchmarks/dem_initial_state.py [--preset column] [--seeds 1 2 3]
+                                           [--insert-fraction 0.3 0.15] [--out docs/dem_initial_state]
+
+For each insertion packing fraction and seed: the bed grains are inserted by random sequential
+addition (species shuffled, so uniformly mixed by construction), settled under gravity by the
+preset's protocol, and given their driven layer (`bedarmor dem run` with a 0.01-s shear, cached in
+benchmarks/_state/initial/). Printed and written (initial_state.csv, profiles.csv, profiles.png):
+- Z_CM,l - Z_CM,s of the inserted bed (the mixed reference) and of the settled bed at t = 0,
+  with the standard error of the difference of two means;
+- phi_l(z, 0): the large grains' share of the solid volume in d_s/2 slabs (exact sphere-slab
+  volumes), averaged over seeds.
+A separation that grows when the grains fall further (a looser insertion) comes from the settling,
+not from geometry (the walls bound a large grain's centre r_l from the floor, which alone moves
+Z_CM,l by a fraction of the first layer's share of the grains).
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bedarmor.dem import deck
+from bedarmor.dem.run import read_frames, run_dem
+from bedarmor.dem.settings import dem_config
+from bedarmor.measure.concentration import concentration_field
+
+HERE = Path(__file__).resolve().parent
+
+
+def separation(z, large):
+    """(Z_CM,l - Z_CM,s, its standard error) [m] of centre heights z with the large-grain mask."""
+    a, b = z[large], z[~large]
+    return a.mean() - b.mean(), np.hypot(a.std(ddof=1) / np.sqrt(a.size), b.std(ddof=1) / np.sqrt(b.size))
+
+
+def settled(config, folder):
+    """The bed grains at the start of shear (t = 0) of a run with a 0.01-s shear (cached)."""
+    if not (folder / "performance.json").exists():
+        run_dem(config, folder, resume=(folder / "state.json").exists(), progress=False)
+    frames = read_frames(folder)
+    return frames[(frames["frame"] == 0) & ~frames["driven"]]
+
+
+def main():
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--preset", default="column")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--insert-fraction", type=float, nargs="+", default=[0.3, 0.15])
+    parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_initial_state")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows, profiles = [], []
+    for fraction in args.insert_fraction:
+        for seed in args.seeds:
+            config = dem_config(
+                {"seed": seed, "insert_fraction": fraction, "shear_time": 0.01, "output_interval": 0.01},
+                preset_name=args.preset,
+            )
+            positions, diameters, _ = deck.random_bed(config)
+            inserted, inserted_se = separation(positions[:, 2], diameters > config.d_small * 1.5)
+            folder = HERE / "_state" / "initial" / f"{args.preset}-fraction-{fraction:g}-seed-{seed}"
+            bed = settled(config, folder)
+            start, start_se = separation(bed["z"].to_numpy(), (bed["species"] == "large").to_numpy())
+            field = concentration_field(
+                bed,
+                config.d_small / 2,
+                z_range=(0.0, float(bed["z"].max()) + config.d_large),
+                width=config.length_x,
+                depth=config.width_y,
+                volumetric=True,
+            )
+            profile = field["phi_l"].isel(t=0).to_series()
+            profiles.append(profile.rename(f"{fraction:g}-{seed}"))
+            rows.append(
+                dict(
+                    insert_fraction=fraction,
+                    seed=seed,
+                    inserted_mm=inserted * 1e3,
+                    inserted_se_mm=inserted_se * 1e3,
+                    settled_mm=start * 1e3,
+                    settled_se_mm=start_se * 1e3,
+                    z_top_mm=float(bed["z"].max()) * 1e3,
+                )
+            )
+            print(
+                f"insert fraction {fraction:g}, seed {seed}: Z_CM,l - Z_CM,s inserted {inserted * 1e3:+.3f} "
+                f"+- {inserted_se * 1e3:.3f} mm, settled {start * 1e3:+.3f} +- {start_se * 1e3:.3f} mm",
+                flush=True,
+            )
+    table = pd.DataFrame(rows)
+    table.to_csv(args.out / "initial_state.csv", index=False)
+    by = table.groupby("insert_fraction")[["inserted_mm", "settled_mm"]].agg(["mean", "std", "count"])
+    print(by.round(3))
+    pd.concat(profiles, axis=1).to_csv(args.out / "profiles.csv")
+    figure(pd.concat(profiles, axis=1), config, args.out / "profiles.png")
+
+
+def figure(profiles, config, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.5), constrained_layout=True)
+    for fraction in sorted({c.split("-")[0] for c in profiles.columns}):
+        mean = profiles[[c for c in profiles.columns if c.startswith(f"{fraction}-")]].mean(axis=1)
+        ax.plot(mean, profiles.index / config.d_small, "o-", ms=3, label=f"insertion fraction {fraction}")
+    ax.axvline(1 / 3, color="k", ls=":", lw=1, label="mixed: 1/3")
+    ax.set(xlabel=r"$\phi_l(z, 0)$ (mean over seeds)", ylabel="z / d_s", xlim=(0, 1))
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
