@@ -33,7 +33,7 @@ def report(tmp_path_factory):
 
 def test_every_claim_has_a_computed_verdict_and_the_continuum_claims_hold(report):
     claims = pd.read_csv(report / "claims.csv", dtype={"id": str})
-    assert list(claims["id"]) == ["1a", "1b", "2", "3a", "3b", "3c", "3d", "4", "5", "6", "7", "8"]
+    assert list(claims["id"]) == ["1a", "1b", "2", "3a", "3b", "3c", "3d", "4", "4b", "5", "6", "7", "8"]
     assert (
         claims["verdict"].isin(["yes", "NO", "not judged"]).all() and claims["measured"].str.len().min() > 3
     )
@@ -95,7 +95,7 @@ def test_report_html_renders_its_figures_and_claims_in_chromium(report, tmp_path
     figures = int(re.search(r'data-figures="(\d+)"', dom).group(1))
     rendered = int(re.search(r'data-figures-rendered="(\d+)"', dom).group(1))
     assert figures >= 8 and rendered == figures
-    assert len(re.findall(r"<tr class=\"(holds|fails|unjudged)\"", dom)) == 12
+    assert len(re.findall(r"<tr class=\"(holds|fails|unjudged)\"", dom)) == 13
     assert "sensitivity to the estimated creep diffusivity" in dom
     shot = tmp_path / "shot.png"
     subprocess.run(

@@ -161,3 +161,21 @@ def test_two_stage_ratio_well_above_one(ratio, se, holds):
 
 def test_two_stage_without_growth_is_no():
     assert v.two_stage("column", -0.1, 0.02, -5.0, 1.0).holds is False
+
+
+@pytest.mark.parametrize(
+    "rms, ratio, se, holds",
+    [
+        (1.0, 3.0, 0.99, True),  # at both limits
+        (1.01, 20.0, 1.0, False),  # misses the armor by more than one small grain
+        (0.5, 2.99, 0.1, False),  # one stage only
+        (0.5, 3.5, 1.26, False),  # two stages within 2 SE of 1
+    ],
+)
+def test_calibrated_model_predicts_the_dem_armor(rms, ratio, se, holds):
+    assert v.calibrated_model("column", rms, ratio, se).holds is holds
+
+
+def test_calibrated_model_is_not_judged_on_short_beds_or_without_a_model():
+    assert v.calibrated_model("small", 0.1, 20.0, 1.0).holds is None
+    assert v.calibrated_model("paper", float("nan"), float("nan"), float("nan")).holds is None

@@ -579,10 +579,10 @@ def build_parser():
     p.add_argument("--out", type=Path, default=Path("results"))
     p.add_argument(
         "--scale",
-        choices=("small", "paper", "tiny"),
+        choices=("small", "column", "paper", "tiny"),
         default="small",
-        help="small: minutes on 2 cores (default); paper: the paper's sizes (long; resumable); tiny: a "
-        "smoke test",
+        help="small: minutes on 2 cores (default); column: the paper's depth and width, 1/8 of its length, "
+        "60 s (hours; resumable); paper: the paper's sizes (days; resumable); tiny: a smoke test",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument(

@@ -35,7 +35,9 @@ from scipy.special import erfc, i0e
 OFFSETS = np.arange(-6.0, 7.01, 0.5)  # px from the 1/2-level edge, inward negative
 MIN_RADIUS = 8.0  # px: smaller grains are not used to measure the ESF
 MAX_HALO_WIDTH = 3.0  # px: a refraction halo is a thin rim; a longer, shallow tail is background error
-MIN_HALO_WIDTH = 1.0  # px: a narrower rim is blurred into a shift of the step, which the fit cannot tell apart
+MIN_HALO_WIDTH = (
+    1.0  # px: a narrower rim is blurred into a shift of the step, which the fit cannot tell apart
+)
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,10 @@ import numpy as np
 import pandas as pd
 
 from bedarmor import physics
+from bedarmor.continuum.calibrate import calibrate, write_calibrated
 from bedarmor.continuum.model import run as run_model
 from bedarmor.continuum.paper import estimates, paper_runs, run_name
+from bedarmor.continuum.settings import load_config
 from bedarmor.dem.batch import run_many
 from bedarmor.dem.run import read_frames
 from bedarmor.dem.settings import dem_config
@@ -27,7 +29,7 @@ from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics, depletion_below, two_stage_fit
 from bedarmor.report import verdicts
-from bedarmor.report.kinematics import figure_msd, figure_profiles
+from bedarmor.report.kinematics import figure_msd, figure_profiles, write_kinematics
 from bedarmor.report.verdicts import claim_row
 
 
@@ -47,7 +49,7 @@ class DemCase:
 
 CASES = (DemCase("u_top_0.05", 0.05, 2.7), DemCase("u_top_0.08", 0.08, 4.1))
 SLOW, FAST = CASES
-PRESET = {"tiny": "tiny", "small": "small", "paper": "paper"}
+PRESET = {"tiny": "tiny", "small": "small", "column": "column", "paper": "paper"}
 # s, running mean of z_sa and z_i (the paper: 8.33 s for 24-Hz video; the DEM runs are seconds long)
 ARMOR_SMOOTH = 0.5
 
@@ -61,6 +63,8 @@ def stage_config(scale, case):
     values = {"u_top": case.u_top, "output_interval": 0.01, "restart_interval": 0.5}
     if scale == "small":
         values["shear_time"] = 5.0
+    if scale == "column":  # the preset's own record: frames every 0.05 s, 100 Hz over the first 3 s
+        values = {"u_top": case.u_top}
     if scale == "paper":
         values.update(output_interval=0.05, restart_interval=2.0)
     return dem_config(values, preset_name=PRESET[scale])
@@ -117,16 +121,50 @@ def analyze_run(folder, config):
     result.com.to_csv(folder / "com.csv")
     result.profiles.to_csv(folder / "profiles.csv")
     result.msd.to_netcdf(folder / "msd.nc")
+    write_kinematics(result, folder / "kinematics")
     numbers = {
         **result.summary(),
         "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
         **depletion_below(field, metrics, 2 * config.d_small),
         **two_stage_numbers(metrics),
+        **calibrated_model_numbers(folder, metrics),
     }
     (folder / "measurements.json").write_text(json.dumps(numbers, indent=2))
     figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
+
+
+def calibrated_model_numbers(folder, metrics):
+    """The model calibrated from this run's own kinematics and first profile, run over its span from
+    its first frame (model_calibrated.toml, model_calibrated_armor.csv): thickness RMS against the
+    run's [d_s] and the model's own two-stage fit. NaN without a velocity fit."""
+    missing = {
+        "calibrated_rms": np.nan,
+        "calibrated_stage_ratio": np.nan,
+        "calibrated_stage_ratio_se": np.nan,
+    }
+    try:
+        values = calibrate(
+            folder / "kinematics", field=folder / "phi_l.nc", phi0_path=folder / "model_calibrated.phi0.csv"
+        )
+    except InputError:
+        return missing
+    write_calibrated(values, folder / "model_calibrated.toml")
+    model = run_model(load_config(folder / "model_calibrated.toml"))
+    start = float(metrics.index[0])
+    model_metrics = armor_metrics(model, z_s=model.attrs.get("z_s", float(model["z"].max())))
+    model_metrics.index = model_metrics.index + start
+    model_metrics.to_csv(folder / "model_calibrated_armor.csv")
+    t = metrics.index.to_numpy()
+    predicted = np.interp(t, model_metrics.index.to_numpy(), model_metrics["thickness"].to_numpy())
+    stages = two_stage_numbers(pd.DataFrame({"thickness": predicted}, index=pd.Index(t, name="t")))
+    rms = np.sqrt(np.mean((predicted - metrics["thickness"].to_numpy()) ** 2)) / physics.D_SMALL
+    return {
+        "calibrated_rms": float(rms),
+        "calibrated_stage_ratio": stages["stage_ratio"],
+        "calibrated_stage_ratio_se": stages["stage_ratio_se"],
+    }
 
 
 def figure_map(field, metrics, path, title):
@@ -310,6 +348,21 @@ def claims(numbers, model_metrics, results, scale, config):
             ),
             scale,
             source + "; model: " + ", ".join(c.model_run for c in CASES),
+        ),
+        claim_row(
+            "4b",
+            "DEM: the model calibrated from the run's own kinematics predicts its armor (u_top 0.08)",
+            f"thickness RMS {fast['calibrated_rms']:.2f} d_s over the run; the model's rapid/slow "
+            f"{fast['calibrated_stage_ratio']:.2f} +- {fast['calibrated_stage_ratio_se']:.2f}",
+            "the kinematics of a source, fed to the model, predict its armor (SI 6)",
+            verdicts.calibrated_model(
+                scale,
+                fast["calibrated_rms"],
+                fast["calibrated_stage_ratio"],
+                fast["calibrated_stage_ratio_se"],
+            ),
+            scale,
+            source + "; model: continuum.calibrate of this run (D_r from S_rn/D_rn = 318)",
         ),
         claim_row(
             "5",

@@ -29,7 +29,7 @@ from bedarmor.report.continuum import reproduce_continuum
 from bedarmor.report.verdicts import claim_row
 from bedarmor.settings import to_toml
 
-SCALES = ("tiny", "small", "paper")
+SCALES = ("tiny", "small", "column", "paper")
 STAGES = ("continuum", "dem", "images", "field")
 OUTPUTS = (
     "stages",
@@ -400,7 +400,7 @@ def reproduce(
     ----------
     out_dir : path
         Output folder; finished stages in it are kept (resumable).
-    scale : {"tiny", "small", "paper"}
+    scale : {"tiny", "small", "column", "paper"}
         Sizes of the runs (README: what each scale can judge).
     progress : bool
         Show progress bars.

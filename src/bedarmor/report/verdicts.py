@@ -165,6 +165,27 @@ def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
     return judged(ok, "DEM and model thickness differ by more than a factor 2")
 
 
+CALIBRATED_RMS = 1.0  # d_s: the calibrated model's armor thickness within one small grain of the DEM's
+
+
+def calibrated_model(scale, rms, ratio, ratio_se):
+    """4b: the model calibrated from the DEM's own kinematics predicts its armor: thickness RMS
+    difference <= CALIBRATED_RMS d_s over the run and two stages (rapid/slow >= TWO_STAGE_RATIO, 2 SE
+    above 1) in the model too (JUDGING_SCALES only)."""
+    if scale not in JUDGING_SCALES:
+        return Verdict(
+            None, f"the {scale} scale's few seconds hold neither armor nor a slow stage to predict"
+        )
+    if not np.all(np.isfinite([rms, ratio])):
+        return Verdict(None, "no calibrated model (no velocity fit of the DEM run)")
+    if not rms <= CALIBRATED_RMS:
+        return Verdict(False, f"the model misses the DEM's armor by {rms:.2f} d_s (RMS)")
+    return judged(
+        ratio >= TWO_STAGE_RATIO and ratio - 2 * ratio_se > 1,
+        f"the calibrated model's rapid/slow = {ratio:.2f} +- {ratio_se:.2f} is not well above 1",
+    )
+
+
 def msd_regimes(alpha_shallow_short, alpha_deep_short, alpha_deep_long):
     """5: advective near the surface (>= 1.3), caged deep at short lags (<= 0.8), towards diffusive (>=
     0.8)."""
