@@ -133,9 +133,9 @@ def candidates(response, radii, scale=2):
     best = response.max(axis=0)
     distance = max(int(radii[0] * 0.7), 1)
     is_peak = (best == ndimage.maximum_filter(best, 2 * distance + 1, mode="nearest")) & (
-        best > 0.08 * best.max()
+        best > PEAK_FRACTION * best.max()
     )
-    peaks = np.argwhere(is_peak)  # local maxima above 8 % of the strongest (skimage.peak_local_max's rule)
+    peaks = np.argwhere(is_peak)  # local maxima above PEAK_FRACTION of the strongest
     i, j = peaks[:, 0], peaks[:, 1]
     along = response[:, i, j]  # (radii, peaks)
     k = np.argmax(along, axis=0)
@@ -178,6 +178,7 @@ def strongest_apart(positions, radii):
     return kept
 
 
+PEAK_FRACTION = 0.04  # candidates: local maxima of the response above this share of the strongest
 OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as open
 
 
@@ -372,7 +373,7 @@ def _refine(grain, cx, cy, radius, n_rays, min_rays):
     used, rms = 0, np.nan
     for attempt in range(2):
         if attempt == 0:
-            rays, start = max(n_rays // 2, min_rays + 2), 0.6
+            rays, start = max(n_rays // 2, min_rays + 2), 0.5
             levels = np.full(rays, 0.5)
         else:
             rays, start = n_rays, 0.8
