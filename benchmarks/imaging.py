@@ -1,7 +1,8 @@
 """Image-pipeline accuracy and speed on rendered laser-sheet frames, bedarmor vs trackpy.locate (issues 5, 12)
 
 
-    python benchmarks/imaging.py [--frames 24] [--workers 2] [--steady 100] [--skip-sweep] [--only-speed] [--skip-speed]
+    python benchmarks/imaging.py [--frames 24] [--workers 2] [--steady 100]
+                                  [--skip-sweep] [--only-speed] [--skip-speed]
 
 It runs (once, cached under benchmarks/_state/imaging-bed) a short DEM of the `small` preset sheared
 at 0.08 m/s with frames at the paper's 24 Hz and renders them at 20 px/mm into 1200 x 600 frames.
@@ -76,16 +77,23 @@ def repeated(paths, n, folder):
 
 
 def steady_rate(paths, interval, workers, folder, steady):
-    """frames/s of `images detect` on `steady` more frames than a 24-frame run (start-up excluded)."""
-    walls = []
+    """(frames/s of wall time, frames/s of the workers' CPU time x workers) of `images detect` on
+    `steady` more frames than a 24-frame run (start-up excluded). The second figure is what the
+    cores give when nothing else takes them (this virtual machine's wall rate swings by +-20 %)."""
+    import resource
+
+    walls, cpus = [], []
     for n in (24, 24 + steady):
         many = repeated(paths, n, folder / f"frames-{n}")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         detect_record(
             many, CAL, np.arange(n) * interval, folder / f"many-{n}.parquet", workers=workers, progress=False
         )
         walls.append(time.perf_counter() - start)
-    return steady / (walls[1] - walls[0])
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return steady / (walls[1] - walls[0]), steady * workers / (cpus[1] - cpus[0])
 
 
 def write_formats(folder):
@@ -244,8 +252,12 @@ def speed(config, particles, workers, steady):
         "24-frame start):"
     )
     for label, paths in write_formats(folder).items():
-        rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
-        print(f"  {label}: {rate:.1f} frames/s (reading included, start-up excluded)", flush=True)
+        rate, cpu_rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
+        print(
+            f"  {label}: {rate:.1f} frames/s of wall time ({cpu_rate:.1f} frames/s by the workers' CPU "
+            f"time on {workers} cores; reading included, start-up excluded)",
+            flush=True,
+        )
     shutil.rmtree(folder)
 
 

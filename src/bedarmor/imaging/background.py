@@ -7,6 +7,7 @@ to a coarse one inside large grains. The result is a "grain map" g = (1 - I/B) /
 in the fluid and 1 inside grains, whatever the illumination did.
 """
 
+import numba
 import numpy as np
 from scipy import ndimage, sparse
 from skimage.filters import threshold_otsu
@@ -19,14 +20,27 @@ FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows st
 def block_mean(image, factor):
     """Mean over factor x factor blocks (the image is cropped to a multiple of factor), float32."""
     rows, cols = (s // factor * factor for s in image.shape)
-    image = np.asarray(image[:rows, :cols], dtype=np.float32)
-    return (
-        image.reshape(rows // factor, factor, cols)
-        .sum(axis=1)
-        .reshape(rows // factor, cols // factor, factor)
-        .sum(axis=2)
-        / factor**2
-    )
+    return _block_mean(np.ascontiguousarray(image[:rows, :cols], dtype=np.float32), factor)
+
+
+@numba.njit(cache=True)
+def _block_mean(image, factor):
+    """Block means of an image whose sides are multiples of factor (rows read in order)."""
+    rows, cols = image.shape[0] // factor, image.shape[1] // factor
+    out = np.zeros((rows, cols), dtype=np.float32)
+    scale = np.float32(1.0 / (factor * factor))
+    for i in range(rows):
+        for a in range(factor):
+            line = image[i * factor + a]
+            for j in range(cols):
+                total = np.float32(0.0)
+                for b in range(factor):
+                    total += line[j * factor + b]
+                out[i, j] += total
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] *= scale
+    return out
 
 
 def coarse_convolution(values, mask, sigma, factor=4):
@@ -188,7 +202,7 @@ def grain_map_and_background(image, grain_px, previous=None):
     """(grain map, block B) of a frame (see grain_map and fluid_brightness)."""
     full, blocks = fluid_brightness(image, grain_px, previous=previous)
     darkness = 1.0 - image / full
-    sample = darkness[::3, ::3]  # statistics of the grain level from every ninth pixel
+    sample = darkness[::6, ::6]  # statistics of the grain level from one pixel in 36
     solid = sample > 0.5 * np.percentile(sample, 99)
     contrast = np.median(sample[solid]) if solid.any() else 1.0
     return (darkness / max(contrast, 1e-6)).astype(np.float32), blocks

@@ -82,33 +82,45 @@ def box_width(sigma):
 
 
 @numba.njit(cache=True)
-def _box(image, width, axis):
-    """Running mean of `width` samples along an axis (0 or 1), centred, clamped at the ends (along axis 0
-    whole rows are added and dropped, so both run through memory in order)."""
+def _box_rows(image, width, out):
+    """out = running mean of `width` samples along each row (axis 1), centred, clamped at the ends."""
     rows, cols = image.shape
-    out = np.empty_like(image)
     half = width // 2
     scale = 1.0 / width
-    if axis == 0:
-        total = np.zeros(cols, dtype=np.float64)
-        for k in range(-half, width - half):
-            q = min(max(k, 0), rows - 1)
-            for j in range(cols):
-                total[j] += image[q, j]
-        for k in range(rows):
-            add, drop = min(k + width - half, rows - 1), min(max(k - half, 0), rows - 1)
-            for j in range(cols):
-                out[k, j] = total[j] * scale
-                total[j] += image[add, j] - image[drop, j]
-        return out
     for i in range(rows):
+        line = image[i]
+        target = out[i]
         total = 0.0
         for k in range(-half, width - half):
-            total += image[i, min(max(k, 0), cols - 1)]
-        for k in range(cols):
-            out[i, k] = total * scale
-            total += image[i, min(k + width - half, cols - 1)] - image[i, min(max(k - half, 0), cols - 1)]
-    return out
+            total += line[min(max(k, 0), cols - 1)]
+        first, last = half, cols - (width - half)  # where neither end needs clamping
+        for k in range(min(first, cols)):
+            target[k] = total * scale
+            total += line[min(k + width - half, cols - 1)] - line[max(k - half, 0)]
+        for k in range(first, max(last, first)):
+            target[k] = total * scale
+            total += line[k + width - half] - line[k - half]
+        for k in range(max(last, first), cols):
+            target[k] = total * scale
+            total += line[min(k + width - half, cols - 1)] - line[min(max(k - half, 0), cols - 1)]
+
+
+@numba.njit(cache=True)
+def _box_columns(image, width, out, total):
+    """out = running mean of `width` samples down each column (axis 0), whole rows at a time."""
+    rows, cols = image.shape
+    half = width // 2
+    scale = 1.0 / width
+    total[:] = 0.0
+    for k in range(-half, width - half):
+        q = min(max(k, 0), rows - 1)
+        for j in range(cols):
+            total[j] += image[q, j]
+    for k in range(rows):
+        add, drop = min(k + width - half, rows - 1), min(max(k - half, 0), rows - 1)
+        for j in range(cols):
+            out[k, j] = total[j] * scale
+            total[j] += image[add, j] - image[drop, j]
 
 
 @numba.njit(cache=True)
@@ -116,15 +128,25 @@ def _response(O, M, radii, widths, alpha):
     """S_n = smoothed(M_n / k_n (min(O_n, k_n) / k_n)^alpha) x n per probe radius n, smoothed by two
     box passes per axis of widths[n] (an approximate Gaussian of 0.25 n): a disk of radius n peaks
     alike at every n."""
+    n_r, rows, cols = O.shape
     response = np.empty_like(O)
-    for k in range(radii.size):
+    a = np.empty((rows, cols), dtype=np.float32)
+    b = np.empty((rows, cols), dtype=np.float32)
+    total = np.empty(cols)
+    for k in range(n_r):
         kn = 9.9 if radii[k] > 1 else 8.0
-        strictness = np.minimum(O[k], kn) / kn
-        F = M[k] / kn * (strictness * strictness if alpha == 2 else strictness**alpha)
+        for i in range(rows):
+            for j in range(cols):
+                strictness = min(O[k, i, j], kn) / kn
+                a[i, j] = M[k, i, j] / kn * (strictness * strictness if alpha == 2 else strictness**alpha)
         if widths[k] > 1:
-            for axis in (0, 1):
-                F = _box(_box(F, widths[k], axis), widths[k], axis)
-        response[k] = F * radii[k]
+            _box_rows(a, widths[k], b)
+            _box_rows(b, widths[k], a)
+            _box_columns(a, widths[k], b, total)
+            _box_columns(b, widths[k], a, total)
+        for i in range(rows):
+            for j in range(cols):
+                response[k, i, j] = a[i, j] * radii[k]
     return response
 
 
