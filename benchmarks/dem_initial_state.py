@@ -23,9 +23,8 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.dem import deck
-from bedarmor.dem.run import read_frames, run_dem
+from bedarmor.dem.run import read_frames, run_dem, volumetric_field
 from bedarmor.dem.settings import dem_config
-from bedarmor.measure.concentration import concentration_field
 
 HERE = Path(__file__).resolve().parent
 
@@ -66,14 +65,7 @@ def main():
             folder = HERE / "_state" / "initial" / f"{args.preset}-fraction-{fraction:g}-seed-{seed}"
             bed = settled(config, folder)
             start, start_se = separation(bed["z"].to_numpy(), (bed["species"] == "large").to_numpy())
-            field = concentration_field(
-                bed,
-                config.d_small / 2,
-                z_range=(0.0, float(bed["z"].max()) + config.d_large),
-                width=config.length_x,
-                depth=config.width_y,
-                volumetric=True,
-            )
+            field = volumetric_field(bed, config)
             profile = field["phi_l"].isel(t=0).to_series()
             profiles.append(profile.rename(f"{fraction:g}-{seed}"))
             rows.append(

@@ -81,9 +81,9 @@ def frame_table(ids, types, d, x, y, z, vx, vz, frame, t):
     )
 
 
-def bed_packing(table, config):
-    """(packing fraction in the bed's interior, bed surface z_s [m]) from 3-D sphere volumes."""
-    field = concentration_field(
+def volumetric_field(table, config):
+    """ConcentrationField of a DEM ParticleTable from exact sphere volumes in slabs of d_s/2 over the cell."""
+    return concentration_field(
         table,
         config.d_small / 2,
         z_range=(0.0, float(table["z"].max()) + config.d_large),
@@ -91,6 +91,11 @@ def bed_packing(table, config):
         depth=config.width_y,
         volumetric=True,
     )
+
+
+def bed_packing(table, config):
+    """(packing fraction in the bed's interior, bed surface z_s [m]) from 3-D sphere volumes."""
+    field = volumetric_field(table, config)
     z_s = field.attrs.get("z_s", np.nan)
     interior = (field["z"] > config.d_large) & (field["z"] < z_s - config.d_large)
     return float(field["packing"].isel(t=0).where(interior).mean()), float(z_s)

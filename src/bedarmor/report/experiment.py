@@ -11,7 +11,6 @@ stages came from other inputs (--fresh starts over).
 import base64
 import html
 import json
-import shutil
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,7 +25,7 @@ import pandas as pd
 from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.errors import InputError
-from bedarmor.report.reproduce import digest, first_difference
+from bedarmor.report.reproduce import digest, first_difference, remove_outputs
 
 OUTPUTS = (
     "stages",
@@ -100,13 +99,7 @@ class ExperimentStages:
 
 def clear(out_dir):
     """Remove what `experiment` wrote into out_dir (--fresh), and nothing else."""
-    out = Path(out_dir)
-    for name in OUTPUTS:
-        path = out / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        elif path.exists():
-            path.unlink()
+    remove_outputs(out_dir, OUTPUTS)
 
 
 def say(message, quiet):

@@ -173,16 +173,21 @@ class Stages:
         return table
 
 
-def clear(out_dir):
-    """Remove what a reproduction wrote into out_dir (--fresh), and nothing else."""
+def remove_outputs(out_dir, names):
+    """Remove the files and folders `names` from out_dir (what a command wrote there), nothing else."""
     out = Path(out_dir)
-    for name in OUTPUTS:
+    for name in names:
         path = out / name
         if path.is_dir():
             shutil.rmtree(path)
         elif path.exists():
             path.unlink()
-    for figure in out.glob("fig*.png"):
+
+
+def clear(out_dir):
+    """Remove what a reproduction wrote into out_dir (--fresh), and nothing else."""
+    remove_outputs(out_dir, OUTPUTS)
+    for figure in Path(out_dir).glob("fig*.png"):
         figure.unlink()
 
 
