@@ -288,6 +288,18 @@ def add_calibration(p):
     p.add_argument("--x0", type=float, default=0.0, help="streamwise position of column 0 [m]")
 
 
+def add_model_diffusivity(p):
+    """--diffusivity and --ratio of a calibrated model (`model calibrate`, `experiment`)."""
+    p.add_argument(
+        "--diffusivity",
+        choices=("ratio", "msd"),
+        default="ratio",
+        help="the model's D_r from the bed-load ratio S_rn/D_rn (default, the paper's 318) or from the "
+        "measured MSD",
+    )
+    p.add_argument("--ratio", type=positive, help="S_rn/D_rn for --diffusivity ratio (default 318)")
+
+
 def add_times(p):
     p.add_argument(
         "--fps", type=positive, default=24.0, help="frame rate [1/s] (default 24, the paper's camera)"
@@ -395,13 +407,7 @@ def build_parser():
         help="the source's ConcentrationField: phi0 from its first time, t_end from its span",
     )
     p.add_argument("-o", "--output", type=Path, required=True, help="model config (TOML) to write")
-    p.add_argument(
-        "--diffusivity",
-        choices=("ratio", "msd"),
-        default="ratio",
-        help="D_r from the bed-load ratio S_rn/D_rn (default, the paper's 318) or from the measured MSD",
-    )
-    p.add_argument("--ratio", type=positive, help="S_rn/D_rn for --diffusivity ratio (default 318)")
+    add_model_diffusivity(p)
     p.add_argument(
         "--length", type=positive, default=1.068, help="L [m]: only sets the time unit (default 1.068)"
     )
@@ -561,13 +567,7 @@ def build_parser():
     p.add_argument("--search-range", type=positive, default=8.0, help="tracking radius after prediction [px]")
     p.add_argument("--dz", type=positive, default=7.5e-4, help="concentration and profile bins [m] (d_s/2)")
     p.add_argument("--time-bin", type=positive, help="phi_l(z, t) averaging window [s] (default 10 frames)")
-    p.add_argument(
-        "--diffusivity",
-        choices=("ratio", "msd"),
-        default="ratio",
-        help="the model's D_r from S_rn/D_rn (default, the paper's 318) or from the measured MSD",
-    )
-    p.add_argument("--ratio", type=positive, help="S_rn/D_rn for --diffusivity ratio (default 318)")
+    add_model_diffusivity(p)
     p.add_argument("--workers", type=positive_int, default=2, help="detection processes (default 2)")
     p.add_argument(
         "--fresh", action="store_true", help="first remove an earlier experiment's outputs from -o"

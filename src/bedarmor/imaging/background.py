@@ -1,10 +1,11 @@
 """Background removal for laser-sheet frames: long-wavelength variation and index-mismatch stripes.
 
 The fluid glows and the grains are dark, so the fluid's brightness B(x, z) is read where there is
-fluid and interpolated across the grains by normalized convolution (Knutsson & Westin 1993):
-B = G*(I m) / G*(m) with m the fluid mask, at a fine scale that follows the stripes, falling back
-to a coarse one inside large grains. The result is a "grain map" g = (1 - I/B) / contrast: about 0
-in the fluid and 1 inside grains, whatever the illumination did.
+fluid and carried across the grains. On 4 x 4 blocks, fluid blocks are told from grains by Otsu's
+split of their brightness relative to a first estimate of B (less EROSION blocks beside every edge);
+B is then a local plane through the fluid blocks under a Gaussian window (normalized differential
+convolution, Knutsson & Westin 1993), a coarse mean inside large grains. The result is a "grain
+map" g = (1 - I/B) / contrast: about 0 in the fluid and 1 inside grains, whatever the lighting did.
 """
 
 import numba

@@ -20,7 +20,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from bedarmor.imaging.background import block_mean, grain_map_and_background
-from bedarmor.imaging.edges import measure_edge
+from bedarmor.imaging.edges import bilinear, measure_edge
 
 
 @dataclass(frozen=True)
@@ -205,23 +205,7 @@ OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as
 
 
 @numba.njit(cache=True)
-def _bilinear(grain, x, y):
-    """Grain map at (x, y) by bilinear interpolation; -1 outside the image."""
-    rows, cols = grain.shape
-    if x < 0 or y < 0 or x >= cols - 1 or y >= rows - 1:
-        return -1.0
-    j, i = int(x), int(y)
-    fx, fy = x - j, y - i
-    return (
-        grain[i, j] * (1 - fx) * (1 - fy)
-        + grain[i, j + 1] * fx * (1 - fy)
-        + grain[i + 1, j] * (1 - fx) * fy
-        + grain[i + 1, j + 1] * fx * fy
-    )
-
-
-@numba.njit(cache=True)
-def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.6):
+def _edge_points(grain, cx, cy, radius, n_rays, levels, start):
     """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
     along rays from (cx, cy), starting at start x radius (NaN if none), and whether each ray is open.
 
@@ -240,14 +224,14 @@ def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.6):
         r = start * radius
         edge = np.nan
         while r <= 1.5 * radius + 2:
-            value = _bilinear(grain, cx + r * dx, cy + r * dy)
+            value = bilinear(grain, cx + r * dx, cy + r * dy)
             if value == -1.0:
                 break
             if previous < 0:
                 if value < level:
                     break  # the ray does not start inside a grain
             elif value < level:
-                middle = _bilinear(grain, cx + (r - 0.5) * dx, cy + (r - 0.5) * dy)
+                middle = bilinear(grain, cx + (r - 0.5) * dx, cy + (r - 0.5) * dy)
                 if middle < level:
                     edge = r - 1.0 + 0.5 * (previous - level) / (previous - middle)
                 else:
@@ -261,7 +245,7 @@ def _edge_points(grain, cx, cy, radius, n_rays, levels, start=0.6):
         lowest, a, b = np.inf, np.nan, np.nan
         ok = True
         for m in range(int(OPEN_REACH) + 3):
-            value = _bilinear(grain, cx + (edge + m) * dx, cy + (edge + m) * dy)
+            value = bilinear(grain, cx + (edge + m) * dx, cy + (edge + m) * dy)
             if value == -1.0:
                 ok = False
                 break
@@ -302,8 +286,8 @@ def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
     for k in range(n_rays):
         angle = 2 * np.pi * k / n_rays
         dx, dy = np.cos(angle), np.sin(angle)
-        a = _bilinear(grain, cx + (radius - depth) * dx, cy + (radius - depth) * dy)
-        b = _bilinear(grain, cx + (radius + inset) * dx, cy + (radius + inset) * dy)
+        a = bilinear(grain, cx + (radius - depth) * dx, cy + (radius - depth) * dy)
+        b = bilinear(grain, cx + (radius + inset) * dx, cy + (radius + inset) * dy)
         if a != -1.0:
             inside[k] = a
         if b != -1.0 and b < 0.5:

@@ -35,9 +35,8 @@ from scipy.special import erfc, i0e
 OFFSETS = np.arange(-6.0, 7.01, 0.5)  # px from the 1/2-level edge, inward negative
 MIN_RADIUS = 8.0  # px: smaller grains are not used to measure the ESF
 MAX_HALO_WIDTH = 3.0  # px: a refraction halo is a thin rim; a longer, shallow tail is background error
-MIN_HALO_WIDTH = (
-    1.0  # px: a narrower rim is blurred into a shift of the step, which the fit cannot tell apart
-)
+# px: a narrower rim is blurred into a shift of the step, which the fit cannot tell apart
+MIN_HALO_WIDTH = 1.0
 
 
 @dataclass(frozen=True)
@@ -58,9 +57,25 @@ class EdgeModel:
         if self.grains == 0:
             return radius
         measured, offset, _ = offset_table(  # quantized: frames of one record share a table
-            round(self.sigma * 20) / 20, round(self.halo * 20) / 20, round(max(self.halo_width, 0.3) * 4) / 4
+            round(self.sigma * 20) / 20, round(self.halo * 20) / 20, round(self.halo_width * 4) / 4
         )
         return radius + np.interp(radius, measured, offset)
+
+
+@numba.njit(cache=True)
+def bilinear(grain, x, y):
+    """Grain map at (x, y) [px] by bilinear interpolation; -1 outside the image."""
+    rows, cols = grain.shape
+    if x < 0 or y < 0 or x >= cols - 1 or y >= rows - 1:
+        return -1.0
+    j, i = int(x), int(y)
+    fx, fy = x - j, y - i
+    return (
+        grain[i, j] * (1 - fx) * (1 - fy)
+        + grain[i, j + 1] * fx * (1 - fy)
+        + grain[i + 1, j] * (1 - fx) * fy
+        + grain[i + 1, j + 1] * fx * fy
+    )
 
 
 @numba.njit(cache=True)
@@ -86,16 +101,8 @@ def _profiles(grain, circles, chosen, starts, neighbours, n_rays, offsets, margi
                     if np.hypot(x - circles[n, 0], y - circles[n, 1]) < circles[n, 2] + margin:
                         near = True
                         break
-                if near:
-                    continue
-                j, i = int(x), int(y)
-                fx, fy = x - j, y - i
-                out[g * n_rays + k, m] = (
-                    grain[i, j] * (1 - fx) * (1 - fy)
-                    + grain[i, j + 1] * fx * (1 - fy)
-                    + grain[i + 1, j] * (1 - fx) * fy
-                    + grain[i + 1, j + 1] * fx * fy
-                )
+                if not near:
+                    out[g * n_rays + k, m] = bilinear(grain, x, y)
     return out
 
 

@@ -37,6 +37,12 @@ def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.2
     )
 
 
+DETECTION_COLUMNS = (
+    *("frame", "t", "x", "z", "d", "species", "x_px", "y_px", "d_px"),
+    *("column", "row", "radius", "rays", "rms"),
+)
+
+
 def detections_table(found, frame, t, calibration, threshold):
     """Pixel detections of one frame as ParticleTable rows: x, z, apparent d [m], species, and the
     image column x_px, row y_px and apparent diameter d_px [px]."""
@@ -80,9 +86,7 @@ def process_chunk(paths, indices, times, calibration, settings, threshold):
         if measured.grains:  # measured on the first frame that can be, then reused
             edge = measured
         tables.append(detections_table(found, int(index), float(times[index]), calibration, threshold))
-    columns = ["frame", "t", "x", "z", "d", "species", "x_px", "y_px", "d_px", "column", "row", "radius"]
-    columns += ["rays", "rms"]
-    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=columns)
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=DETECTION_COLUMNS)
     table.attrs["edge"] = asdict(edge) if edge is not None else None
     return table, errors
 
