@@ -79,22 +79,23 @@ class ExperimentStages:
         """Run compute() unless the stage finished from the same inputs (outputs present); return its
         inputs' hash. Raises InputError when the folder's stage came from other inputs."""
         inputs = {**self.base, "after": {a: self.hashes[a] for a in after}}
+        key = digest(inputs)
         record = self.out / "stages" / f"{name}.json"
         if record.exists():
             saved = json.loads(record.read_text())
-            if saved["hash"] != digest(inputs):
+            if saved["hash"] != key:
                 change = first_difference(saved["inputs"], json.loads(json.dumps(inputs, default=str)))
                 raise InputError(
                     f"{str(self.out)!r} holds an experiment whose {name} stage was computed from other "
                     f"inputs ({change or 'unrecorded inputs'}); rerun with --fresh or choose another -o."
                 )
             if all((self.out / o).exists() for o in outputs):
-                self.hashes[name] = saved["hash"]
-                return saved["hash"]
+                self.hashes[name] = key
+                return key
         compute()
-        record.write_text(json.dumps({"inputs": inputs, "hash": digest(inputs)}, indent=2, default=str))
-        self.hashes[name] = digest(inputs)
-        return self.hashes[name]
+        record.write_text(json.dumps({"inputs": inputs, "hash": key}, indent=2, default=str))
+        self.hashes[name] = key
+        return key
 
 
 def clear(out_dir):
