@@ -1,11 +1,12 @@
 """Where does the DEM bed's initial segregation come from? (issue 11, part 2, "Initial state").
 
     python benchmarks/dem_initial_state.py [--preset column] [--seeds 1 2 3]
-                                           [--insert-fraction 0.3 0.15] [--out docs/dem_initial_state]
+                                           [--insert-fraction 0.3 0.15] [--deposit grow fall]
+                                           [--out docs/dem_initial_state]
 
-For each insertion packing fraction and seed: the bed grains are inserted by random sequential
-addition (species shuffled, so uniformly mixed by construction), settled under gravity by the
-preset's protocol, and given their driven layer (`bedarmor dem run` with a 0.01-s shear, cached in
+For each protocol (insertion packing fraction x deposit: 'grow' in place without gravity,
+or 'fall' under gravity) and seed: the bed grains are inserted by random sequential addition (species shuffled, so
+uniformly mixed by construction), settled under gravity, and given their driven layer (`bedarmor dem run` with a 0.01-s shear, cached in
 benchmarks/_state/initial/). Printed and written (initial_state.csv, profiles.csv, profiles.png):
 - Z_CM,l - Z_CM,s of the inserted bed (the mixed reference) and of the settled bed at t = 0,
   with the standard error of the difference of two means;
@@ -50,27 +51,37 @@ def main():
     parser.add_argument("--preset", default="column")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--insert-fraction", type=float, nargs="+", default=[0.3, 0.15])
+    parser.add_argument("--deposit", nargs="+", default=["grow", "fall"], choices=["grow", "fall"])
     parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_initial_state")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows, profiles = [], []
-    for fraction in args.insert_fraction:
+    protocols = [(f, layer) for f in args.insert_fraction for layer in args.deposit]
+    for fraction, layer in protocols:
         for seed in args.seeds:
             config = dem_config(
-                {"seed": seed, "insert_fraction": fraction, "shear_time": 0.01, "output_interval": 0.01},
+                {
+                    "seed": seed,
+                    "insert_fraction": fraction,
+                    "deposit": layer,
+                    "shear_time": 0.01,
+                    "output_interval": 0.01,
+                },
                 preset_name=args.preset,
             )
             positions, diameters, _ = deck.random_bed(config)
             inserted, inserted_se = separation(positions[:, 2], diameters > config.d_small * 1.5)
-            folder = HERE / "_state" / "initial" / f"{args.preset}-fraction-{fraction:g}-seed-{seed}"
+            label = f"{fraction:g}/{layer}"
+            folder = HERE / "_state" / "initial" / f"{args.preset}-{fraction:g}-{layer}-seed-{seed}"
             bed = settled(config, folder)
             start, start_se = separation(bed["z"].to_numpy(), (bed["species"] == "large").to_numpy())
             field = volumetric_field(bed, config)
             profile = field["phi_l"].isel(t=0).to_series()
-            profiles.append(profile.rename(f"{fraction:g}-{seed}"))
+            profiles.append(profile.rename(f"{label}-{seed}"))
             rows.append(
                 dict(
                     insert_fraction=fraction,
+                    deposit=layer,
                     seed=seed,
                     inserted_mm=inserted * 1e3,
                     inserted_se_mm=inserted_se * 1e3,
@@ -80,13 +91,13 @@ def main():
                 )
             )
             print(
-                f"insert fraction {fraction:g}, seed {seed}: Z_CM,l - Z_CM,s inserted {inserted * 1e3:+.3f} "
+                f"insert fraction {fraction:g}, deposit {layer}, seed {seed}: Z_CM,l - Z_CM,s inserted {inserted * 1e3:+.3f} "
                 f"+- {inserted_se * 1e3:.3f} mm, settled {start * 1e3:+.3f} +- {start_se * 1e3:.3f} mm",
                 flush=True,
             )
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "initial_state.csv", index=False)
-    by = table.groupby("insert_fraction")[["inserted_mm", "settled_mm"]].agg(["mean", "std", "count"])
+    by = table.groupby(["insert_fraction", "deposit"])[["inserted_mm", "settled_mm"]].agg(["mean", "std", "count"])
     print(by.round(3))
     pd.concat(profiles, axis=1).to_csv(args.out / "profiles.csv")
     figure(pd.concat(profiles, axis=1), config, args.out / "profiles.png")
@@ -99,9 +110,11 @@ def figure(profiles, config, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(4.5, 4.5), constrained_layout=True)
-    for fraction in sorted({c.split("-")[0] for c in profiles.columns}):
-        mean = profiles[[c for c in profiles.columns if c.startswith(f"{fraction}-")]].mean(axis=1)
-        ax.plot(mean, profiles.index / config.d_small, "o-", ms=3, label=f"insertion fraction {fraction}")
+    for label in dict.fromkeys(c.rsplit("-", 1)[0] for c in profiles.columns):
+        mean = profiles[[c for c in profiles.columns if c.rsplit("-", 1)[0] == label]].mean(axis=1)
+        fraction, layer = label.split("/")
+        name = f"insertion {fraction}, " + ("grown in place" if layer == "grow" else "dropped")
+        ax.plot(mean, profiles.index / config.d_small, "o-", ms=3, label=name)
     ax.axvline(1 / 3, color="k", ls=":", lw=1, label="mixed: 1/3")
     ax.set(xlabel=r"$\phi_l(z, 0)$ (mean over seeds)", ylabel="z / d_s", xlim=(0, 1))
     ax.legend(fontsize=8)

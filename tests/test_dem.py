@@ -64,17 +64,22 @@ def test_large_grains_rise(tiny):
 
 
 def test_laser_sheet_shows_near_surface_enrichment(tiny):
+    """Shear enriches the top of the laser sheets in large grains beyond the bulk and beyond t = 0."""
     config, _, frames = tiny
     bed = frames[~frames["driven"]]
-    last = bed[bed["frame"] == bed["frame"].max()]
-    z_s = float(last["z"].max())
-    sheets = [
-        concentration_field(last, config.d_small, z_range=(0.0, z_s), slice_y=y)["phi_l"].values[0]
-        for y in np.linspace(config.d_small, config.width_y - config.d_small, 5)
-    ]
-    phi = np.nanmean(sheets, axis=0)
-    bulk = np.nanmean(phi[1 : len(phi) // 2])
-    assert np.nanmax(phi[-3:]) > 0.8 and bulk < 0.5
+
+    def sheet_phi(frame):
+        grains = bed[bed["frame"] == frame]
+        z_s = float(grains["z"].max())
+        sheets = [
+            concentration_field(grains, config.d_small, z_range=(0.0, z_s), slice_y=y)["phi_l"].values[0]
+            for y in np.linspace(config.d_small, config.width_y - config.d_small, 5)
+        ]
+        return np.nanmean(sheets, axis=0)
+
+    start, end = sheet_phi(0), sheet_phi(bed["frame"].max())
+    bulk = np.nanmean(end[1 : len(end) // 2])
+    assert np.nanmax(end[-3:]) > bulk + 0.2 and np.nanmax(end[-3:]) > np.nanmax(start[-3:]) + 0.1
 
 
 def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
@@ -158,6 +163,44 @@ def test_insertion_is_mixed_without_overlap_and_two_to_one_by_volume():
     assert np.all(positions[:, 1] >= d / 2) and np.all(positions[:, 1] <= config.width_y - d / 2)
 
 
+def test_grains_grow_in_place_to_their_exact_size_and_mass_before_gravity(tmp_path):
+    """'grow': inserted at inserted_scale of their size (the box at insert_fraction), grown under the
+    lid without gravity to exactly d_s and d_l with mass rho pi d^3 / 6, packed to about grow_fraction
+    and still mixed: no grain is pushed further than a large grain's radius grows, so neither can
+    the species' mean heights be (gravity's sieving lifts the large grains by d_s/3, docs/dem.md)."""
+    from bedarmor.dem.engine import new_lammps
+
+    config = dem_config(preset_name="tiny")
+    positions, d, types = deck.random_bed(config)
+    full = np.where(types == deck.SMALL, config.d_small, config.d_large)
+    np.testing.assert_allclose(d, full * deck.inserted_scale(config), rtol=1e-12)
+    box = config.length_x * config.width_y * (deck.insertion_height(config) - config.d_large)
+    assert (np.pi / 6 * d**3).sum() / box == pytest.approx(config.insert_fraction, rel=1e-9)
+    deck.write_data_file(tmp_path / "bed.data", config)
+    lmp = new_lammps(tmp_path / "log.lammps")
+    lmp.commands_list(deck.setup_commands(config, tmp_path / "bed.data") + deck.grow_commands(config))
+    radius = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1)).copy()
+    mass = np.ctypeslib.as_array(lmp.gather_atoms("rmass", 1, 1)).copy()
+    z = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(-1, 3)[:, 2].copy()
+    lmp.close()
+    np.testing.assert_allclose(2 * radius, full, rtol=1e-12)
+    np.testing.assert_allclose(mass, config.density * np.pi / 6 * full**3, rtol=1e-9)
+    grown = (np.pi / 6 * full**3).sum() / box
+    assert grown == pytest.approx(config.grow_fraction, rel=1e-9)
+    large = types == deck.LARGE
+    before = positions[large, 2].mean() - positions[~large, 2].mean()
+    after = z[large].mean() - z[~large].mean()
+    assert abs(after - before) < (1 - deck.inserted_scale(config)) * config.d_large / 2
+
+
+def test_the_paper_s_fall_protocol_is_still_there():
+    config = dem_config({"deposit": "fall"}, preset_name="tiny")
+    _, d, _ = deck.random_bed(config)
+    assert set(np.round(d, 12)) == {config.d_small, config.d_large}
+    assert deck.deposit_commands(config) == deck.settle_commands(config)
+    assert "unfix gravity" in deck.deposit_commands(dem_config(preset_name="tiny"))
+
+
 @pytest.mark.parametrize(
     "values, words",
     [
@@ -166,6 +209,8 @@ def test_insertion_is_mixed_without_overlap_and_two_to_one_by_volume():
         ({"restart_interval": 0.05}, "whole multiple"),
         ({"frobnicate": 1}, "unknown key 'frobnicate'"),
         ({"restitution": 0.0}, "outside the allowed range"),
+        ({"insert_fraction": 0.35, "grow_fraction": 0.35}, "insert_fraction must be below grow_fraction"),
+        ({"deposit": "pour"}, "must be one of 'grow', 'fall'"),
     ],
 )
 def test_bad_settings_are_one_sentence(values, words):

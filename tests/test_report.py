@@ -158,7 +158,7 @@ def test_the_model_is_sampled_at_the_dem_times_even_where_they_nearly_meet_its_g
     assert np.interp(dem_times, metrics.index, metrics.index) == pytest.approx(dem_times, abs=1e-9)
 
 
-def test_a_dem_folder_made_by_another_bedarmor_is_refused(tmp_path, tiny_dem):
+def test_a_dem_folder_made_with_another_deck_is_refused(tmp_path, tiny_dem):
     import json
 
     from bedarmor.dem.run import check_same_config
@@ -170,7 +170,15 @@ def test_a_dem_folder_made_by_another_bedarmor_is_refused(tmp_path, tiny_dem):
     copy.mkdir()
     (copy / "config.toml").write_text((out / "config.toml").read_text())
     (copy / "provenance.json").write_text(json.dumps({"bedarmor": "0.1.0"}))
-    with pytest.raises(InputError, match="made by bedarmor 0.1.0"):
+    with pytest.raises(InputError, match="made by bedarmor 0.1.0 with other LAMMPS commands"):
+        check_same_config(copy, config)
+    made = json.loads((out / "provenance.json").read_text())
+    (copy / "provenance.json").write_text(json.dumps({**made, "bedarmor": "0.1.0"}))
+    check_same_config(copy, config)  # another version, the same deck: it may continue the run
+    other = json.loads((out / "provenance.json").read_text())
+    other["deck"] = "0" * 16
+    (copy / "provenance.json").write_text(json.dumps(other))
+    with pytest.raises(InputError, match="other LAMMPS commands"):
         check_same_config(copy, config)
 
 

@@ -7,6 +7,7 @@ Atom types: 1 small bed grain, 2 large bed grain, 3 driven top-layer grain (larg
 Contact: `contact.contact_model` (LIGGGHTS's Hertz-Mindlin written for LAMMPS, docs/dem.md).
 """
 
+import hashlib
 import math
 from pathlib import Path
 
@@ -27,11 +28,28 @@ def grain_counts(config):
     return config.n_grains - n_large, n_large
 
 
-def insertion_height(config):
-    """Height [m] of the insertion region that holds the grains at config.insert_fraction."""
+def _height_at(config, fraction):
     n_small, n_large = grain_counts(config)
     solid = math.pi / 6 * (n_small * config.d_small**3 + n_large * config.d_large**3)
-    return solid / (config.insert_fraction * config.length_x * config.width_y) + config.d_large
+    return solid / (fraction * config.length_x * config.width_y) + config.d_large
+
+
+def insertion_height(config):
+    """Height [m] of the insertion box: it holds the grains at insert_fraction ('fall'), or at full
+    size at grow_fraction ('grow'), plus d_l of head room."""
+    return _height_at(config, config.grow_fraction if config.deposit == "grow" else config.insert_fraction)
+
+
+def box_height(config):
+    """Height [m] of the simulation box at the start: room for the bed at insert_fraction (the box's
+    top follows the grains upwards once they rise above it; atoms are only created inside it)."""
+    return _height_at(config, config.insert_fraction)
+
+
+def inserted_scale(config):
+    """Diameter of an inserted grain over its final diameter: below 1 when the grains grow in place,
+    so that they fill the box at insert_fraction."""
+    return (config.insert_fraction / config.grow_fraction) ** (1 / 3) if config.deposit == "grow" else 1.0
 
 
 @numba.njit(cache=True)
@@ -81,10 +99,13 @@ def _random_sequential_addition(radii, lx, ly, lz, cell, seed, max_tries):
 def random_bed(config):
     """Random non-overlapping insertion of the bed grains: (positions (n, 3) [m], diameters [m], types).
 
+    The diameters are the inserted ones (`inserted_scale` of the final ones).
+
     Grains are shuffled so both species are uniformly mixed; large ones are placed first.
     """
     n_small, n_large = grain_counts(config)
     diameters = np.concatenate([np.full(n_large, config.d_large), np.full(n_small, config.d_small)])
+    diameters *= inserted_scale(config)
     types = np.concatenate([np.full(n_large, LARGE), np.full(n_small, SMALL)])
     height = insertion_height(config)
     positions = _random_sequential_addition(
@@ -104,7 +125,7 @@ def random_bed(config):
 def write_data_file(path, config):
     """Write the LAMMPS data file (atom_style sphere) of the random insertion; return the box height [m]."""
     positions, diameters, types = random_bed(config)
-    height = insertion_height(config)
+    height = box_height(config)
     lines = [
         "bedarmor: random insertion of a bidisperse bed",
         "",
@@ -132,7 +153,7 @@ def setup_commands(config, data_file):
     model = contact_model(config)
     return [
         "units si",
-        "atom_style sphere",
+        "atom_style sphere 1" if config.deposit == "grow" else "atom_style sphere",  # 1: radii may change
         "atom_modify map array",
         "boundary p f fm",
         "newton off",
@@ -197,6 +218,31 @@ def settle_commands(config, check_every=1000):
     ]
 
 
+def grow_commands(config):
+    """Grow the inserted grains to full size without gravity, under a lid at the box's top, so they
+    pack without kinetic sieving; then the lid and gravity go, and settling follows."""
+    model = contact_model(config)
+    start = inserted_scale(config)
+    return [
+        "unfix gravity",
+        f"fix lid all wall/gran granular {model} zplane NULL {insertion_height(config)!r}",
+        f"variable grow equal 1.0+{1 / start - 1.0!r}*ramp(0.0,1.0)",
+        "fix inflate bed adapt 1 atom diameter v_grow scale yes reset no",
+        f"run {config.steps(config.grow_time)} post no",
+        "unfix inflate",
+        f"set type {SMALL} diameter {config.d_small!r}",
+        f"set type {LARGE} diameter {config.d_large!r}",
+        f"run {config.steps(config.grow_time / 2)} post no",
+        "unfix lid",
+        f"fix gravity all gravity {config.gravity!r} vector 0 0 -1",
+    ]
+
+
+def deposit_commands(config):
+    """Form the bed: grow it in place ('grow') or not, then settle under gravity."""
+    return (grow_commands(config) if config.deposit == "grow" else []) + settle_commands(config)
+
+
 def top_layer_commands(config):
     """Deposit one square layer of large grains just above the bed and drive it at u_top in x (z free, no
     spin)."""
@@ -229,6 +275,18 @@ def drive_commands(config, set_velocity=True):
     ]
 
 
+def deck_fingerprint(config):
+    """A short hash of every LAMMPS command a run of config issues (contact law, walls, deposition,
+    drive, restart): two runs with the same fingerprint integrate the same physics."""
+    commands = [
+        *setup_commands(config, "bed.data"),
+        *deposit_commands(config),
+        *top_layer_commands(config),
+        *restart_commands(config, "shear.restart"),
+    ]
+    return hashlib.sha256("\n".join(commands).encode()).hexdigest()[:16]
+
+
 def write_deck(config, out_dir, dump_dir: str = "dumps") -> Path:
     """Write a standalone LAMMPS input (in.bedarmor + bed.data) of the run: `lmp -in in.bedarmor`.
 
@@ -259,7 +317,7 @@ def write_deck(config, out_dir, dump_dir: str = "dumps") -> Path:
         f"{config.u_top} m/s",
         *setup_commands(config, "bed.data"),
         f"thermo {config.steps(config.thermo_interval)}",
-        *settle_commands(config),
+        *deposit_commands(config),
         *top_layer_commands(config),
         "reset_timestep 0",
         f"dump frames all custom {every} {dump_dir}/frame.*.dump id type radius xu y z vx vz",

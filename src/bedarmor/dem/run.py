@@ -2,7 +2,7 @@
 
 Output folder:
   config.toml          the exact settings used
-  provenance.json      the bedarmor and LAMMPS versions and the contact law
+  provenance.json      the bedarmor and LAMMPS versions, the contact law, the deck's fingerprint
   bed.data             the random insertion (LAMMPS data file)
   settle.json          settling time, rms speed, packing fraction and bed height
   particles/           the ParticleTable, one Parquet file per frame (frame-000123.parquet)
@@ -212,6 +212,8 @@ def prepare(lmp, config, outputs, progress):
         deck.write_data_file(data_file, config)
     lmp.commands_list(deck.setup_commands(config, data_file))
     lmp.command(f"thermo {config.steps(config.thermo_interval)}")
+    if config.deposit == "grow":
+        lmp.commands_list(deck.grow_commands(config))
     settle(lmp, config, outputs, progress)
     lmp.commands_list(deck.top_layer_commands(config))
     lmp.command("reset_timestep 0")
@@ -286,18 +288,18 @@ def shear(lmp, config, outputs, start_step, progress):
 
 
 def check_same_config(out_dir, config):
-    """Refuse to continue or reuse a run in out_dir that was started with other settings, or by
-    another bedarmor (its contact law or deck may differ): provenance.json records the version."""
+    """Refuse to continue or reuse a run in out_dir that was started with other settings, or with
+    other LAMMPS commands (another contact law, deposition or drive: provenance.json records the
+    deck's fingerprint). A newer bedarmor with the same deck may continue it."""
     saved = Path(out_dir) / "config.toml"
     if not saved.exists():
         return
     provenance = Path(out_dir) / "provenance.json"
-    made_by = (
-        json.loads(provenance.read_text()).get("bedarmor") if provenance.exists() else "an unrecorded version"
-    )
-    if made_by != __version__:
+    made = json.loads(provenance.read_text()) if provenance.exists() else {}
+    if made.get("deck") != deck.deck_fingerprint(config):
         raise InputError(
-            f"{str(out_dir)!r} holds a DEM run made by bedarmor {made_by}, not {__version__}; "
+            f"{str(out_dir)!r} holds a DEM run made by bedarmor {made.get('bedarmor', 'of an unrecorded version')} "
+            f"with other LAMMPS commands than bedarmor {__version__} issues (contact law, deposition or drive); "
             "choose another folder or remove it."
         )
     old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
@@ -348,7 +350,12 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         check_same_config(out, config)
     if rank == 0:
         (out / "config.toml").write_text(config.to_toml())
-        provenance = {"bedarmor": __version__, "lammps": lmp.version(), "contact": contact_model(config)}
+        provenance = {
+            "bedarmor": __version__,
+            "lammps": lmp.version(),
+            "contact": contact_model(config),
+            "deck": deck.deck_fingerprint(config),
+        }
         (out / "provenance.json").write_text(json.dumps(provenance, indent=2))
     if saved is None:
         prepare(lmp, config, outputs, progress)

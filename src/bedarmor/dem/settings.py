@@ -45,6 +45,23 @@ DEM_KEYS = {
     "insert_fraction": Key(
         "solid fraction of the random initial insertion", low=0.01, high=0.35, default=0.3
     ),
+    "deposit": Key(
+        "how the bed is formed: 'grow' (inserted at a reduced size in a closed box, grown to full size "
+        "without gravity, then settled; no kinetic sieving) or 'fall' (inserted at full size and "
+        "dropped under gravity, as in the paper; sieving lifts the large grains, docs/dem.md)",
+        kind=str,
+        choices=("grow", "fall"),
+        default="grow",
+    ),
+    "grow_fraction": Key(
+        "packing fraction of the closed box the grains grow in (deposit = 'grow')",
+        low=0.35,
+        high=0.64,
+        default=0.57,
+    ),
+    "grow_time": Key(
+        "duration of the growth to full size [s] (deposit = 'grow')", low=0.0, low_open=True, default=0.05
+    ),
     "settle_time": Key(
         "longest settling under gravity [s] (the paper: 20)", low=0.0, low_open=True, default=20.0
     ),
@@ -100,6 +117,9 @@ class DemConfig:
     dt: float | None = DEM_KEYS["dt"].default
     dt_fraction: float | None = DEM_KEYS["dt_fraction"].default
     insert_fraction: float = DEM_KEYS["insert_fraction"].default
+    deposit: str = DEM_KEYS["deposit"].default
+    grow_fraction: float = DEM_KEYS["grow_fraction"].default
+    grow_time: float = DEM_KEYS["grow_time"].default
     settle_time: float = DEM_KEYS["settle_time"].default
     settle_speed: float = DEM_KEYS["settle_speed"].default
     u_top: float = DEM_KEYS["u_top"].default
@@ -175,6 +195,8 @@ def dem_config(values: dict | None = None, preset_name: str | None = None) -> De
     ratio = config.restart_interval / config.output_interval
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError("[dem] restart_interval must be a whole multiple of output_interval.")
+    if config.deposit == "grow" and config.insert_fraction >= config.grow_fraction:
+        raise InputError("[dem] insert_fraction must be below grow_fraction: the grains grow into the box.")
     if config.width_y < 2 * config.d_large or config.length_x < 2 * config.d_large:
         raise InputError("[dem] the cell must be at least two large grains long and wide.")
     return config
