@@ -10,6 +10,8 @@ uniformly mixed by construction), settled under gravity, and given their driven 
 benchmarks/_state/initial/). Printed and written (initial_state.csv, profiles.csv, profiles.png):
 - Z_CM,l - Z_CM,s of the inserted bed (the mixed reference) and of the settled bed at t = 0,
   with the standard error of the difference of two means;
+- the part the settling adds: settled - compaction x inserted, where compaction is the settled bed's
+  height over the filled height of the insertion box (the inserted separation, squeezed);
 - phi_l(z, 0): the large grains' share of the solid volume in d_s/2 slabs (exact sphere-slab
   volumes), averaged over seeds.
 A separation that grows when the grains fall further (a looser insertion) comes from the settling,
@@ -18,6 +20,7 @@ Z_CM,l by a fraction of the first layer's share of the grains).
 """
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -69,12 +72,14 @@ def main():
                 },
                 preset_name=args.preset,
             )
-            positions, diameters, _ = deck.random_bed(config)
-            inserted, inserted_se = separation(positions[:, 2], diameters > config.d_small * 1.5)
+            positions, _, types = deck.random_bed(config)
+            inserted, inserted_se = separation(positions[:, 2], types == deck.LARGE)
             label = f"{fraction:g}/{layer}"
             folder = HERE / "_state" / "initial" / f"{args.preset}-{fraction:g}-{layer}-seed-{seed}"
             bed = settled(config, folder)
             start, start_se = separation(bed["z"].to_numpy(), (bed["species"] == "large").to_numpy())
+            height = json.loads((folder / "settle.json").read_text())["bed_height"]
+            compaction = height / (deck.insertion_height(config) - config.d_large)
             field = volumetric_field(bed, config)
             profile = field["phi_l"].isel(t=0).to_series()
             profiles.append(profile.rename(f"{label}-{seed}"))
@@ -88,6 +93,8 @@ def main():
                     settled_mm=start * 1e3,
                     settled_se_mm=start_se * 1e3,
                     z_top_mm=float(bed["z"].max()) * 1e3,
+                    compaction=compaction,
+                    offset_mm=(start - compaction * inserted) * 1e3,
                 )
             )
             print(
@@ -97,7 +104,9 @@ def main():
             )
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "initial_state.csv", index=False)
-    by = table.groupby(["insert_fraction", "deposit"])[["inserted_mm", "settled_mm"]].agg(["mean", "std", "count"])
+    by = table.groupby(["insert_fraction", "deposit"])[["inserted_mm", "settled_mm", "offset_mm"]].agg(
+        ["mean", "std", "count"]
+    )
     print(by.round(3))
     pd.concat(profiles, axis=1).to_csv(args.out / "profiles.csv")
     figure(pd.concat(profiles, axis=1), config, args.out / "profiles.png")
