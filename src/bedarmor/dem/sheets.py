@@ -26,7 +26,7 @@ def sheet_section(particles, config, n_sheets=N_SHEETS):
     )
 
 
-def sheet_field(frames, config, n_sheets=N_SHEETS):
+def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
     """phi_l(t, z) of the bed grains and the packing of all grains, from virtual laser sheets.
 
     z_s is where that packing, averaged over the first 100 s (the whole run here), crosses 0.35

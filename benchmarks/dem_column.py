@@ -1,0 +1,223 @@
+"""The 60-s column runs of issue 11 (part 3), at both speeds, carried across sessions in legs.
+
+    python benchmarks/dem_column.py run      [--runs DIR]   # start both runs, or resume them (nohup it)
+    python benchmarks/dem_column.py measure  [--runs DIR]   # measure the frames on disk as the next leg
+    python benchmarks/dem_column.py restore  [--runs DIR]   # rebuild the run folders from the carry
+
+One run is 60 s of shear of the `column` preset (4,852 grains + the driven layer, dt 5e-6 s) at
+u_top = 0.05 or 0.08 m/s: `bedarmor dem run --preset column` with `[dem] u_top`, the settings of
+`bedarmor reproduce --scale column`. On this 2-core machine a run takes about 4.5 h on one rank,
+longer than a working session, and a session keeps only what is committed, while a run's frames
+are ~270 kB each (1,200 per speed). So a run goes in legs:
+
+- `run` shears both runs side by side, one rank each, from their last restart file;
+- `measure` stops nothing: it takes the frames on disk up to the newest restart file that follow the
+  last measured leg and measures them with the package's own functions (`sheet_field` with the
+  z range fixed at the first leg, `center_of_mass`, `velocity_profiles` over 5-s blocks,
+  `kinematics.analyze`, and the 100-Hz dense record's `msd_by_depth`); it writes the leg under
+  docs/dem_column/CASE/leg-NN/ and copies what `--resume` needs (config, provenance, settle.json,
+  state.json, the restart file, thermo.csv) to docs/dem_column/CASE/carry/;
+- `restore` puts the carry back into DIR/CASE, so `run` resumes where the last leg ended.
+
+The frames of a leg stay on the machine that ran it; the merged record (`docs/dem_column.md`) is built
+from the legs' measurements.
+"""
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from bedarmor.dem.run import Outputs, read_frames
+from bedarmor.dem.sheets import sheet_field
+from bedarmor.errors import InputError
+from bedarmor.measure import kinematics as kin
+from bedarmor.report.dem import CASES, stage_config
+from bedarmor.report.kinematics import write_kinematics
+
+HERE = Path(__file__).resolve().parent
+DOCS = HERE.parent / "docs" / "dem_column"
+RUNS = HERE / "_state" / "column"
+BLOCK = 5.0  # s, the span of one velocity-profile block
+CARRIED = ("config.toml", "provenance.json", "settle.json", "state.json", "thermo.csv")
+
+
+def run_both(runs, scale="column"):
+    """Shear both cases side by side (one LAMMPS process each), resuming where a restart exists."""
+    processes = []
+    for case in CASES:
+        folder = runs / case.name
+        folder.mkdir(parents=True, exist_ok=True)
+        config_file = folder.parent / f"{case.name}.toml"
+        config_file.write_text(stage_config(scale, case).to_toml())
+        command = ["bedarmor", "dem", "run", str(config_file), "--preset", scale, "--out", str(folder)]
+        if (folder / "state.json").exists():
+            command.append("--resume")
+        log = open(runs / f"{case.name}.log", "a")
+        print(" ".join(command), flush=True)
+        processes.append(subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT))
+    return max(p.wait() for p in processes)
+
+
+def legs_of(case_dir):
+    """The legs measured so far (legs.json): a list of dicts, first leg first."""
+    path = case_dir / "legs.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
+def frames_to_measure(folder, config, after_frame):
+    """(frames, dense frames or None, restart step): the frames after `after_frame` up to the newest
+    restart file, and the dense frames of the same span."""
+    step, _ = Outputs(folder, rank=1).latest_restart()
+    per_frame = config.steps(config.output_interval)
+    frames = read_frames(folder, frames=range(after_frame + 1, step // per_frame + 1))
+    if not config.dense_interval:
+        return frames, None, step
+    per_dense = config.steps(config.dense_interval)
+    first = (after_frame * per_frame) // per_dense + 1 if after_frame >= 0 else 0
+    try:
+        dense = read_frames(folder, frames=range(first, step // per_dense + 1), dense=True)
+    except InputError:  # past the dense window
+        dense = None
+    return frames, dense, step
+
+
+def block_profiles(bed, config, z_s):
+    """u_x, u_z,l, u_z,s profiles [m/s] in BLOCK-s spans of the leg (column `block` = its start)."""
+    starts = np.floor(bed["t"].to_numpy() / BLOCK) * BLOCK
+    out = []
+    for start in np.unique(starts):
+        part = bed[starts == start]
+        if part["frame"].nunique() >= 3:
+            profile = kin.velocity_profiles(part, config.d_small / 2, (0.0, z_s))
+            out.append(profile.assign(block=start, frames=part["frame"].nunique()))
+    return pd.concat(out)
+
+
+def measure_leg(folder, case_dir, config):
+    """Measure the new frames of one run as its next leg; returns the leg's record (or None)."""
+    legs = legs_of(case_dir)
+    after = legs[-1]["last_frame"] if legs else -1
+    frames, dense, step = frames_to_measure(folder, config, after)
+    if frames.empty or frames["frame"].nunique() < 3:
+        print(f"{folder}: fewer than 3 new frames up to step {step}; nothing measured", flush=True)
+        return None
+    first = legs[0] if legs else None
+    z_top = first["z_range"][1] if first else float(frames["z"].max()) + 3 * config.d_large
+    if frames["z"].max() > z_top - config.d_large / 2:
+        raise SystemExit(f"{folder}: a grain rose above the fixed z range ({z_top} m); widen it")
+    field = sheet_field(frames, config, z_range=(0.0, z_top))
+    z_s = first["z_s"] if first else float(field.attrs["z_s"])
+    leg_dir = case_dir / f"leg-{len(legs) + 1:02d}"
+    leg_dir.mkdir(parents=True, exist_ok=True)
+    field.attrs["z_s"] = z_s
+    field.to_netcdf(leg_dir / "phi_l.nc")
+    bed = frames[~frames["driven"]]
+    kin.center_of_mass(bed).to_csv(leg_dir / "com.csv")
+    block_profiles(bed, config, z_s).to_csv(leg_dir / "profiles_blocks.csv")
+    result = kin.analyze(
+        bed,
+        z_s,
+        dz=config.d_small / 2,
+        depth_step=config.d_small,
+        max_lag=max(bed["frame"].nunique() // 3, 2),
+        z_bottom=0.0,
+    )
+    write_kinematics(result, leg_dir / "kinematics")
+    if dense is not None and dense["frame"].nunique() > 10:
+        dense_bed = dense[~dense["driven"]]
+        edges = np.arange(0.0, z_s + config.d_small, config.d_small)
+        msd = kin.msd_by_depth(dense_bed, edges, max_lag=min(100, dense_bed["frame"].nunique() - 1), z_s=z_s)
+        msd.to_netcdf(leg_dir / "msd_dense.nc")
+    thermo = pd.read_csv(folder / "thermo.csv")
+    thermo = thermo[(thermo["step"] > (legs[-1]["step"] if legs else -1)) & (thermo["step"] <= step)]
+    thermo.to_csv(leg_dir / "thermo.csv", index=False)
+    times = frames.groupby("frame")["t"].first()
+    record = {
+        "leg": len(legs) + 1,
+        "first_frame": int(times.index.min()),
+        "last_frame": int(times.index.max()),
+        "t0": float(times.min()),
+        "t1": float(times.max()),
+        "step": int(step),
+        "z_range": [0.0, z_top],
+        "z_s": z_s,
+        "frames": int(times.size),
+        "dense_frames": 0 if dense is None else int(dense["frame"].nunique()),
+        "measured": time.strftime("%Y-%m-%d %H:%M"),
+        **performance(folder),
+    }
+    (case_dir / "legs.json").write_text(json.dumps(legs + [record], indent=2))
+    carry(folder, case_dir / "carry")
+    return record
+
+
+def performance(folder):
+    """The run's last reported speed (its progress bar) in particle-steps/s, when known."""
+    log = folder.parent / f"{folder.name}.log"
+    rates = (
+        re.findall(r"([0-9.e+]+) particle-steps/s", log.read_text(errors="replace")) if log.exists() else []
+    )
+    return {"particle_steps_per_s": float(rates[-1])} if rates else {}
+
+
+def carry(folder, carry_dir):
+    """Copy what `bedarmor dem run --resume` needs, the newest restart file only."""
+    if carry_dir.exists():
+        shutil.rmtree(carry_dir)
+    (carry_dir / "restart").mkdir(parents=True)
+    for name in CARRIED:
+        if (folder / name).exists():
+            shutil.copy2(folder / name, carry_dir / name)
+    _, restart = Outputs(folder, rank=1).latest_restart()
+    shutil.copy2(restart, carry_dir / "restart" / restart.name)
+
+
+def restore(carry_dir, folder):
+    """Rebuild a run folder from its carry, so that `--resume` continues it."""
+    if (folder / "state.json").exists():
+        print(f"{folder} already holds a run; not restored", flush=True)
+        return
+    shutil.copytree(carry_dir, folder, dirs_exist_ok=True)
+    print(f"restored {folder} from {carry_dir}", flush=True)
+
+
+def merged_field(case_dir):
+    """The legs' ConcentrationFields joined in time (z_s from the first leg)."""
+    fields = [xr.open_dataset(case_dir / f"leg-{leg['leg']:02d}" / "phi_l.nc") for leg in legs_of(case_dir)]
+    return xr.concat(fields, "t", combine_attrs="override")
+
+
+def main():
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("action", choices=["run", "measure", "restore"])
+    parser.add_argument(
+        "--runs", type=Path, default=RUNS, help="the run folders (default benchmarks/_state/column)"
+    )
+    parser.add_argument("--out", type=Path, default=DOCS)
+    parser.add_argument("--scale", default="column", help="the reproduction scale's settings (tiny: a trial)")
+    args = parser.parse_args()
+    if args.action == "run":
+        sys.exit(run_both(args.runs, args.scale))
+    for case in CASES:
+        folder, case_dir = args.runs / case.name, args.out / case.name
+        if args.action == "restore":
+            restore(case_dir / "carry", folder)
+            continue
+        record = measure_leg(folder, case_dir, stage_config(args.scale, case))
+        if record:
+            print(json.dumps(record), flush=True)
+
+
+if __name__ == "__main__":
+    main()
