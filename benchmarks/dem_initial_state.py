@@ -4,10 +4,11 @@
                                            [--insert-fraction 0.3 0.15] [--deposit grow fall]
                                            [--out docs/dem_initial_state]
 
-For each protocol (insertion packing fraction x deposit: 'grow' in place without gravity,
-or 'fall' under gravity) and seed: the bed grains are inserted by random sequential addition (species shuffled, so
-uniformly mixed by construction), settled under gravity, and given their driven layer (`bedarmor dem run` with a 0.01-s shear, cached in
-benchmarks/_state/initial/). Printed and written (initial_state.csv, profiles.csv, profiles.png):
+For each protocol (insertion packing fraction x deposit: 'grow' in place without gravity, or
+'fall' under gravity) and seed: the bed grains are inserted by random sequential addition (species
+shuffled, so uniformly mixed by construction), settled under gravity, and given their driven layer
+(`bedarmor dem run` with a 0.01-s shear, cached in benchmarks/_state/initial/). Printed and
+written (initial_state.csv, profiles.csv, profiles.png):
 - Z_CM,l - Z_CM,s of the inserted bed (the mixed reference) and of the settled bed at t = 0,
   with the standard error of the difference of two means;
 - the part the settling adds: settled - compaction x inserted, where compaction is the settled bed's
@@ -59,14 +60,14 @@ def main():
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     rows, profiles = [], []
-    protocols = [(f, layer) for f in args.insert_fraction for layer in args.deposit]
-    for fraction, layer in protocols:
+    protocols = [(f, deposit) for f in args.insert_fraction for deposit in args.deposit]
+    for fraction, deposit in protocols:
         for seed in args.seeds:
             config = dem_config(
                 {
                     "seed": seed,
                     "insert_fraction": fraction,
-                    "deposit": layer,
+                    "deposit": deposit,
                     "shear_time": 0.01,
                     "output_interval": 0.01,
                 },
@@ -74,8 +75,8 @@ def main():
             )
             positions, _, types = deck.random_bed(config)
             inserted, inserted_se = separation(positions[:, 2], types == deck.LARGE)
-            label = f"{fraction:g}/{layer}"
-            folder = HERE / "_state" / "initial" / f"{args.preset}-{fraction:g}-{layer}-seed-{seed}"
+            label = f"{fraction:g}/{deposit}"
+            folder = HERE / "_state" / "initial" / f"{args.preset}-{fraction:g}-{deposit}-seed-{seed}"
             bed = settled(config, folder)
             start, start_se = separation(bed["z"].to_numpy(), (bed["species"] == "large").to_numpy())
             height = json.loads((folder / "settle.json").read_text())["bed_height"]
@@ -86,7 +87,7 @@ def main():
             rows.append(
                 dict(
                     insert_fraction=fraction,
-                    deposit=layer,
+                    deposit=deposit,
                     seed=seed,
                     inserted_mm=inserted * 1e3,
                     inserted_se_mm=inserted_se * 1e3,
@@ -98,7 +99,8 @@ def main():
                 )
             )
             print(
-                f"insert fraction {fraction:g}, deposit {layer}, seed {seed}: Z_CM,l - Z_CM,s inserted {inserted * 1e3:+.3f} "
+                f"insert fraction {fraction:g}, deposit {deposit}, seed {seed}: "
+                f"Z_CM,l - Z_CM,s inserted {inserted * 1e3:+.3f} "
                 f"+- {inserted_se * 1e3:.3f} mm, settled {start * 1e3:+.3f} +- {start_se * 1e3:.3f} mm",
                 flush=True,
             )
@@ -121,8 +123,8 @@ def figure(profiles, config, path):
     fig, ax = plt.subplots(figsize=(4.5, 4.5), constrained_layout=True)
     for label in dict.fromkeys(c.rsplit("-", 1)[0] for c in profiles.columns):
         mean = profiles[[c for c in profiles.columns if c.rsplit("-", 1)[0] == label]].mean(axis=1)
-        fraction, layer = label.split("/")
-        name = f"insertion {fraction}, " + ("grown in place" if layer == "grow" else "dropped")
+        fraction, deposit = label.split("/")
+        name = f"insertion {fraction}, " + ("grown in place" if deposit == "grow" else "dropped")
         ax.plot(mean, profiles.index / config.d_small, "o-", ms=3, label=name)
     ax.axvline(1 / 3, color="k", ls=":", lw=1, label="mixed: 1/3")
     ax.set(xlabel=r"$\phi_l(z, 0)$ (mean over seeds)", ylabel="z / d_s", xlim=(0, 1))

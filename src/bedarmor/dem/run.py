@@ -297,10 +297,11 @@ def check_same_config(out_dir, config):
     provenance = Path(out_dir) / "provenance.json"
     made = json.loads(provenance.read_text()) if provenance.exists() else {}
     if made.get("deck") != deck.deck_fingerprint(config):
+        version = made.get("bedarmor", "of an unrecorded version")
         raise InputError(
-            f"{str(out_dir)!r} holds a DEM run made by bedarmor {made.get('bedarmor', 'of an unrecorded version')} "
-            f"with other LAMMPS commands than bedarmor {__version__} issues (contact law, deposition or drive); "
-            "choose another folder or remove it."
+            f"{str(out_dir)!r} holds a DEM run made by bedarmor {version} with other LAMMPS commands "
+            f"than bedarmor {__version__} issues (contact law, deposition or drive); choose another "
+            "folder or remove it."
         )
     old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
     changed = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
