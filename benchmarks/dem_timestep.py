@@ -1,11 +1,15 @@
-"""Is a larger DEM time step safe? Segregation on the `small` preset at several dt and seeds (issue 4).
+"""Is a larger DEM time step safe? Segregation at several dt and seeds (issues 4 and 11).
 
-    python benchmarks/dem_timestep.py [--dt 2e-6 5e-6 1e-5] [--seeds 1 2 3] [--shear-time 2.0]
+    python benchmarks/dem_timestep.py [--dt 2e-6 5e-6] [--seeds 1 2 3 4 5] [--shear-time 2.0]
+                                      [--preset small] [--out docs/dem_timestep_q]
 
-Each (dt, seed) run goes to benchmarks/_state/timestep/dt-<dt>-seed-<seed>/ (finished runs are
-kept, so the study resumes). For each run it prints q, the initial rate of Z_CM,l - Z_CM,s, and the
-separation and armor thickness at the end; then, per dt, the mean and standard deviation over
-seeds, and whether the mean q at each dt is within 2 standard errors of that at the smallest dt.
+Each (dt, seed) run goes to benchmarks/_state/timestep/<preset>-dt-<dt>-seed-<seed>/ and, once
+measured, becomes a row of OUT/results.csv; rows already there are not run again, so the study
+resumes across sessions (seeds first: after any stop every dt has about as many seeds). For each run
+it prints q, the rate of Z_CM,l - Z_CM,s over the whole shear, and the separation and armor
+thickness at the end; then, per dt, the mean and standard deviation over seeds, and the rule
+(written before the runs): a dt is consistent when its mean q is within 2 combined standard errors
+of the mean q at the smallest dt.
 """
 
 import argparse
@@ -15,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bedarmor._version import __version__
 from bedarmor.dem.run import read_frames, run_dem
 from bedarmor.dem.settings import dem_config
 from bedarmor.measure import kinematics as kin
@@ -52,15 +57,25 @@ def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--dt", type=float, nargs="+", default=[2e-6, 5e-6, 1e-5])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--dt", type=float, nargs="+", default=[2e-6, 5e-6])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     parser.add_argument("--shear-time", type=float, default=2.0)
+    parser.add_argument("--preset", default="small")
+    parser.add_argument(
+        "--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "dem_timestep_q"
+    )
     args = parser.parse_args()
-    rows = []
-    for dt in args.dt:
-        for seed in args.seeds:
-            config = dem_config({"dt": dt, "seed": seed, "shear_time": args.shear_time}, preset_name="small")
-            out = STUDY / f"dt-{dt:.0e}-seed-{seed}"
+    args.out.mkdir(parents=True, exist_ok=True)
+    saved = args.out / "results.csv"
+    rows = pd.read_csv(saved).to_dict("records") if saved.exists() else []
+    for seed in args.seeds:
+        for dt in args.dt:
+            if any(np.isclose(r["dt"], dt) and r["seed"] == seed for r in rows):
+                continue
+            config = dem_config(
+                {"dt": dt, "seed": seed, "shear_time": args.shear_time}, preset_name=args.preset
+            )
+            out = STUDY / f"{args.preset}-dt-{dt:.0e}-seed-{seed}"
             if not (out / "performance.json").exists():
                 if out.exists():
                     run_dem(config, out, resume=(out / "state.json").exists(), progress=False)
@@ -69,6 +84,8 @@ def main():
             result = {
                 "dt": dt,
                 "seed": seed,
+                "preset": args.preset,
+                "bedarmor": __version__,
                 **measure(out, config),
                 **json.loads((out / "performance.json").read_text()),
             }
@@ -79,8 +96,9 @@ def main():
                 f"armor {result['thickness'] * 1e3:.2f} mm ({result['steps_per_second']:.0f} steps/s)",
                 flush=True,
             )
+            pd.DataFrame(rows).to_csv(saved, index=False)
     table = pd.DataFrame(rows)
-    table.to_csv(STUDY / "results.csv", index=False)
+    table = table[table["dt"].isin(args.dt) & table["seed"].isin(args.seeds)]
     summary = table.groupby("dt")[["q", "separation", "thickness"]].agg(["mean", "std", "count"])
     print(summary.to_string())
     reference = table[table["dt"] == min(args.dt)]["q"]
