@@ -1,0 +1,295 @@
+"""Do bedarmor's LAMMPS deck and LIGGGHTS 3.8 shear the same bed alike? (issue 11, part 6)
+
+    python benchmarks/dem_engines.py [--preset small] [--runs 4] [--seconds 2.0] [--dt 5e-6]
+                                     [--out docs/dem_engines]
+
+1. One settled bed of the preset at e_n = 0.06 (LIGGGHTS 3.8 refuses e < 0.05) with its driven
+   layer, written as a LAMMPS data file (cached under benchmarks/_state/engines-PRESET/).
+2. --runs realisations of it: run k has every bed grain's velocity kicked by seeded Gaussian noise
+   (1 % of u_top per component, seed k), so the runs differ as independent experiments do. Each
+   realisation is sheared --seconds in both engines from the same data file (neither engine starts
+   with contact history): LAMMPS with bedarmor's deck (`pair granular`, `tangential
+   mindlin/force`), LIGGGHTS with `model hertz tangential history`; the driven layer moves at u_top.
+3. From dumps every 0.02 s: per d_s/2 bin the time-averaged u_x of the bed grains and their packing
+   (exact sphere-slab volumes); the bed's translational kinetic energy (time average); and the rise
+   rate of Z_CM,l - Z_CM,s (least squares over the run).
+4. Per engine the mean over runs and its standard error (scatter / sqrt(runs)); the gap between the
+   engines in combined standard errors. The rule (written before the runs): the engines agree when
+   every gap is below 2 standard errors, for the profiles in every bin where u_x > 1 % of its
+   maximum.
+Writes profiles.csv, summary.csv and engines.png under --out.
+"""
+
+import argparse
+import shutil
+import subprocess
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem import lammps_command, liggghts_script
+
+HERE = Path(__file__).resolve().parent
+SAMPLE = 0.02  # s between dumps
+DUMP_COLUMNS = ["id", "type", "radius", "x", "y", "z", "vx", "vy", "vz"]
+
+
+def settled_bed(preset, dt):
+    """(config, folder with state.data): the preset's bed at e = 0.06, settled, with its driven layer."""
+    from bedarmor.dem.run import run_dem
+    from bedarmor.dem.settings import dem_config
+
+    config = dem_config(
+        {
+            "restitution": 0.06,
+            "dt": dt,
+            "shear_time": 0.01,
+            "output_interval": 0.01,
+            "restart_interval": 0.01,
+        },
+        preset_name=preset,
+    )
+    folder = HERE / "_state" / f"engines-{preset}"
+    if not (folder / "state.data").exists():
+        shutil.rmtree(folder, ignore_errors=True)
+        run_dem(config, folder / "run", progress=True)
+        from bedarmor.dem import deck
+
+        restart = sorted((folder / "run" / "restart").glob("*.restart"))[0]  # t = 0 of shear
+        script = folder / "in.write"
+        script.write_text(
+            "\n".join([*deck.restart_commands(config, restart), "write_data state.data nocoeff"])
+        )
+        subprocess.run(lammps_command(1, script), cwd=folder, check=True, capture_output=True)
+    return config, folder
+
+
+def realisation(folder, k, u_top):
+    """Data file of realisation k: the bed grains' velocities kicked by seeded noise."""
+    path = folder / f"run-{k}.data"
+    if path.exists():
+        return path
+    lines = (folder / "state.data").read_text().splitlines()
+    types = {}
+    section = None
+    rng = np.random.default_rng(k)
+    for i, line in enumerate(lines):
+        words = line.split()
+        if words and words[0] in ("Atoms", "Velocities"):
+            section = words[0]
+            continue
+        if len(words) < 7 or not words[0].isdigit():
+            continue
+        if section == "Atoms":
+            types[int(words[0])] = int(words[1])
+        elif section == "Velocities" and types.get(int(words[0])) != 3:
+            v = np.array(words[1:4], float) + rng.normal(0.0, 0.01 * u_top, 3)
+            lines[i] = " ".join([words[0], *map(repr, v.tolist()), *words[4:]])
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def lammps_run(folder, config, data, steps, dumps):
+    """bedarmor's deck from a data file (no contact history), dumping every SAMPLE s."""
+    from bedarmor.dem import deck
+
+    every = config.steps(SAMPLE)
+    commands = [
+        *deck.setup_commands(config, data.name),
+        *deck.drive_commands(config),
+        "thermo 10000",
+        f"dump d all custom {every} {dumps.name}/frame.*.dump {' '.join(DUMP_COLUMNS)}",
+        "dump_modify d sort id",
+        f"run {steps}",
+    ]
+    script = folder / f"in.lammps-{data.stem}"
+    script.write_text("\n".join(commands) + "\n")
+    subprocess.run(lammps_command(1, script), cwd=folder, check=True, capture_output=True)
+
+
+def liggghts_run(folder, config, data, steps, dumps):
+    """LIGGGHTS 3.8's Hertz-Mindlin on the same data file, dumping every SAMPLE s."""
+    script = liggghts_script(folder, config, steps)
+    text = script.read_text().replace("read_data state.data", f"read_data {data.name}")
+    every = config.steps(SAMPLE)
+    text = text.replace(
+        f"run {steps}",
+        f"dump d all custom {every} {dumps.name}/frame.*.dump {' '.join(DUMP_COLUMNS)}\n"
+        f"dump_modify d sort id\nrun {steps}",
+    )
+    script = folder / f"in.liggghts-{data.stem}"
+    script.write_text(text)
+    subprocess.run(
+        [shutil.which("liggghts"), "-in", script.name, "-log", f"log.{script.name}"],
+        cwd=folder,
+        check=True,
+        capture_output=True,
+    )
+
+
+def read_dump(path):
+    """One dump file as a DataFrame (DUMP_COLUMNS), with its timestep."""
+    lines = path.read_text().splitlines()
+    step = int(lines[1])
+    start = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS")) + 1
+    table = pd.DataFrame([line.split() for line in lines[start:]], columns=DUMP_COLUMNS).astype(float)
+    return step, table
+
+
+def measure(dumps, config, edges):
+    """u_x(z) and packing(z) (time averages over the bins), mean bed kinetic energy [J] and rise
+    rate [m/s] of Z_CM,l - Z_CM,s, from one run's dumps."""
+    from bedarmor.measure.concentration import _bin_amounts
+
+    n_bins = edges.size - 1
+    dz = edges[1] - edges[0]
+    vx_sum, count, volume, energy, t, separation = (
+        np.zeros(n_bins),
+        np.zeros(n_bins),
+        np.zeros(n_bins),
+        [],
+        [],
+        [],
+    )
+    for path in sorted(dumps.glob("frame.*.dump"), key=lambda p: int(p.suffixes[0][1:])):
+        step, table = read_dump(path)
+        bed = table[table["type"] < 3]
+        z, r = bed["z"].to_numpy(), bed["radius"].to_numpy()
+        which = np.clip(((z - edges[0]) / dz).astype(int), 0, n_bins - 1)
+        vx_sum += np.bincount(which, bed["vx"].to_numpy(), n_bins)
+        count += np.bincount(which, minlength=n_bins)
+        zeros = np.zeros(z.size, np.int64)
+        volume += _bin_amounts(zeros, z, r, zeros, edges[0], dz, n_bins, 1, True).sum(axis=1)[0]
+        mass = config.density * 4 / 3 * np.pi * r**3
+        energy.append(0.5 * (mass * (bed["vx"] ** 2 + bed["vy"] ** 2 + bed["vz"] ** 2)).sum())
+        large = bed["type"].to_numpy() == 2
+        t.append(step * config.timestep)
+        separation.append(z[large].mean() - z[~large].mean())
+    frames = len(t)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u_x = vx_sum / count
+    packing = volume / frames / (config.length_x * config.width_y * dz)
+    rise = np.polyfit(np.array(t) - t[0], separation, 1)[0]
+    return {"u_x": u_x, "packing": packing, "ke": float(np.mean(energy)), "rise": float(rise)}
+
+
+def main():
+    import warnings
+
+    warnings.simplefilter("ignore", RuntimeWarning)  # empty bins above the bed
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--preset", default="small")
+    parser.add_argument("--runs", type=int, default=4)
+    parser.add_argument("--seconds", type=float, default=2.0)
+    parser.add_argument("--dt", type=float, default=5e-6)
+    parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_engines")
+    args = parser.parse_args()
+    if shutil.which("liggghts") is None:
+        raise SystemExit("LIGGGHTS is not installed (Debian: apt-get install liggghts)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    config, folder = settled_bed(args.preset, args.dt)
+    config = replace(config, dt=args.dt, dt_fraction=None)
+    steps = config.steps(args.seconds)
+    edges = np.arange(0.0, 0.045, config.d_small / 2)
+    results = {"lammps": [], "liggghts": []}
+    for k in range(1, args.runs + 1):
+        data = realisation(folder, k, config.u_top)
+        for engine, run in (("lammps", lammps_run), ("liggghts", liggghts_run)):
+            dumps = folder / f"dumps-{engine}-{k}-{args.seconds:g}s"
+            if not (dumps / "done").exists():
+                shutil.rmtree(dumps, ignore_errors=True)
+                dumps.mkdir()
+                started = time.perf_counter()
+                run(folder, config, data, steps, dumps)
+                (dumps / "done").write_text(f"{time.perf_counter() - started:.1f}\n")
+            results[engine].append(measure(dumps, config, edges))
+            wall = float((dumps / "done").read_text())
+            print(f"run {k}, {engine}: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
+    report(results, edges, args.out)
+
+
+def mean_se(values):
+    values = np.array(values, float)
+    return np.nanmean(values, axis=0), np.nanstd(values, axis=0, ddof=1) / np.sqrt(len(values))
+
+
+def report(results, edges, out):
+    """Print and write the engines side by side, with the gaps in standard errors and the verdict."""
+    z = edges[:-1] + np.diff(edges) / 2
+    rows, summary = [], []
+    for name in ("u_x", "packing"):
+        (a, sa), (b, sb) = (mean_se([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+        rows += [
+            dict(quantity=name, z=zi, lammps=ai, lammps_se=si, liggghts=bi, liggghts_se=ti)
+            for zi, ai, si, bi, ti in zip(z, a, sa, b, sb)
+        ]
+    table = pd.DataFrame(rows)
+    u = table[table["quantity"] == "u_x"].set_index("z")
+    moving = u.index[u["liggghts"] > 0.01 * u["liggghts"].max()]
+    table["gap_se"] = (table["lammps"] - table["liggghts"]).abs() / np.hypot(
+        table["lammps_se"], table["liggghts_se"]
+    )
+    table.to_csv(out / "profiles.csv", index=False)
+    for name in ("ke", "rise"):
+        (a, sa), (b, sb) = (mean_se([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+        summary.append(
+            dict(
+                quantity=name,
+                lammps=a,
+                lammps_se=sa,
+                liggghts=b,
+                liggghts_se=sb,
+                gap_se=abs(a - b) / np.hypot(sa, sb),
+            )
+        )
+    for name in ("u_x", "packing"):
+        part = table[(table["quantity"] == name) & table["z"].isin(moving)]
+        worst = part.loc[part["gap_se"].idxmax()]
+        ratio = (part["lammps"] / part["liggghts"]).mean()
+        summary.append(
+            dict(
+                quantity=f"{name} (worst of {len(part)} moving bins)",
+                lammps=worst["lammps"],
+                lammps_se=worst["lammps_se"],
+                liggghts=worst["liggghts"],
+                liggghts_se=worst["liggghts_se"],
+                gap_se=worst["gap_se"],
+                mean_ratio=ratio,
+            )
+        )
+    summary = pd.DataFrame(summary)
+    summary["agree"] = summary["gap_se"] < 2
+    summary.to_csv(out / "summary.csv", index=False)
+    print(summary.to_string(index=False))
+    print("the engines agree" if summary["agree"].all() else "the engines do NOT agree by the rule")
+    figure(table, moving, out / "engines.png")
+
+
+def figure(table, moving, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True, constrained_layout=True)
+    for ax, name, label in zip(axes, ("u_x", "packing"), ("u_x [m/s]", "packing")):
+        part = table[table["quantity"] == name]
+        for engine, style in (("lammps", "o-"), ("liggghts", "s--")):
+            ax.errorbar(
+                part[engine], part["z"] * 1e3, xerr=2 * part[f"{engine}_se"], fmt=style, ms=3, label=engine
+            )
+        ax.set_xlabel(label)
+    axes[0].set_xscale("symlog", linthresh=1e-4)
+    axes[0].set_ylabel("z [mm]")
+    axes[0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
