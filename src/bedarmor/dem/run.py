@@ -294,6 +294,14 @@ def check_same_config(out_dir, config):
     saved = Path(out_dir) / "config.toml"
     if not saved.exists():
         return
+    old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
+    changed = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+    if changed:
+        key = changed[0]
+        raise InputError(
+            f"{str(out_dir)!r} holds a DEM run with other settings ({key}: {old.get(key)!r} -> "
+            f"{new.get(key)!r}); choose another folder or remove it."
+        )
     provenance = Path(out_dir) / "provenance.json"
     made = json.loads(provenance.read_text()) if provenance.exists() else {}
     if made.get("deck") != deck.deck_fingerprint(config):
@@ -302,14 +310,6 @@ def check_same_config(out_dir, config):
             f"{str(out_dir)!r} holds a DEM run made by bedarmor {version} with other LAMMPS commands "
             f"than bedarmor {__version__} issues (contact law, deposition or drive); choose another "
             "folder or remove it."
-        )
-    old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
-    changed = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-    if changed:
-        key = changed[0]
-        raise InputError(
-            f"{str(out_dir)!r} holds a DEM run with other settings ({key}: {old.get(key)!r} -> "
-            f"{new.get(key)!r}); choose another folder or remove it."
         )
 
 

@@ -10,6 +10,7 @@ map" g = (1 - I/B) / contrast: about 0 in the fluid and 1 inside grains, whateve
 
 import numba
 import numpy as np
+import pandas as pd
 from scipy import ndimage, sparse
 from skimage.filters import threshold_otsu
 
@@ -75,22 +76,69 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     grain_px: the largest grain diameter in pixels (sets the envelope and the coarse scale). The fluid
     blocks are told from the grains twice: first against a smooth envelope of the brightest blocks,
     then against the first B, which follows the stripes, so that a stripe's trough is not taken for a
-    grain when the grains are far from black (`plane_fill` each time). `previous`: the block B of an
-    earlier frame of the same record: then one pass against it, kept unless B moved by more than
-    LIGHTING_CHANGE (median relative change), when both passes are made afresh.
+    grain when the grains are far from black (`plane_fill` each time); `detect.detect_in_record`
+    then reads B again around its detections (`masked_brightness`). `previous`: the block B of an
+    earlier frame of the same record: it is kept (times the frame's overall gain) unless the fluid
+    blocks moved against it by more than LIGHTING_CHANGE (median relative change), when the
+    estimate starts afresh; the third value says whether it was kept.
     """
     small = block_mean(image, factor).astype(float)
     coarse = grain_px / factor
     brightness = None
     if previous is not None and previous.shape == small.shape:
-        brightness = fill_pass(small, previous, coarse)
-        if np.median(np.abs(brightness / np.maximum(previous, 1e-12) - 1)) > LIGHTING_CHANGE:
-            brightness = None  # the lighting changed: start again from the envelope
+        ratio = small / np.maximum(previous, 1e-12)
+        fluid = fluid_blocks(ratio)
+        if fluid.any():
+            gain = np.median(ratio[fluid])
+            if np.median(np.abs(ratio[fluid] / gain - 1)) <= LIGHTING_CHANGE:
+                brightness = gain * previous  # the same lighting, its overall level followed
+    carried = brightness is not None
     if brightness is None:
         brightness = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
-    rows = upsampling_matrix(image.shape[0], brightness.shape[0], factor)
-    cols = upsampling_matrix(image.shape[1], brightness.shape[1], factor)
-    return np.asarray(rows @ (cols @ brightness.T).T, dtype=np.float32), brightness
+    return upsampled(brightness, image.shape, factor), brightness, carried
+
+
+def upsampled(blocks, shape, factor=4):
+    """Block values back on the full grid (linear interpolation between block centres), float32."""
+    rows = upsampling_matrix(shape[0], blocks.shape[0], factor)
+    cols = upsampling_matrix(shape[1], blocks.shape[1], factor)
+    return np.asarray(rows @ (cols @ blocks.T).T, dtype=np.float32)
+
+
+def masked_brightness(image, fluid, interior, grain_px, factor=4):
+    """B(x, z) (full grid, blocks) from the pixels the detections say are fluid (outside every grain
+    and its blurred rim) and, where grains are not black, from their interiors: a grain of contrast c
+    passes (1 - c) B, so I / (1 - c) there is B too (weighted by 1 - c, the share of its shot-noise
+    precision). `interior` labels each grain's interior pixels by detection (0: none); c is the
+    median darkness of the interiors against the fluid's own B, and an interior whose median
+    darkness is more than 0.1 from c, or whose spread is over twice the typical one, is left out (a
+    circle across two grains holds fluid). Each block's weighted mean then goes through
+    `plane_fill`. Unlike the blocks' own brightness, the detections tell a grain from a stripe's
+    trough, and the interiors carry the stripes across a dense bed."""
+    weight = fluid.astype(np.float32)
+    values = image * weight
+    inside = interior > 0
+    if inside.any():
+        from_fluid, _ = _weighted_fill(values, weight, grain_px, factor, image.shape)
+        darkness = 1.0 - image[inside] / from_fluid[inside]
+        labels = interior[inside]
+        stats = pd.Series(darkness).groupby(labels).quantile([0.25, 0.5, 0.75]).unstack()
+        c = float(np.median(stats[0.5]))
+        spread = stats[0.75] - stats[0.25]
+        uniform = stats.index[(np.abs(stats[0.5] - c) < 0.1) & (spread < 2 * np.median(spread))]
+        if 0.05 < c < 0.95 and len(uniform):
+            kept = np.isin(interior, uniform.to_numpy())
+            weight = weight + np.float32(1.0 - c) * kept
+            values = values + kept * image  # (1 - c) x I / (1 - c)
+    return _weighted_fill(values, weight, grain_px, factor, image.shape)
+
+
+def _weighted_fill(values, weight, grain_px, factor, shape):
+    """(full B, block B) from per-pixel weighted values: block means, then `plane_fill`."""
+    block_weight = block_mean(weight, factor).astype(float)
+    small = np.where(block_weight > 0, block_mean(values, factor) / np.maximum(block_weight, 1e-12), 0.0)
+    brightness = plane_fill(small, block_weight, coarse_convolution(small, block_weight, grain_px / factor))
+    return upsampled(brightness, shape, factor), brightness
 
 
 def fill_pass(small, reference, coarse):
@@ -117,6 +165,7 @@ def fluid_blocks(ratio):
 
 
 def plane_fill(small, fluid, coarse_sums):
+    # fluid: a mask, or weights in [0, 1] (the fluid share of each block)
     """B on the block grid: a local plane through the fluid blocks under a Gaussian window of FINE_SCALE
     blocks (normalized differential convolution, Knutsson & Westin 1993), so that a stripe's or a
     gradient's slope carries on across the strip beside a grain; the windowed mean where under 30 %
@@ -133,6 +182,7 @@ def fill(fine_total, fine_weight, coarse_total, coarse_weight, small, fluid):
     no fluid, the median fluid block where neither does."""
     blend = 1e-3  # the coarse estimate only matters where the fine one has no support
     mean = (fine_total + blend * coarse_total) / np.maximum(fine_weight + blend * coarse_weight, 1e-12)
+    fluid = fluid > 0.5
     fallback = np.median(small[fluid]) if fluid.any() else small.max()
     return np.where(fine_weight + coarse_weight > 1e-9, mean, fallback)
 
@@ -200,10 +250,16 @@ def grain_map(image, grain_px, previous=None):
 
 
 def grain_map_and_background(image, grain_px, previous=None):
-    """(grain map, block B) of a frame (see grain_map and fluid_brightness)."""
-    full, blocks = fluid_brightness(image, grain_px, previous=previous)
+    """(grain map, block B, whether `previous` was kept) of a frame (see grain_map, fluid_brightness)."""
+    full, blocks, carried = fluid_brightness(image, grain_px, previous=previous)
+    return darkness_map(image, full), blocks, carried
+
+
+def darkness_map(image, full):
+    """(1 - I / B) / contrast, the contrast measured from one pixel in 36 (the median darkness of those
+    darker than half the 99th percentile)."""
     darkness = 1.0 - image / full
-    sample = darkness[::6, ::6]  # statistics of the grain level from one pixel in 36
+    sample = darkness[::6, ::6]
     solid = sample > 0.5 * np.percentile(sample, 99)
     contrast = np.median(sample[solid]) if solid.any() else 1.0
-    return (darkness / max(contrast, 1e-6)).astype(np.float32), blocks
+    return (darkness / max(contrast, 1e-6)).astype(np.float32)

@@ -19,7 +19,7 @@ import pandas as pd
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from bedarmor.imaging.background import block_mean, grain_map_and_background
+from bedarmor.imaging.background import block_mean, darkness_map, grain_map_and_background, masked_brightness
 from bedarmor.imaging.edges import bilinear, measure_edge
 
 
@@ -428,9 +428,33 @@ def detect_frame(image, settings, grain=None, edge=None):
 
 def detect_in_record(image, settings, edge=None, background=None, grain=None):
     """(detections, edge model, block background) of one frame of a record: `edge` and `background`
-    (the block B of the frame before) carry over from earlier frames when given (see detect_frame)."""
+    (the block B of the frame before) carry over from earlier frames when given (see detect_frame).
+
+    Where no background carries over (a record's first frame, or the lighting moved), the frame is
+    detected twice: the second time against the fluid's brightness read around the first pass's
+    grains (`background.masked_brightness`), which tells a grain from a stripe's trough where the
+    blocks' own brightness cannot (few grains, low contrast); later frames start from that B."""
+    carried = True
     if grain is None:
-        grain, background = grain_map_and_background(image, 2 * settings.r_max, background)
+        grain, background, carried = grain_map_and_background(image, 2 * settings.r_max, background)
+    refined, measured = _detections(grain, settings, edge)
+    if not carried and len(refined):
+        rim = FLUID_RIM_SIGMAS * max(measured.sigma, 1.0) + 1
+        fluid = ~paint_disks(image.shape, refined[:, :3], rim)
+        interior = paint_labels(image.shape, refined[:, :3], -rim)
+        full, background = masked_brightness(image, fluid, interior, 2 * settings.r_max)
+        grain = darkness_map(image, full)
+        refined, measured = _detections(grain, settings, edge)
+    table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
+    return table, measured, background
+
+
+FLUID_RIM_SIGMAS = 2.5  # the fluid is read beyond each detection's edge by this many PSF sigmas + 1 px
+
+
+def _detections(grain, settings, edge=None):
+    """(refined detections (n, 5) with corrected radii, edge model) of a grain map; the edge model is
+    measured on it unless given."""
     response, radii = radial_symmetry(grain, settings, settings.scale)
     grain = grain.astype(np.float64)
     refined = refine_all(
@@ -445,8 +469,26 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
-    table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
-    return table, edge, background
+    return refined, edge
+
+
+@numba.njit(cache=True)
+def paint_labels(shape, circles, rim):
+    """int32 image: k + 1 within radius + rim [px] of circle k (column, row, radius), 0 elsewhere."""
+    out = np.zeros(shape, dtype=np.int32)
+    rows, cols = shape
+    for k in range(circles.shape[0]):
+        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2] + rim
+        for i in range(max(int(cy - r), 0), min(int(cy + r) + 2, rows)):
+            for j in range(max(int(cx - r), 0), min(int(cx + r) + 2, cols)):
+                if r > 0 and (i - cy) ** 2 + (j - cx) ** 2 <= r * r:
+                    out[i, j] = k + 1
+    return out
+
+
+def paint_disks(shape, circles, rim):
+    """Boolean image, True within radius + rim [px] of any circle (column, row, radius)."""
+    return paint_labels(shape, circles, rim) > 0
 
 
 def well_fitted(found, factor=4.0, relative=0.08):

@@ -59,10 +59,10 @@ class Look:
 
 def look_grid():
     """The looks the detector is held to, by name: the clean, realistic and hard presets, and PSF sigma
-    0.5-2 px with and without a halo (0.3), for grains near black (contrast 0.8) and, up to sigma
-    1.6 px, far from black (0.45); each with the realistic gradient, stripes, shot and read noise."""
+    0.5-2 px with and without a halo (0.3), for grains near black (contrast 0.8) and far from black
+    (0.45); each with the realistic gradient, stripes, shot and read noise."""
     looks = {"clean": Look.clean(), "realistic": Look.realistic(), "hard": Look.hard()}
-    for contrast, blurs in ((0.8, (0.5, 1.0, 1.6, 2.0)), (0.45, (0.5, 1.0, 1.6))):
+    for contrast, blurs in ((0.8, (0.5, 1.0, 1.6, 2.0)), (0.45, (0.5, 1.0, 1.6, 2.0))):
         for blur in blurs:
             for halo in (0.0, 0.3):
                 looks[f"sigma {blur:g} px, halo {halo:g}, contrast {contrast:g}"] = Look(
