@@ -440,10 +440,13 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     refined, measured = _detections(grain, settings, edge)
     if not carried and len(refined):
         rim = FLUID_RIM_SIGMAS * max(measured.sigma, 1.0) + 1
-        fluid = ~paint_disks(image.shape, refined[:, :3], rim)
+        detected = paint_disks(image.shape, refined[:, :3], rim)
         interior = paint_labels(image.shape, refined[:, :3], -rim)
-        full, background = masked_brightness(image, fluid, interior, 2 * settings.r_max)
-        grain = darkness_map(image, full)
+        for _ in range(2):  # dark pixels outside the detections (grains missed) are not fluid either
+            smooth = ndimage.uniform_filter(grain, 5)  # a missed grain survives a 5-px mean, noise does not
+            dark = ndimage.binary_dilation(smooth > 0.5, iterations=int(np.ceil(rim)))
+            full, background = masked_brightness(image, ~detected & ~dark, interior, 2 * settings.r_max)
+            grain = darkness_map(image, full)
         refined, measured = _detections(grain, settings, edge)
     table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
     return table, measured, background
