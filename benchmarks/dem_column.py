@@ -3,6 +3,7 @@
     python benchmarks/dem_column.py run      [--runs DIR]   # start both runs, or resume them (nohup it)
     python benchmarks/dem_column.py measure  [--runs DIR]   # measure the frames on disk as the next leg
     python benchmarks/dem_column.py restore  [--runs DIR]   # rebuild the run folders from the carry
+    python benchmarks/dem_column.py report                  # the legs joined: numbers, claims, figures
 
 One run is 60 s of shear of the `column` preset (4,852 grains + the driven layer, dt 5e-6 s) at
 u_top = 0.05 or 0.08 m/s: `bedarmor dem run --preset column` with `[dem] u_top`, the settings of
@@ -17,7 +18,13 @@ are ~270 kB each (1,200 per speed). So a run goes in legs:
   `kinematics.analyze`, and the 100-Hz dense record's `msd_by_depth`); it writes the leg under
   docs/dem_column/CASE/leg-NN/ and copies what `--resume` needs (config, provenance, settle.json,
   state.json, the restart file, thermo.csv) to docs/dem_column/CASE/carry/;
-- `restore` puts the carry back into DIR/CASE, so `run` resumes where the last leg ended.
+- `restore` puts the carry back into DIR/CASE, so `run` resumes where the last leg ended;
+- `report` joins the legs (phi_l(z, t) and Z_CM in time; the u_x(z) blocks of the second half of
+  the record, as `analyze_run` takes its profile; MSD, Pe and S_rn/D_rn from the first leg, which
+  holds the dense record) into one kinematics folder per case, measures armor, depletion and the
+  two-stage fit on the joined field, calibrates and runs the model from it, and judges claims 3-6
+  with the reproduction's own rules (`report.dem.claims` at scale `column`): docs/dem_column/
+  claims.csv, numbers.json, report.md and the figures.
 
 The frames of a leg stay on the machine that ran it; the merged record (`docs/dem_column.md`) is built
 from the legs' measurements.
@@ -40,8 +47,10 @@ from bedarmor.dem.run import Outputs, read_frames
 from bedarmor.dem.sheets import sheet_field
 from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
-from bedarmor.report.dem import CASES, stage_config
-from bedarmor.report.kinematics import write_kinematics
+from bedarmor.measure.armor import armor_metrics, depletion_below
+from bedarmor.report import dem as report_dem
+from bedarmor.report.dem import CASES, FAST, stage_config
+from bedarmor.report.kinematics import figure_msd, figure_profiles, write_kinematics
 
 HERE = Path(__file__).resolve().parent
 DOCS = HERE.parent / "docs" / "dem_column"
@@ -190,17 +199,105 @@ def restore(carry_dir, folder):
     print(f"restored {folder} from {carry_dir}", flush=True)
 
 
-def merged_field(case_dir):
-    """The legs' ConcentrationFields joined in time (z_s from the first leg)."""
-    fields = [xr.open_dataset(case_dir / f"leg-{leg['leg']:02d}" / "phi_l.nc") for leg in legs_of(case_dir)]
-    return xr.concat(fields, "t", combine_attrs="override")
+def joined(case_dir):
+    """(field, centre of mass, u_x blocks) of all legs, in time order; separation from the first time."""
+    legs = [case_dir / f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir)]
+    fields = [xr.open_dataset(leg / "phi_l.nc") for leg in legs]
+    field = xr.concat(fields, "t", join="exact", combine_attrs="override")
+    com = pd.concat([pd.read_csv(leg / "com.csv", index_col="t") for leg in legs])
+    gap = com["z_cm_large"] - com["z_cm_small"]
+    com["separation"] = gap - gap.iloc[0]
+    blocks = pd.concat([pd.read_csv(leg / "profiles_blocks.csv", index_col="z") for leg in legs])
+    return field.load(), com, blocks
+
+
+def pooled_profile(blocks, t_start):
+    """The u_x, u_z,l, u_z,s profiles [m/s] of the blocks from t_start on, sample-weighted, with errors
+    combined as independent blocks."""
+    part = blocks[blocks["block"] >= t_start]
+    out = {}
+    for name in ("u_x", "u_z_l", "u_z_s"):
+        n = part[f"n_{name}"].fillna(0)
+        groups = pd.DataFrame(
+            {"nu": n * part[name].fillna(0), "nse2": (n * part[f"{name}_se"].fillna(0)) ** 2, "n": n}
+        )
+        sums = groups.groupby(level="z").sum()
+        out[name] = sums["nu"] / sums["n"].where(sums["n"] > 0)
+        out[f"{name}_se"] = np.sqrt(sums["nse2"]) / sums["n"].where(sums["n"] > 0)
+        out[f"n_{name}"] = sums["n"]
+    return pd.DataFrame(out)
+
+
+def case_numbers(case_dir, config):
+    """The numbers `report.dem.analyze_run` gives a run, from its legs; writes case_dir/joined/."""
+    field, com, blocks = joined(case_dir)
+    z_s = float(legs_of(case_dir)[0]["z_s"])
+    out = case_dir / "joined"
+    if out.exists():
+        shutil.rmtree(out)
+    shutil.copytree(case_dir / "leg-01" / "kinematics", out / "kinematics")
+    field.to_netcdf(out / "phi_l.nc")
+    metrics = armor_metrics(field, z_s=z_s, smooth=report_dem.ARMOR_SMOOTH)
+    metrics.to_csv(out / "armor.csv")
+    com.to_csv(out / "kinematics" / "com.csv")
+    t_end = float(com.index.max())
+    profile = pooled_profile(blocks, 0.5 * t_end)
+    profile.to_csv(out / "kinematics" / "profiles.csv")
+    numbers = json.loads((case_dir / "leg-01" / "kinematics" / "summary.json").read_text())
+    q = kin.segregation_velocity(com)
+    numbers.update(q=q.value, q_stderr=q.stderr, separation_end=float(com["separation"].iloc[-1]))
+    try:
+        fit = kin.fit_velocity_profile(
+            profile.index.to_numpy(), profile["u_x"].to_numpy(), z_s, profile["u_x_se"].to_numpy()
+        )
+    except InputError:
+        fit = None
+    fitted = fit.as_dict() if fit else {}
+    numbers.update(
+        {k: fitted.get(k, np.nan) for k in ("beta", "beta_hat", "gamma", "z_c", "rms_log_residual")}
+    )
+    numbers["u_creep"], numbers["u_creep_se"] = (
+        kin.creep_velocity(profile, fit.z_c) if fit else (np.nan, np.nan)
+    )
+    (out / "kinematics" / "velocity_fit.json").write_text(json.dumps(fitted or None, indent=2))
+    (out / "kinematics" / "summary.json").write_text(json.dumps(numbers, indent=2))
+    numbers.update(
+        thickness_end=float(metrics["thickness"].iloc[-3:].mean()),
+        **depletion_below(field, metrics, 2 * config.d_small),
+        **report_dem.two_stage_numbers(metrics),
+        **report_dem.calibrated_model_numbers(out, metrics),
+        t_end=t_end,
+    )
+    figure_profiles(profile, fit, z_s, out / "profiles.png")
+    return numbers, field, metrics, profile, fit
+
+
+def report(out, scale="column"):
+    """Claims 3-6 at the column scale from the legs of both runs, with the figures (see the module)."""
+    numbers, results, model = {}, {}, {}
+    for case in CASES:
+        config = stage_config(scale, case)
+        n, field, metrics, profile, fit = case_numbers(out / case.name, config)
+        numbers[case.name], results[case.name] = n, metrics
+        model[case.name] = report_dem.model_at_dem_times(case, metrics.index.to_numpy())
+        if case is FAST:
+            report_dem.figure_map(field, metrics, out / "phi_l_map.png", "DEM column, u_top = 0.08 m/s")
+            dense = out / case.name / "leg-01" / "msd_dense.nc"
+            if dense.exists():
+                figure_msd(xr.open_dataset(dense), out / "msd_dense.png", n["z_s"] - n["z_c"])
+    report_dem.figure_thickness(results, model, out / "thickness.png")
+    claims = report_dem.claims(numbers, model, results, scale, stage_config(scale, FAST))
+    claims.to_csv(out / "claims.csv", index=False)
+    (out / "numbers.json").write_text(json.dumps(numbers, indent=2, default=float))
+    print(claims.to_string(index=False))
+    return claims
 
 
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("action", choices=["run", "measure", "restore"])
+    parser.add_argument("action", choices=["run", "measure", "restore", "report"])
     parser.add_argument(
         "--runs", type=Path, default=RUNS, help="the run folders (default benchmarks/_state/column)"
     )
@@ -209,6 +306,9 @@ def main():
     args = parser.parse_args()
     if args.action == "run":
         sys.exit(run_both(args.runs, args.scale))
+    if args.action == "report":
+        report(args.out, args.scale)
+        return
     for case in CASES:
         folder, case_dir = args.runs / case.name, args.out / case.name
         if args.action == "restore":

@@ -32,9 +32,9 @@ def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
     z_s is where that packing, averaged over the first 100 s (the whole run here), crosses 0.35
     (SI 2). The driven layer counts for the packing: it is the top of the granular pack, the DEM's
     stand-in for the fluid above the bed; without it the sheared, dilated bed-load layer would sit
-    above the surface.
+    above the surface. z_range [m] defaults to the floor up to d_l above the highest centre.
     """
-    z_range = (0.0, float(frames["z"].max()) + config.d_large)
+    z_range = z_range or (0.0, float(frames["z"].max()) + config.d_large)
     width = n_sheets * config.length_x
     dz = config.d_small / 2
     pack = concentration_field(sheet_section(frames, config, n_sheets), dz, z_range=z_range, width=width)
