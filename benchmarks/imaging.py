@@ -217,18 +217,11 @@ def evaluate(name, look, config, particles, workers):
 
 
 def sweep(config, particles, workers):
-    """Diameter bias / RMS and small-grain centre RMS on every look of the grid and beyond it (6 frames)."""
-    looks = look_grid()
-    beyond = {
-        f"sigma 2 px, halo {h:g}, contrast 0.45 (beyond the grid)": Look(
-            gradient=0.3, stripes=0.15, blur=2.0, photons=400.0, contrast=0.45, halo=h, read_noise=0.01
-        )
-        for h in (0.0, 0.3)
-    }
+    """Diameter bias / RMS and small-grain centre RMS on every look of the grid (6 frames each)."""
     print(
         "\nsweep of looks (6 frames each): diameter bias, RMS [px]; small-grain centre RMS, bound [px]; phi_l"
     )
-    for name, look in {**looks, **beyond}.items():
+    for name, look in look_grid().items():
         folder = render_set(name, look, config, particles, n_frames=6)
         scores, _, _, truth, found, bound = size_scores(look, folder, workers)
         phi_rms, _ = score.concentration_rms(
