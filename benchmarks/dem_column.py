@@ -132,15 +132,7 @@ def measure_leg(folder, case_dir, config):
     bed = frames[~frames["driven"]]
     kin.center_of_mass(bed).to_csv(leg_dir / "com.csv")
     block_profiles(bed, config, z_s).to_csv(leg_dir / "profiles_blocks.csv")
-    result = kin.analyze(
-        bed,
-        z_s,
-        dz=config.d_small / 2,
-        depth_step=config.d_small,
-        max_lag=max(bed["frame"].nunique() // 3, 2),
-        z_bottom=0.0,
-    )
-    write_kinematics(result, leg_dir / "kinematics")
+    write_kinematics(report_dem.dem_kinematics(bed, z_s, config), leg_dir / "kinematics")
     if dense is not None and dense["frame"].nunique() > 10:
         dense_bed = dense[~dense["driven"]]
         edges = np.arange(0.0, z_s + config.d_small, config.d_small)

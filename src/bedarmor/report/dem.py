@@ -109,15 +109,7 @@ def analyze_run(folder, config):
     metrics = armor_metrics(field, z_s=z_s, smooth=ARMOR_SMOOTH)
     metrics.to_csv(folder / "armor.csv")
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
-    result = kin.analyze(
-        bed,
-        z_s,
-        dz=config.d_small / 2,
-        depth_step=config.d_small,
-        max_lag=max(bed["frame"].nunique() // 3, 2),
-        z_bottom=0.0,
-        profile_start=late_start,
-    )
+    result = dem_kinematics(bed, z_s, config, profile_start=late_start)
     result.com.to_csv(folder / "com.csv")
     result.profiles.to_csv(folder / "profiles.csv")
     result.msd.to_netcdf(folder / "msd.nc")
@@ -133,6 +125,20 @@ def analyze_run(folder, config):
     figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
+
+
+def dem_kinematics(bed, z_s, config, profile_start=None):
+    """`kinematics.analyze` of DEM bed grains: profiles in d_s/2 bins from the floor, MSD in d_s depth
+    bins up to a third of the record's frames, the profile from profile_start [s] on."""
+    return kin.analyze(
+        bed,
+        z_s,
+        dz=config.d_small / 2,
+        depth_step=config.d_small,
+        max_lag=max(bed["frame"].nunique() // 3, 2),
+        z_bottom=0.0,
+        profile_start=profile_start,
+    )
 
 
 def calibrated_model_numbers(folder, metrics):
