@@ -134,10 +134,7 @@ def measure_leg(folder, case_dir, config):
     block_profiles(bed, config, z_s).to_csv(leg_dir / "profiles_blocks.csv")
     write_kinematics(report_dem.dem_kinematics(bed, z_s, config), leg_dir / "kinematics")
     if dense is not None and dense["frame"].nunique() > 10:
-        dense_bed = dense[~dense["driven"]]
-        edges = np.arange(0.0, z_s + config.d_small, config.d_small)
-        msd = kin.msd_by_depth(dense_bed, edges, max_lag=min(100, dense_bed["frame"].nunique() - 1), z_s=z_s)
-        msd.to_netcdf(leg_dir / "msd_dense.nc")
+        report_dem.dense_msd(dense, z_s, config).to_netcdf(leg_dir / "msd_dense.nc")
     thermo = pd.read_csv(folder / "thermo.csv")
     thermo = thermo[(thermo["step"] > (legs[-1]["step"] if legs else -1)) & (thermo["step"] <= step)]
     thermo.to_csv(leg_dir / "thermo.csv", index=False)

@@ -289,3 +289,22 @@ def test_the_dense_record_holds_every_dense_interval_of_its_window(tmp_path):
     assert sorted(sparse["t"].unique()) == pytest.approx([0.0, 0.02, 0.04, 0.06], abs=1e-9)
     same = dense[dense["t"].round(9) == 0.02].set_index("particle")["z"]
     np.testing.assert_array_equal(same, sparse[sparse["t"].round(9) == 0.02].set_index("particle")["z"])
+
+
+def test_a_run_with_a_dense_record_gets_its_short_lag_msd(tmp_path):
+    """analyze_run writes the dense record's MSD by depth at the dense interval's lags, and near the
+    surface the grains move further in 0.01 s than deep ones do."""
+    import xarray as xr
+
+    from bedarmor.report.dem import write_dense_msd
+
+    config = dem_config({"shear_time": 0.1, "dense_interval": 0.005, "dense_window": 0.1}, preset_name="tiny")
+    run_dem(config, tmp_path / "run", progress=False)
+    (tmp_path / "run" / "kinematics").mkdir()
+    z_s = float(read_frames(tmp_path / "run")["z"].max())
+    write_dense_msd(tmp_path / "run", z_s, config)
+    msd = xr.open_dataset(tmp_path / "run" / "kinematics" / "msd_dense.nc")
+    assert msd["lag"].values[0] == pytest.approx(0.005, rel=1e-6)
+    curves = msd["msd"].isel(lag=1).values
+    finite = np.isfinite(curves)
+    assert curves[finite][0] > 10 * curves[finite][-1]  # shallow (depth 0 first) vs deep

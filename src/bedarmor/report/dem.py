@@ -114,6 +114,7 @@ def analyze_run(folder, config):
     result.profiles.to_csv(folder / "profiles.csv")
     result.msd.to_netcdf(folder / "msd.nc")
     write_kinematics(result, folder / "kinematics")
+    write_dense_msd(folder, z_s, config)
     numbers = {
         **result.summary(),
         "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
@@ -125,6 +126,23 @@ def analyze_run(folder, config):
     figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
+
+
+def dense_msd(dense, z_s, config, max_lag=100):
+    """MSD by depth (d_s bins below z_s [m]) of the bed grains of a dense record (a ParticleTable of
+    particles_dense/), up to max_lag of its frames."""
+    bed = dense[~dense["driven"]]
+    edges = np.arange(0.0, z_s + config.d_small, config.d_small)
+    return kin.msd_by_depth(bed, edges, max_lag=min(max_lag, bed["frame"].nunique() - 1), z_s=z_s)
+
+
+def write_dense_msd(folder, z_s, config):
+    """kinematics/msd_dense.nc and msd_dense.png of a run with a dense record (nothing without)."""
+    if not (Path(folder) / "particles_dense").exists():
+        return
+    msd = dense_msd(read_frames(folder, dense=True), z_s, config)
+    msd.to_netcdf(Path(folder) / "kinematics" / "msd_dense.nc")
+    figure_msd(msd, Path(folder) / "kinematics" / "msd_dense.png")
 
 
 def dem_kinematics(bed, z_s, config, profile_start=None):
