@@ -17,10 +17,13 @@
    engines in combined standard errors. The rule (written before the runs): the engines agree when
    every gap is below 2 standard errors, for the profiles in every bin where u_x > 1 % of its
    maximum.
-Writes profiles.csv, summary.csv and engines.png under --out.
+Writes profiles.csv, summary.csv and engines.png under --out; each run's measurements go to
+OUT/runs-PRESET-SECONDSs-DECK.json as soon as it ends, so the study resumes across sessions (the settled
+bed is made again, deterministically, from the preset's seed).
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import time
@@ -196,20 +199,31 @@ def main():
     config = replace(config, dt=args.dt, dt_fraction=None)
     steps = config.steps(args.seconds)
     edges = np.arange(0.0, 0.045, config.d_small / 2)
-    results = {"lammps": [], "liggghts": []}
+    from bedarmor.dem.deck import deck_fingerprint
+
+    # measured runs, kept across sessions; the deck's fingerprint names the bed they came from
+    saved = args.out / f"runs-{args.preset}-{args.seconds:g}s-{deck_fingerprint(config)}.json"
+    measured = json.loads(saved.read_text()) if saved.exists() else {}
     for k in range(1, args.runs + 1):
         data = realisation(folder, k, config.u_top)
         for engine, run in (("lammps", lammps_run), ("liggghts", liggghts_run)):
-            dumps = folder / f"dumps-{engine}-{k}-{args.seconds:g}s"
-            if not (dumps / "done").exists():
-                shutil.rmtree(dumps, ignore_errors=True)
-                dumps.mkdir()
-                started = time.perf_counter()
-                run(folder, config, data, steps, dumps)
-                (dumps / "done").write_text(f"{time.perf_counter() - started:.1f}\n")
-            results[engine].append(measure(dumps, config, edges))
-            wall = float((dumps / "done").read_text())
+            key = f"{engine}-{k}"
+            if key in measured:
+                continue
+            dumps = folder / f"dumps-{key}-{args.seconds:g}s"
+            shutil.rmtree(dumps, ignore_errors=True)
+            dumps.mkdir()
+            started = time.perf_counter()
+            run(folder, config, data, steps, dumps)
+            wall = time.perf_counter() - started
+            result = measure(dumps, config, edges)
+            measured[key] = {k2: np.asarray(v).tolist() for k2, v in result.items()} | {"wall_s": wall}
+            saved.write_text(json.dumps(measured))
             print(f"run {k}, {engine}: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
+    results = {
+        engine: [measured[f"{engine}-{k}"] for k in range(1, args.runs + 1) if f"{engine}-{k}" in measured]
+        for engine in ("lammps", "liggghts")
+    }
     report(results, edges, args.out)
 
 
