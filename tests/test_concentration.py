@@ -6,7 +6,7 @@ import pytest
 from scipy import integrate
 
 from bedarmor.measure.concentration import bin_time, concentration_field, laser_sheet
-from bedarmor.measure.surface import surface_elevation
+from bedarmor.measure.surface import surface, surface_elevation, surface_threshold
 
 
 def particles(x, z, d, species, frame=0, y=None):
@@ -110,10 +110,25 @@ def test_square_lattice_packing_and_surface():
     table = particles(xs.ravel(), zs.ravel(), np.full(xs.size, 2 * r), ["small"] * xs.size)
     field = concentration_field(table, 2 * r, z_range=(0.0, 0.02), width=0.1)
     np.testing.assert_allclose(field["packing"].values[0][:8], np.pi / 4, rtol=1e-12)
-    # with dz = r/5 the top layer's packing crosses 0.35 at |dz| from the centre where chord/(2r) = 0.35
+    # with dz = r/50 the layers' bulk packing is pi/4 (the mean over the lower six whole layers), and
+    # the top layer crosses half of it, pi/8, at u from its centre where chord/(2r) = sqrt(1 - u^2/r^2) = pi/8
     fine = concentration_field(table, r / 50, z_range=(0.0, 0.02), width=0.1)
-    h = np.sqrt(1 - 0.35**2) * r
+    assert fine.attrs["surface_packing"] == pytest.approx(np.pi / 8, rel=0.01)
+    h = np.sqrt(1 - (np.pi / 8) ** 2) * r
     assert fine.attrs["z_s"] == pytest.approx(15 * r + h, abs=r / 50)
+
+
+def test_the_surface_is_at_half_the_saturated_packing_whatever_it_is():
+    """A smooth bed profile saturating at C_sat, then a linear fall to 0 over 4 mm: z_s sits where it
+    crosses C_sat / 2, for a sheet-like 0.6 as for the paper's experiments' 0.7 (whose half is its 0.35)."""
+    from bedarmor.measure.field import make_field
+
+    z = np.arange(0.0, 0.04, 2.5e-4) + 1.25e-4
+    for saturated in (0.6, 0.7):
+        packing = np.clip(saturated * (0.034 - z) / 0.004, 0.0, saturated)
+        field = make_field(np.full((1, z.size), 0.3), [0.0], z, packing=packing[None, :])
+        assert surface_threshold(field) == pytest.approx(saturated / 2, rel=1e-9)
+        assert surface(field) == pytest.approx(0.032, abs=1e-6)
 
 
 def test_surface_elevation_interpolates_the_crossing():

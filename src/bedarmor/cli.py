@@ -468,7 +468,11 @@ def build_parser():
         metavar=("T0", "T1"),
         help="time window of the q fit [s] (default: first quarter)",
     )
-    p.add_argument("--z-s", type=positive, help="bed surface [m] (default: packing 0.35 crossing)")
+    p.add_argument(
+        "--z-s",
+        type=positive,
+        help="bed surface [m] (default: where the packing crosses half its saturated value)",
+    )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     p.set_defaults(func=cmd_analyze_kinematics)
 

@@ -29,10 +29,11 @@ def sheet_section(particles, config, n_sheets=N_SHEETS):
 def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
     """phi_l(t, z) of the bed grains and the packing of all grains, from virtual laser sheets.
 
-    z_s is where that packing, averaged over the first 100 s (the whole run here), crosses 0.35
-    (SI 2). The driven layer counts for the packing: it is the top of the granular pack, the DEM's
-    stand-in for the fluid above the bed; without it the sheared, dilated bed-load layer would sit
-    above the surface. z_range [m] defaults to the floor up to d_l above the highest centre.
+    z_s is where that packing, averaged over the first 100 s (the whole run here), crosses half
+    its saturated value (SI 2; `measure.surface`). The driven layer counts for the packing: it is
+    the top of the granular pack, the DEM's stand-in for the fluid above the bed; without it the
+    sheared, dilated bed-load layer would sit above the surface. z_range [m] defaults to the floor
+    up to d_l above the highest centre.
     """
     z_range = z_range or (0.0, float(frames["z"].max()) + config.d_large)
     width = n_sheets * config.length_x
@@ -42,7 +43,7 @@ def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
     field = concentration_field(sheet_section(bed, config, n_sheets), dz, z_range=z_range, width=width)
     if "z_s" not in pack.attrs:
         raise InputError(
-            "no bed surface found in the DEM run: the packing of its laser sheets never crosses 0.35."
+            "no bed surface found in the DEM run: the packing of its laser sheets never reaches 0.35."
         )
     field["packing"] = pack["packing"]
     field.attrs.update(z_s=pack.attrs["z_s"], packing="all grains, driven layer included")

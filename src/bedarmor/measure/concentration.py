@@ -5,8 +5,9 @@
   phi_l = <A_l>_x / <A_l + A_s>_x and C = occupied area / (bin height x width).
 - 3-D (DEM): each sphere adds the exact volume of the sphere inside the slab;
   phi_l = V_l / (V_l + V_s) and C = solid volume / (slab height x width x depth).
-The surface z_s (`measure.surface`) is where C crosses 0.35 (SI 2), after averaging C over the
-first 100 s. Image detections can be corrected for large cuts classified small (`measure.stereology`).
+The surface z_s (`measure.surface`) is where C crosses half its saturated value (SI 2; 0.35 in
+the paper's experiments), after averaging C over the first 100 s. Image detections can be
+corrected for large cuts classified small (`measure.stereology`).
 """
 
 import numba
@@ -18,7 +19,7 @@ from bedarmor.errors import InputError
 from bedarmor.measure.field import make_field
 from bedarmor.measure.particles import particle_table
 from bedarmor.measure.stereology import check_threshold, corrected_concentration
-from bedarmor.measure.surface import surface
+from bedarmor.measure.surface import surface, surface_threshold
 
 
 @numba.njit(cache=True)
@@ -104,7 +105,7 @@ def concentration_field(
     -------
     xarray.Dataset
         The ConcentrationField (`measure.field`), with the surface z_s in attrs where the packing
-        crosses 0.35.
+        crosses half its saturated value (attrs["surface_packing"]).
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
@@ -166,9 +167,10 @@ def concentration_field(
     field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(
         frame=("t", frames)
     )
-    z_s = surface(field)
+    threshold = surface_threshold(field)
+    z_s = surface(field, threshold)
     if np.isfinite(z_s):
-        field.attrs["z_s"] = z_s
+        field.attrs.update(z_s=z_s, surface_packing=threshold)
     return field
 
 
@@ -189,5 +191,5 @@ def bed_surface(particles, dz):
     """z_s [m] of a ParticleTable: volumetric packing for 3-D particles (with y), disk areas for 2-D."""
     field = concentration_field(particles, dz, volumetric="y" in particles)
     if "z_s" not in field.attrs:
-        raise InputError("no bed surface found (the packing never crosses 0.35); give the surface z_s.")
+        raise InputError("no bed surface found (the packing never reaches 0.35); give the surface z_s.")
     return field.attrs["z_s"]
