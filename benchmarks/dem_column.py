@@ -125,16 +125,17 @@ def measure_leg(folder, case_dir, config):
         raise SystemExit(f"{folder}: a grain rose above the fixed z range ({z_top} m); widen it")
     field = sheet_field(frames, config, z_range=(0.0, z_top))
     z_s = first["z_s"] if first else float(field.attrs["z_s"])
+    z_top = first["z_top"] if first else report_dem.moving_bed_top(frames, z_s, config)
     leg_dir = case_dir / f"leg-{len(legs) + 1:02d}"
     leg_dir.mkdir(parents=True, exist_ok=True)
     field.attrs["z_s"] = z_s
     field.to_netcdf(leg_dir / "phi_l.nc")
     bed = frames[~frames["driven"]]
     kin.center_of_mass(bed).to_csv(leg_dir / "com.csv")
-    block_profiles(bed, config, z_s).to_csv(leg_dir / "profiles_blocks.csv")
-    write_kinematics(report_dem.dem_kinematics(bed, z_s, config), leg_dir / "kinematics")
+    block_profiles(bed, config, z_top).to_csv(leg_dir / "profiles_blocks.csv")
+    write_kinematics(report_dem.dem_kinematics(bed, z_top, config), leg_dir / "kinematics")
     if dense is not None and dense["frame"].nunique() > 10:
-        report_dem.dense_msd(dense, z_s, config).to_netcdf(leg_dir / "msd_dense.nc")
+        report_dem.dense_msd(dense, z_top, config).to_netcdf(leg_dir / "msd_dense.nc")
     thermo = pd.read_csv(folder / "thermo.csv")
     thermo = thermo[(thermo["step"] > (legs[-1]["step"] if legs else -1)) & (thermo["step"] <= step)]
     thermo.to_csv(leg_dir / "thermo.csv", index=False)
@@ -148,6 +149,7 @@ def measure_leg(folder, case_dir, config):
         "step": int(step),
         "z_range": [0.0, z_top],
         "z_s": z_s,
+        "z_top": z_top,
         "frames": int(times.size),
         "dense_frames": 0 if dense is None else int(dense["frame"].nunique()),
         "measured": time.strftime("%Y-%m-%d %H:%M"),
@@ -220,7 +222,8 @@ def pooled_profile(blocks, t_start):
 def case_numbers(case_dir, config):
     """The numbers `report.dem.analyze_run` gives a run, from its legs; writes case_dir/joined/."""
     field, com, blocks = joined(case_dir)
-    z_s = float(legs_of(case_dir)[0]["z_s"])
+    first = legs_of(case_dir)[0]
+    z_s, z_top = float(first["z_s"]), float(first["z_top"])  # armor below z_s; kinematics below z_top
     out = case_dir / "joined"
     if out.exists():
         shutil.rmtree(out)
@@ -237,7 +240,7 @@ def case_numbers(case_dir, config):
     numbers.update(q=q.value, q_stderr=q.stderr, separation_end=float(com["separation"].iloc[-1]))
     try:
         fit = kin.fit_velocity_profile(
-            profile.index.to_numpy(), profile["u_x"].to_numpy(), z_s, profile["u_x_se"].to_numpy()
+            profile.index.to_numpy(), profile["u_x"].to_numpy(), z_top, profile["u_x_se"].to_numpy()
         )
     except InputError:
         fit = None
@@ -257,7 +260,7 @@ def case_numbers(case_dir, config):
         **report_dem.calibrated_model_numbers(out, metrics),
         t_end=t_end,
     )
-    figure_profiles(profile, fit, z_s, out / "profiles.png")
+    figure_profiles(profile, fit, z_top, out / "profiles.png")
     return numbers, field, metrics, profile, fit
 
 

@@ -107,14 +107,15 @@ def analyze_run(folder, config):
     field.to_netcdf(folder / "phi_l.nc")
     z_s = field.attrs["z_s"]
     metrics = armor_metrics(field, z_s=z_s, smooth=ARMOR_SMOOTH)
+    z_top = moving_bed_top(frames, z_s, config)
     metrics.to_csv(folder / "armor.csv")
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
-    result = dem_kinematics(bed, z_s, config, profile_start=late_start)
+    result = dem_kinematics(bed, z_top, config, profile_start=late_start)
     result.com.to_csv(folder / "com.csv")
     result.profiles.to_csv(folder / "profiles.csv")
     result.msd.to_netcdf(folder / "msd.nc")
     write_kinematics(result, folder / "kinematics")
-    write_dense_msd(folder, z_s, config)
+    write_dense_msd(folder, z_top, config)
     numbers = {
         **result.summary(),
         "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
@@ -123,9 +124,17 @@ def analyze_run(folder, config):
         **calibrated_model_numbers(folder, metrics),
     }
     (folder / "measurements.json").write_text(json.dumps(numbers, indent=2))
-    figure_profiles(result.profiles, result.fit, z_s, folder / "profiles.png")
+    figure_profiles(result.profiles, result.fit, z_top, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
+
+
+def moving_bed_top(frames, z_s, config):
+    """The top [m] of the bed whose kinematics are measured: the surface z_s, or the base of the driven
+    layer (its grains' mean centre over the record less d_l/2) where that is lower. Above it grains
+    ride with the driving boundary at u_top, the DEM's stand-in for the fluid above the bed."""
+    driven = frames.loc[frames["driven"], "z"]
+    return min(z_s, float(driven.mean()) - config.d_large / 2) if len(driven) else z_s
 
 
 def dense_msd(dense, z_s, config, max_lag=100):
