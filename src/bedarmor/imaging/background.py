@@ -105,6 +105,38 @@ def upsampled(blocks, shape, factor=4):
     return np.asarray(rows @ (cols @ blocks.T).T, dtype=np.float32)
 
 
+FLUID_RIM_SIGMAS = 2.5  # the fluid is read beyond each detection's edge by this many PSF sigmas + 1 px
+
+
+def grain_map_around(image, circles, sigma, grain, grain_px):
+    """(grain map, block B) with B read around detected grains (circles: column, row, radius [px];
+    sigma: the measured PSF [px]; grain: the first grain map): fluid beyond every grain's blurred rim
+    and not where a 5-px mean of the grain map is dark (grains missed, disks cut by the border; found
+    twice, the second time on the better map), and the grains' interiors (`masked_brightness`)."""
+    rim = FLUID_RIM_SIGMAS * max(sigma, 1.0) + 1
+    detected = paint_labels(image.shape, circles, rim) > 0
+    interior = paint_labels(image.shape, circles, -rim)
+    for _ in range(2):
+        dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > 0.5, iterations=int(np.ceil(rim)))
+        full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px)
+        grain = darkness_map(image, full)
+    return grain, blocks
+
+
+@numba.njit(cache=True)
+def paint_labels(shape, circles, rim):
+    """int32 image: k + 1 within radius + rim [px] of circle k (column, row, radius), 0 elsewhere."""
+    out = np.zeros(shape, dtype=np.int32)
+    rows, cols = shape
+    for k in range(circles.shape[0]):
+        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2] + rim
+        for i in range(max(int(cy - r), 0), min(int(cy + r) + 2, rows)):
+            for j in range(max(int(cx - r), 0), min(int(cx + r) + 2, cols)):
+                if r > 0 and (i - cy) ** 2 + (j - cx) ** 2 <= r * r:
+                    out[i, j] = k + 1
+    return out
+
+
 def masked_brightness(image, fluid, interior, grain_px, factor=4):
     """B(x, z) (full grid, blocks) from the pixels the detections say are fluid (outside every grain
     and its blurred rim) and, where grains are not black, from their interiors: a grain of contrast c

@@ -19,7 +19,7 @@ import pandas as pd
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from bedarmor.imaging.background import block_mean, darkness_map, grain_map_and_background, masked_brightness
+from bedarmor.imaging.background import block_mean, grain_map_and_background, grain_map_around
 from bedarmor.imaging.edges import bilinear, measure_edge
 
 
@@ -439,20 +439,10 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
         grain, background, carried = grain_map_and_background(image, 2 * settings.r_max, background)
     refined, measured = _detections(grain, settings, edge)
     if not carried and len(refined):
-        rim = FLUID_RIM_SIGMAS * max(measured.sigma, 1.0) + 1
-        detected = paint_disks(image.shape, refined[:, :3], rim)
-        interior = paint_labels(image.shape, refined[:, :3], -rim)
-        for _ in range(2):  # dark pixels outside the detections (grains missed) are not fluid either
-            smooth = ndimage.uniform_filter(grain, 5)  # a missed grain survives a 5-px mean, noise does not
-            dark = ndimage.binary_dilation(smooth > 0.5, iterations=int(np.ceil(rim)))
-            full, background = masked_brightness(image, ~detected & ~dark, interior, 2 * settings.r_max)
-            grain = darkness_map(image, full)
+        grain, background = grain_map_around(image, refined[:, :3], measured.sigma, grain, 2 * settings.r_max)
         refined, measured = _detections(grain, settings, edge)
     table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
     return table, measured, background
-
-
-FLUID_RIM_SIGMAS = 2.5  # the fluid is read beyond each detection's edge by this many PSF sigmas + 1 px
 
 
 def _detections(grain, settings, edge=None):
@@ -473,25 +463,6 @@ def _detections(grain, settings, edge=None):
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
     return refined, edge
-
-
-@numba.njit(cache=True)
-def paint_labels(shape, circles, rim):
-    """int32 image: k + 1 within radius + rim [px] of circle k (column, row, radius), 0 elsewhere."""
-    out = np.zeros(shape, dtype=np.int32)
-    rows, cols = shape
-    for k in range(circles.shape[0]):
-        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2] + rim
-        for i in range(max(int(cy - r), 0), min(int(cy + r) + 2, rows)):
-            for j in range(max(int(cx - r), 0), min(int(cx + r) + 2, cols)):
-                if r > 0 and (i - cy) ** 2 + (j - cx) ** 2 <= r * r:
-                    out[i, j] = k + 1
-    return out
-
-
-def paint_disks(shape, circles, rim):
-    """Boolean image, True within radius + rim [px] of any circle (column, row, radius)."""
-    return paint_labels(shape, circles, rim) > 0
 
 
 def well_fitted(found, factor=4.0, relative=0.08):
