@@ -65,6 +65,23 @@ def early(case_dir):
     return first, com[com.index <= SPAN + 1e-9], phi
 
 
+def side_by_side(name, column, full, where):
+    """Rows (quantity, z, column, column_se, full, full_se) of one profile at the elevations `where`
+    that both sides hold."""
+    return [
+        dict(
+            quantity=name,
+            z=z,
+            column=column.loc[z, name],
+            column_se=column.loc[z, f"{name}_se"],
+            full=full.loc[z, name],
+            full_se=full.loc[z, f"{name}_se"],
+        )
+        for z in where
+        if z in column.index
+    ]
+
+
 def compare():
     """Print and write the column beside the full length, with the gaps in combined errors."""
     from bedarmor.measure import kinematics as kin
@@ -72,34 +89,9 @@ def compare():
     sides = {"column": early(COLUMN_DOCS / "u_top_0.08"), "full": early(DOCS / "full")}
     (u_c, com_c, phi_c), (u_f, com_f, phi_f) = sides["column"], sides["full"]
     z_s = json.loads((DOCS / "full" / "legs.json").read_text())[0]["z_s"]
-    rows = []
     moving = u_f.index[u_f["u_x"] > 0.01 * u_f["u_x"].max()]
-    for z in moving:
-        if z in u_c.index:
-            a, b = u_c.loc[z], u_f.loc[z]
-            rows.append(
-                dict(
-                    quantity="u_x",
-                    z=z,
-                    column=a["u_x"],
-                    column_se=a["u_x_se"],
-                    full=b["u_x"],
-                    full_se=b["u_x_se"],
-                )
-            )
-    for z in phi_f.index[phi_f.index < z_s]:
-        if z in phi_c.index:
-            a, b = phi_c.loc[z], phi_f.loc[z]
-            rows.append(
-                dict(
-                    quantity="phi_l",
-                    z=z,
-                    column=a["phi_l"],
-                    column_se=a["phi_l_se"],
-                    full=b["phi_l"],
-                    full_se=b["phi_l_se"],
-                )
-            )
+    below = phi_f.index[phi_f.index < z_s]
+    rows = side_by_side("u_x", u_c, u_f, moving) + side_by_side("phi_l", phi_c, phi_f, below)
     q = {
         name: kin.segregation_velocity(com, (0.0, SPAN)) for name, com in (("column", com_c), ("full", com_f))
     }
