@@ -89,3 +89,15 @@ def test_every_command_has_working_help(capsys):
             main([*command, "--help"])
         assert done.value.code == 0, command
         assert "usage: bedarmor" in capsys.readouterr().out
+
+
+def test_dem_run_help_lists_every_dem_key_with_its_default(capsys):
+    import pytest
+
+    from bedarmor.dem.settings import DEM_KEYS
+
+    with pytest.raises(SystemExit):
+        main(["dem", "run", "--help"])
+    text = capsys.readouterr().out
+    assert all(f"    {name}: " in text for name in DEM_KEYS)
+    assert "deposit: " in text and "(default grow)" in text

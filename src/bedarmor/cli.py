@@ -14,12 +14,12 @@ from bedarmor.dem.settings import PRESETS
 from bedarmor.errors import InputError
 
 
-def _keys_help():
-    """The config keys of `model run`, for --help."""
-    from bedarmor.continuum.settings import SECTIONS
-
+def _keys_help(sections=None):
+    """The config keys of `model run` (or of `sections`: {name: keys}), for --help."""
+    if sections is None:
+        from bedarmor.continuum.settings import SECTIONS as sections
     lines = ["config keys (TOML):"]
-    for section, keys in SECTIONS.items():
+    for section, keys in sections.items():
         lines.append(
             f"  [{section}]" + ("  (optional: gives t in s and z in m)" if section == "scales" else "")
         )
@@ -27,6 +27,13 @@ def _keys_help():
             default = "" if key.default is None else f" (default {key.default})"
             lines.append(f"    {name}: {key.help}{default}{' [required]' if key.required else ''}")
     return "\n".join(lines)
+
+
+def _dem_keys_help():
+    """The [dem] keys of `dem run` and `dem deck` (a preset gives the required ones), for --help."""
+    from bedarmor.dem.settings import DEM_KEYS
+
+    return _keys_help({"dem": DEM_KEYS})
 
 
 def cmd_model_run(args):
@@ -479,7 +486,12 @@ def build_parser():
     dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(
         dest="action", required=True
     )
-    p = dem.add_parser("run", help="insert, settle and shear a bed in-process (mpirun -np N for N ranks)")
+    p = dem.add_parser(
+        "run",
+        help="insert, settle and shear a bed in-process (mpirun -np N for N ranks)",
+        epilog=_dem_keys_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
     p.add_argument("--preset", choices=PRESETS, help="start from a preset (default: small without a config)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
