@@ -120,10 +120,10 @@ def measure_leg(folder, case_dir, config):
         print(f"{folder}: fewer than 3 new frames up to step {step}; nothing measured", flush=True)
         return None
     first = legs[0] if legs else None
-    z_top = first["z_range"][1] if first else float(frames["z"].max()) + 3 * config.d_large
-    if frames["z"].max() > z_top - config.d_large / 2:
-        raise SystemExit(f"{folder}: a grain rose above the fixed z range ({z_top} m); widen it")
-    field = sheet_field(frames, config, z_range=(0.0, z_top))
+    ceiling = first["z_range"][1] if first else float(frames["z"].max()) + 3 * config.d_large
+    if frames["z"].max() > ceiling - config.d_large / 2:
+        raise SystemExit(f"{folder}: a grain rose above the fixed z range ({ceiling} m); widen it")
+    field = sheet_field(frames, config, z_range=(0.0, ceiling))
     z_s = first["z_s"] if first else float(field.attrs["z_s"])
     z_top = first["z_top"] if first else report_dem.moving_bed_top(frames, z_s, config)
     leg_dir = case_dir / f"leg-{len(legs) + 1:02d}"
@@ -147,7 +147,7 @@ def measure_leg(folder, case_dir, config):
         "t0": float(times.min()),
         "t1": float(times.max()),
         "step": int(step),
-        "z_range": [0.0, z_top],
+        "z_range": [0.0, ceiling],
         "z_s": z_s,
         "z_top": z_top,
         "frames": int(times.size),
