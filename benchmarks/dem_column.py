@@ -7,7 +7,7 @@
 
 One run is 60 s of shear of the `column` preset (4,852 grains + the driven layer, dt 5e-6 s) at
 u_top = 0.05 or 0.08 m/s: `bedarmor dem run --preset column` with `[dem] u_top`, the settings of
-`bedarmor reproduce --scale column`. On this 2-core machine a run takes about 4.5 h on one rank,
+`bedarmor reproduce --scale column`. On this 2-core machine a run takes about 3.9 h on one rank,
 longer than a working session, and a session keeps only what is committed, while a run's frames
 are ~270 kB each (1,200 per speed). So a run goes in legs:
 
@@ -24,10 +24,10 @@ are ~270 kB each (1,200 per speed). So a run goes in legs:
   holds the dense record) into one kinematics folder per case, measures armor, depletion and the
   two-stage fit on the joined field, calibrates and runs the model from it, and judges claims 3-6
   with the reproduction's own rules (`report.dem.claims` at scale `column`): docs/dem_column/
-  claims.csv, numbers.json, report.md and the figures.
+  claims.csv, numbers.json and the figures.
 
-The frames of a leg stay on the machine that ran it; the merged record (`docs/dem_column.md`) is built
-from the legs' measurements.
+The frames of a leg stay on the machine that ran it; the joined record (docs/dem.md) is built from
+the legs' measurements.
 """
 
 import argparse
@@ -251,6 +251,7 @@ def case_numbers(case_dir, config):
     numbers["u_creep"], numbers["u_creep_se"] = (
         kin.creep_velocity(profile, fit.z_c) if fit else (np.nan, np.nan)
     )
+    numbers["ratio"] = kin.bedload_ratio(numbers["Pe"], numbers["beta_hat"], z_top)  # the joined beta H
     (out / "kinematics" / "velocity_fit.json").write_text(json.dumps(fitted or None, indent=2))
     (out / "kinematics" / "summary.json").write_text(json.dumps(numbers, indent=2))
     numbers.update(

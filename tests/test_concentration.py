@@ -6,7 +6,7 @@ import pytest
 from scipy import integrate
 
 from bedarmor.measure.concentration import bin_time, concentration_field, laser_sheet
-from bedarmor.measure.surface import surface, surface_elevation, surface_threshold
+from bedarmor.measure.surface import surface_and_threshold, surface_elevation
 
 
 def particles(x, z, d, species, frame=0, y=None):
@@ -127,8 +127,9 @@ def test_the_surface_is_at_half_the_saturated_packing_whatever_it_is():
     for saturated in (0.6, 0.7):
         packing = np.clip(saturated * (0.034 - z) / 0.004, 0.0, saturated)
         field = make_field(np.full((1, z.size), 0.3), [0.0], z, packing=packing[None, :])
-        assert surface_threshold(field) == pytest.approx(saturated / 2, rel=1e-9)
-        assert surface(field) == pytest.approx(0.032, abs=1e-6)
+        z_s, threshold = surface_and_threshold(field)
+        assert threshold == pytest.approx(saturated / 2, rel=1e-9)
+        assert z_s == pytest.approx(0.032, abs=1e-6)
 
 
 def test_surface_elevation_interpolates_the_crossing():

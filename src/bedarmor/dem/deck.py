@@ -220,7 +220,10 @@ def settle_commands(config, check_every=1000):
 
 def grow_commands(config):
     """Grow the inserted grains to full size without gravity, under a lid at the box's top, so they
-    pack without kinetic sieving; then the lid and gravity go, and settling follows."""
+    pack without kinetic sieving; then the lid and gravity go, and settling follows (none for
+    deposit = 'fall')."""
+    if config.deposit != "grow":
+        return []
     model = contact_model(config)
     start = inserted_scale(config)
     return [
@@ -240,7 +243,7 @@ def grow_commands(config):
 
 def deposit_commands(config):
     """Form the bed: grow it in place ('grow') or not, then settle under gravity."""
-    return (grow_commands(config) if config.deposit == "grow" else []) + settle_commands(config)
+    return grow_commands(config) + settle_commands(config)
 
 
 def top_layer_commands(config):

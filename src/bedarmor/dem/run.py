@@ -212,8 +212,7 @@ def prepare(lmp, config, outputs, progress):
         deck.write_data_file(data_file, config)
     lmp.commands_list(deck.setup_commands(config, data_file))
     lmp.command(f"thermo {config.steps(config.thermo_interval)}")
-    if config.deposit == "grow":
-        lmp.commands_list(deck.grow_commands(config))
+    lmp.commands_list(deck.grow_commands(config))
     settle(lmp, config, outputs, progress)
     lmp.commands_list(deck.top_layer_commands(config))
     lmp.command("reset_timestep 0")

@@ -77,7 +77,7 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     blocks are told from the grains twice: first against a smooth envelope of the brightest blocks,
     then against the first B, which follows the stripes, so that a stripe's trough is not taken for a
     grain when the grains are far from black (`plane_fill` each time); `detect.detect_in_record`
-    then reads B again around its detections (`masked_brightness`). `previous`: the block B of an
+    then reads B again around its detections (`grain_map_around`). `previous`: the block B of an
     earlier frame of the same record: it is kept (times the frame's overall gain) unless the fluid
     blocks moved against it by more than LIGHTING_CHANGE (median relative change), when the
     estimate starts afresh; the third value says whether it was kept.
@@ -197,8 +197,8 @@ def fluid_blocks(ratio):
 
 
 def plane_fill(small, fluid, coarse_sums):
-    # fluid: a mask, or weights in [0, 1] (the fluid share of each block)
-    """B on the block grid: a local plane through the fluid blocks under a Gaussian window of FINE_SCALE
+    """B on the block grid (fluid: a mask, or weights in [0, 1], the fluid share of each block): a
+    local plane through the fluid blocks under a Gaussian window of FINE_SCALE
     blocks (normalized differential convolution, Knutsson & Westin 1993), so that a stripe's or a
     gradient's slope carries on across the strip beside a grain; the windowed mean where under 30 %
     of the window is fluid, and the coarse mean (coarse_sums) where the fine window holds none."""

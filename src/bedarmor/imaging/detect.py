@@ -432,7 +432,7 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
 
     Where no background carries over (a record's first frame, or the lighting moved), the frame is
     detected twice: the second time against the fluid's brightness read around the first pass's
-    grains (`background.masked_brightness`), which tells a grain from a stripe's trough where the
+    grains (`background.grain_map_around`), which tells a grain from a stripe's trough where the
     blocks' own brightness cannot (few grains, low contrast); later frames start from that B."""
     carried = True
     if grain is None:

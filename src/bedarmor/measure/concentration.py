@@ -19,7 +19,7 @@ from bedarmor.errors import InputError
 from bedarmor.measure.field import make_field
 from bedarmor.measure.particles import particle_table
 from bedarmor.measure.stereology import check_threshold, corrected_concentration
-from bedarmor.measure.surface import surface, surface_threshold
+from bedarmor.measure.surface import surface_and_threshold
 
 
 @numba.njit(cache=True)
@@ -167,8 +167,7 @@ def concentration_field(
     field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(
         frame=("t", frames)
     )
-    threshold = surface_threshold(field)
-    z_s = surface(field, threshold)
+    z_s, threshold = surface_and_threshold(field)
     if np.isfinite(z_s):
         field.attrs.update(z_s=z_s, surface_packing=threshold)
     return field

@@ -47,14 +47,20 @@ def early_packing(field, window=SURFACE_WINDOW):
     return field["packing"].sel(t=t[t <= t[0] + window]).mean("t").values
 
 
-def surface_threshold(field, window=SURFACE_WINDOW):
-    """SURFACE_FRACTION x the saturated packing of the early profile (the paper's 0.35 where it has none)."""
-    saturated = saturated_packing(early_packing(field, window), field["z"].values)
+def half_saturation(packing, z):
+    """SURFACE_FRACTION x the saturated packing of a profile (the paper's 0.35 where it has none)."""
+    saturated = saturated_packing(packing, z)
     return SURFACE_FRACTION * saturated if np.isfinite(saturated) else SURFACE_PACKING
 
 
+def surface_and_threshold(field, threshold=None, window=SURFACE_WINDOW):
+    """(z_s [m], the packing threshold it crosses): the packing averaged over the first `window`
+    seconds, crossing threshold (default: half its saturated value)."""
+    packing, z = early_packing(field, window), field["z"].values
+    threshold = half_saturation(packing, z) if threshold is None else threshold
+    return float(surface_elevation(packing, z, threshold)[0]), threshold
+
+
 def surface(field, threshold=None, window=SURFACE_WINDOW):
-    """Bed surface z_s [m]: where the packing averaged over the first `window` seconds crosses
-    threshold (default `surface_threshold`: half its saturated value)."""
-    threshold = surface_threshold(field, window) if threshold is None else threshold
-    return float(surface_elevation(early_packing(field, window), field["z"].values, threshold)[0])
+    """Bed surface z_s [m] (`surface_and_threshold`)."""
+    return surface_and_threshold(field, threshold, window)[0]
