@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bedarmor.report.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
 from dem import lammps_command, liggghts_script
 
 HERE = Path(__file__).resolve().parent
@@ -227,30 +228,25 @@ def main():
     report(results, edges, args.out)
 
 
-def mean_se(values):
-    values = np.array(values, float)
-    return np.nanmean(values, axis=0), np.nanstd(values, axis=0, ddof=1) / np.sqrt(len(values))
-
-
 def report(results, edges, out):
     """Print and write the engines side by side, with the gaps in standard errors and the verdict."""
     z = edges[:-1] + np.diff(edges) / 2
     rows, summary = [], []
     for name in ("u_x", "packing"):
-        (a, sa), (b, sb) = (mean_se([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
         rows += [
             dict(quantity=name, z=zi, lammps=ai, lammps_se=si, liggghts=bi, liggghts_se=ti)
             for zi, ai, si, bi, ti in zip(z, a, sa, b, sb)
         ]
     table = pd.DataFrame(rows)
     u = table[table["quantity"] == "u_x"].set_index("z")
-    moving = u.index[u["liggghts"] > 0.01 * u["liggghts"].max()]
-    table["gap_se"] = (table["lammps"] - table["liggghts"]).abs() / np.hypot(
-        table["lammps_se"], table["liggghts_se"]
+    moving = u.index[moving_bins(u["liggghts"])]
+    table["gap_se"] = gap_in_stderr(
+        table["lammps"], table["lammps_se"], table["liggghts"], table["liggghts_se"]
     )
     table.to_csv(out / "profiles.csv", index=False)
     for name in ("ke", "rise"):
-        (a, sa), (b, sb) = (mean_se([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
         summary.append(
             dict(
                 quantity=name,
@@ -258,7 +254,7 @@ def report(results, edges, out):
                 lammps_se=sa,
                 liggghts=b,
                 liggghts_se=sb,
-                gap_se=abs(a - b) / np.hypot(sa, sb),
+                gap_se=float(gap_in_stderr(a, sa, b, sb)),
             )
         )
     for name in ("u_x", "packing"):
@@ -277,10 +273,16 @@ def report(results, edges, out):
             )
         )
     summary = pd.DataFrame(summary)
-    summary["agree"] = summary["gap_se"] < 2
+    summary["agree"] = [agree(gap) for gap in summary["gap_se"]]
     summary.to_csv(out / "summary.csv", index=False)
     print(summary.to_string(index=False))
-    print("the engines agree" if summary["agree"].all() else "the engines do NOT agree by the rule")
+    print(
+        {
+            True: "the engines agree",
+            False: "the engines do NOT agree by the rule",
+            None: "the engines cannot be judged (a compared value has no error)",
+        }[agree(summary["gap_se"])]
+    )
     figure(table, moving, out / "engines.png")
 
 

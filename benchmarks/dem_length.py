@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bedarmor.report.agreement import agree, gap_in_stderr, moving_bins
 from dem_column import DOCS as COLUMN_DOCS
 from dem_column import joined, measure_leg, pooled_profile, restore
 
@@ -89,7 +90,7 @@ def compare():
     sides = {"column": early(COLUMN_DOCS / "u_top_0.08"), "full": early(DOCS / "full")}
     (u_c, com_c, phi_c), (u_f, com_f, phi_f) = sides["column"], sides["full"]
     z_s = json.loads((DOCS / "full" / "legs.json").read_text())[0]["z_s"]
-    moving = u_f.index[u_f["u_x"] > 0.01 * u_f["u_x"].max()]
+    moving = u_f.index[moving_bins(u_f["u_x"])]
     below = phi_f.index[phi_f.index < z_s]
     rows = side_by_side("u_x", u_c, u_f, moving) + side_by_side("phi_l", phi_c, phi_f, below)
     q = {
@@ -106,17 +107,20 @@ def compare():
         )
     )
     table = pd.DataFrame(rows).astype({k: float for k in ("column", "column_se", "full", "full_se")})
-    table["gap_se"] = (table["column"] - table["full"]).abs() / np.hypot(table["column_se"], table["full_se"])
+    table["gap_se"] = gap_in_stderr(table["column"], table["column_se"], table["full"], table["full_se"])
     DOCS.mkdir(parents=True, exist_ok=True)
     table.to_csv(DOCS / "compare.csv", index=False)
     summary = table.groupby("quantity")["gap_se"].agg(worst="max", bins="count").reset_index()
-    summary["agree"] = summary["worst"] < 2
+    summary["agree"] = [agree(part) for _, part in table.groupby("quantity")["gap_se"]]
     summary.to_csv(DOCS / "summary.csv", index=False)
     print(summary.to_string(index=False))
+    verdict = agree(table["gap_se"])
     print(
-        "the column's length is validated"
-        if summary["agree"].all()
-        else "the column's length is NOT validated"
+        {
+            True: "the column's length is validated",
+            False: "the column's length is NOT validated",
+            None: "the length cannot be judged (a compared value has no error)",
+        }[verdict]
     )
     return table
 

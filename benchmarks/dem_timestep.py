@@ -25,6 +25,7 @@ from bedarmor.dem.settings import dem_config
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics
 from bedarmor.measure.concentration import concentration_field
+from bedarmor.report.agreement import means_agree
 
 STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 
@@ -105,11 +106,11 @@ def main():
     for dt, group in table.groupby("dt"):
         if dt == min(args.dt):
             continue
-        se = np.sqrt(group["q"].var(ddof=1) / len(group) + reference.var(ddof=1) / len(reference))
-        gap = abs(group["q"].mean() - reference.mean())
+        gap, consistent = means_agree(reference, group["q"])
         print(
-            f"dt {dt:.0e} s: mean q differs from dt {min(args.dt):.0e} s by {gap * 1e3:.3f} mm/s "
-            f"({gap / se:.1f} standard errors): {'consistent' if gap < 2 * se else 'NOT consistent'}"
+            f"dt {dt:.0e} s: mean q differs from dt {min(args.dt):.0e} s by "
+            f"{abs(group['q'].mean() - reference.mean()) * 1e3:.3f} mm/s ({gap:.1f} standard errors): "
+            + {True: "consistent", False: "NOT consistent", None: "not judged (too few seeds)"}[consistent]
         )
 
 

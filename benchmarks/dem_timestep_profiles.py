@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bedarmor.report.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
+
 HERE = Path(__file__).resolve().parent
 SAMPLE = 0.01  # s between samples
 
@@ -195,15 +197,13 @@ def main():
             print(f"dt {dt:.0e} s: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
     for dt, by_quantity in samples.items():
         for name, values in by_quantity.items():
-            mean = np.nanmean(values, axis=0)
-            se = np.nanstd(values, axis=0, ddof=1) / np.sqrt(np.isfinite(values).sum(axis=0))
-            rows += profile_rows(edges, dt, name, mean, se)
+            rows += profile_rows(edges, dt, name, *mean_and_stderr(values))
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "profiles.csv", index=False)
     reference = min(args.dt)
     ref = table[table["dt"] == reference].set_index(["quantity", "z"])
     u_ref = ref.loc["u_x"]["mean"]
-    moving = u_ref.index[u_ref > 0.01 * u_ref.max()]
+    moving = u_ref.index[moving_bins(u_ref)]
     verdicts = []
     for dt in sorted(args.dt):
         if dt == reference:
@@ -212,9 +212,8 @@ def main():
         worst = {}
         for name in ("u_x", "packing", "T"):
             a, b = ref.loc[name].loc[moving], other.loc[name].loc[moving]
-            gap = np.abs(a["mean"] - b["mean"]) / np.sqrt(a["se"] ** 2 + b["se"] ** 2)
-            worst[name] = float(gap.max())
-        accepted = all(value < 2 for value in worst.values())
+            worst[name] = float(np.max(gap_in_stderr(a["mean"], a["se"], b["mean"], b["se"])))
+        accepted = agree(list(worst.values()))
         verdicts.append(
             dict(
                 dt=dt,
