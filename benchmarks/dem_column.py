@@ -236,6 +236,11 @@ def case_numbers(case_dir, config):
     profile = pooled_profile(blocks, 0.5 * t_end)
     profile.to_csv(out / "kinematics" / "profiles.csv")
     numbers = json.loads((case_dir / "leg-01" / "kinematics" / "summary.json").read_text())
+    dense = case_dir / "leg-01" / "msd_dense.nc"
+    msd = xr.open_dataset(case_dir / "leg-01" / "kinematics" / "msd.nc")
+    numbers.update(
+        report_dem.msd_record_numbers(msd, xr.open_dataset(dense) if dense.exists() else None, config)
+    )
     q = kin.segregation_velocity(com)
     numbers.update(q=q.value, q_stderr=q.stderr, separation_end=float(com["separation"].iloc[-1]))
     try:

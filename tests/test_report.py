@@ -195,3 +195,46 @@ def test_a_dem_folder_whose_config_file_differs_only_in_layout_is_kept(tmp_path,
     (copy / "config.toml").write_text(text + "\n")
     (copy / "provenance.json").write_text((out / "provenance.json").read_text())
     check_same_config(copy, config)
+
+
+def _msd_with_exponents(shallow, deep, tracks=(9, 0, 9)):
+    """A tiny MSD-by-depth dataset whose shallowest and deepest bins have the given local exponents at
+    every lag (a middle bin without enough tracks)."""
+    import xarray as xr
+
+    lags = np.arange(1, 6) * 0.01
+    alpha = np.array([[shallow] * 5, [1.0] * 5, [deep] * 5])
+    return xr.Dataset(
+        {"local_exponent": (("depth", "lag"), alpha), "n_tracks": ("depth", np.array(tracks))},
+        coords={"depth": [0.001, 0.004, 0.007], "lag": lags},
+    )
+
+
+def test_claim_5_is_judged_on_the_dense_record_where_the_run_has_one():
+    """The shortest lag from the dense record (made for short lags), the longest from the frames (the
+    longer record); the frames' short-lag exponents stay beside; without a dense record the frames
+    decide; a record without populated bins is not judged."""
+    from bedarmor.dem.settings import dem_config
+    from bedarmor.report import verdicts
+    from bedarmor.report.dem import msd_record_numbers
+
+    config = dem_config(preset_name="column")
+    frames, dense = _msd_with_exponents(1.1, 0.9), _msd_with_exponents(1.45, 0.5)
+    chosen = msd_record_numbers(frames, dense, config)
+    assert chosen["msd_hz"] == pytest.approx(100.0)
+    assert chosen["alpha_shallow_short"] == pytest.approx(1.45)
+    assert chosen["depth_deep"] == pytest.approx(0.007)
+    assert chosen["frames_alpha_shallow_short"] == pytest.approx(1.1)
+    assert chosen["alpha_deep_long"] == pytest.approx(0.9)  # the longest lags: the frames (longer)
+    assert (
+        verdicts.msd_regimes(
+            chosen["alpha_shallow_short"], chosen["alpha_deep_short"], chosen["alpha_deep_long"]
+        ).holds
+        is True
+    )
+    assert verdicts.msd_regimes(1.1, 0.9, 0.9).holds is False  # the frames' own short lag: not advective
+    alone = msd_record_numbers(frames, None, config)
+    assert alone["msd_hz"] == pytest.approx(20.0) and alone["alpha_shallow_short"] == pytest.approx(1.1)
+    empty = msd_record_numbers(frames, _msd_with_exponents(1.5, 0.5, tracks=(1, 1, 1)), config)
+    assert np.isnan(empty["alpha_shallow_short"])
+    assert verdicts.msd_regimes(empty["alpha_shallow_short"], 0.5, 0.9).holds is None

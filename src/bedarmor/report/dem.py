@@ -115,9 +115,10 @@ def analyze_run(folder, config):
     result.profiles.to_csv(folder / "profiles.csv")
     result.msd.to_netcdf(folder / "msd.nc")
     write_kinematics(result, folder / "kinematics")
-    write_dense_msd(folder, z_top, config)
+    dense = write_dense_msd(folder, z_top, config)
     numbers = {
         **result.summary(),
+        **msd_record_numbers(result.msd, dense, config),
         "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
         **depletion_below(field, metrics, 2 * config.d_small),
         **two_stage_numbers(metrics),
@@ -146,12 +147,39 @@ def dense_msd(dense, z_s, config, max_lag=100):
 
 
 def write_dense_msd(folder, z_s, config):
-    """kinematics/msd_dense.nc and msd_dense.png of a run with a dense record (nothing without)."""
+    """kinematics/msd_dense.nc and msd_dense.png of a run with a dense record; returns that MSD
+    (None without a dense record)."""
     if not (Path(folder) / "particles_dense").exists():
-        return
+        return None
     msd = dense_msd(read_frames(folder, dense=True), z_s, config)
     msd.to_netcdf(Path(folder) / "kinematics" / "msd_dense.nc")
     figure_msd(msd, Path(folder) / "kinematics" / "msd_dense.png")
+    return msd
+
+
+def msd_record_numbers(msd, dense, config):
+    """The MSD exponents claim 5 is judged on, from all of a run's records: at the shortest lag from
+    the densest record (the dense one where the run has one, made for short lags; else the frames),
+    at the longest lag from the frames (the longer record). With the rate [Hz] and depths [m] of each
+    and the frames' own shortest-lag exponents beside (frames_alpha_shallow_short and _deep_short)."""
+    frames = msd_exponents_or_nan(msd)
+    short = frames if dense is None else msd_exponents_or_nan(dense)
+    return {
+        **short,
+        "alpha_deep_long": frames["alpha_deep_long"],
+        "depth_deep_long": frames["depth_deep"],
+        "frames_alpha_shallow_short": frames["alpha_shallow_short"],
+        "frames_alpha_deep_short": frames["alpha_deep_short"],
+        "msd_hz": 1 / (config.output_interval if dense is None else config.dense_interval),
+    }
+
+
+def msd_exponents_or_nan(msd):
+    """`kinematics.msd_exponents`, NaN where no depth bin holds enough tracks (claim 5: not judged)."""
+    try:
+        return kin.msd_exponents(msd)
+    except InputError:
+        return dict.fromkeys(kin.EXPONENT_KEYS, np.nan)
 
 
 def dem_kinematics(bed, z_s, config, profile_start=None):
@@ -306,6 +334,7 @@ def claims(numbers, model_metrics, results, scale, config):
     }
     model_ratio = estimates()["ratio"]
     frame_hz = 1 / config.output_interval
+    msd_hz = fast.get("msd_hz", frame_hz)
     source = source_of(scale, config)
     mm = 1e3
     each = lambda text: ", ".join(f"u_top {c.u_top}: " + text(numbers[c.name]) for c in CASES)
@@ -400,11 +429,18 @@ def claims(numbers, model_metrics, results, scale, config):
         claim_row(
             "5",
             "MSD: near-surface grains advective at short times, deep grains caged then diffusive (Fig. 2B)",
-            f"local exponent {fast['alpha_shallow_short']:.2f} at depth {fast['depth_shallow'] * mm:.1f} mm; "
-            f"{fast['alpha_deep_short']:.2f} -> {fast['alpha_deep_long']:.2f} at depth "
-            f"{fast['depth_deep'] * mm:.1f} mm; "
-            f"frames at {frame_hz:g} Hz ({'the paper' if abs(frame_hz - 24) < 1e-9 else 'not the paper'}'s "
-            "24 Hz)",
+            f"shortest lag ({msd_hz:g}-Hz frames; "
+            f"{'the paper' if abs(msd_hz - 24) < 1e-9 else 'not the paper'}'s 24 Hz): local exponent "
+            f"{fast['alpha_shallow_short']:.2f} at depth {fast['depth_shallow'] * mm:.1f} mm, "
+            f"{fast['alpha_deep_short']:.2f} at depth {fast['depth_deep'] * mm:.1f} mm; longest lags "
+            f"({frame_hz:g}-Hz frames): {fast['alpha_deep_long']:.2f} at depth "
+            f"{fast.get('depth_deep_long', fast['depth_deep']) * mm:.1f} mm"
+            + (
+                f"; the {frame_hz:g}-Hz frames' shortest lag: {fast['frames_alpha_shallow_short']:.2f} "
+                f"and {fast['frames_alpha_deep_short']:.2f}"
+                if abs(msd_hz - frame_hz) > 1e-9
+                else ""
+            ),
             "advective near the surface; caged then diffusive in creep",
             verdicts.msd_regimes(
                 fast["alpha_shallow_short"], fast["alpha_deep_short"], fast["alpha_deep_long"]
