@@ -57,7 +57,8 @@ def test_every_claim_has_a_computed_verdict_and_the_continuum_claims_hold(report
         assert (report / name).stat().st_size > 10_000, name
     for name in (
         "dem/u_top_0.05/armor.csv",
-        "dem/u_top_0.08/msd.nc",
+        "dem/u_top_0.08/kinematics/msd.nc",
+        "dem/u_top_0.08/kinematics/com.csv",
         "images/detections.parquet",
         "settings.toml",
         "report.md",

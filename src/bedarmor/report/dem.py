@@ -111,9 +111,6 @@ def analyze_run(folder, config):
     metrics.to_csv(folder / "armor.csv")
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
     result = dem_kinematics(bed, z_top, config, profile_start=late_start)
-    result.com.to_csv(folder / "com.csv")
-    result.profiles.to_csv(folder / "profiles.csv")
-    result.msd.to_netcdf(folder / "msd.nc")
     write_kinematics(result, folder / "kinematics")
     dense = write_dense_msd(folder, z_top, config)
     numbers = {

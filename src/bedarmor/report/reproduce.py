@@ -326,8 +326,8 @@ def write_markdown(out_dir, table, scale, elapsed):
         *[f"![{name}]({name})" for name in figure_list(out_dir)],
         "",
         "Numbers behind the figures: `continuum/` (model phi_l(t, z) NetCDF, armor CSV, runs.csv), "
-        "`dem/u_top_*/` (particles/ Parquet, phi_l.nc, armor.csv, com.csv, profiles.csv, msd.nc, "
-        "measurements.json, thermo.csv), "
+        "`dem/u_top_*/` (particles/ Parquet, phi_l.nc, armor.csv, measurements.json, thermo.csv; "
+        "kinematics/ with com.csv, profiles.csv, msd.nc and the velocity and MSD fits), "
         "`images/` (rendered frames, truth.parquet, detections.parquet, phi_l_images.nc, u_x_images.csv); "
         "settings in `settings.toml`.",
         "",
