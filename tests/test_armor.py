@@ -42,6 +42,19 @@ def test_no_armor_means_zero_thickness_and_undefined_top():
     assert metrics["z_sa"].isna().all() and (metrics["thickness"] == 0).all()
 
 
+def test_smoothing_seeks_no_interface_in_frames_without_armor():
+    """A mixed bed (phi 1/3 with a steep deep step) whose top bin reads 1.0 in one frame of five: the
+    smoothed z_i is that frame's interface (just below the top bin), not the deep step the armorless
+    frames hold (SI 5: z_sa and z_i per frame, then each smoothed)."""
+    z = np.arange(0.5, 30.0, 1.0)  # mm
+    mixed = np.where(z < 10, 0.2, 0.4)  # phi_l declines steeply with depth at z = 10 mm, deep
+    phi = np.tile(mixed, (5, 1))
+    phi[2, -1] = 1.0  # one frame: a large grain fills the top bin
+    metrics = armor_metrics(field(phi, np.arange(5.0), z, 30.0), smooth=10.0)
+    assert metrics["z_i"].to_numpy() == pytest.approx(np.full(5, 29.0), abs=0.5)
+    assert metrics["thickness"].max() < 1.5  # one bin, not the 20 mm down to the deep step
+
+
 def test_running_mean_keeps_linear_trends_in_the_interior():
     t = np.arange(0.0, 100.0, 1.0)
     smoothed = running_mean(3 * t + 1, t, 10.0)

@@ -4,7 +4,9 @@
   (z_s itself when phi_l >= 0.9 already at the top sample); NaN while no armor exists.
 - z_i: the armor's interface with the bed, the steepest decline of phi_l with depth below z_sa
   (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values).
-- thickness = z_sa - z_i (0 while no armor exists), optionally smoothed by a running mean.
+- thickness = z_sa - z_i (0 while no armor exists). With smoothing, z_sa and z_i are found in each
+  frame and then each is smoothed by a running mean (SI 5), frames without armor skipped: a frame
+  with no armor has no interface, even where its neighbours' armor smooths into its z_sa.
 - J/A = d/dt of the large-grain content between z_i and z_s (units of z per unit of t).
 - t/t_adv and J/J(0), with J(0) the first finite flux of the record.
 """
@@ -136,8 +138,9 @@ def armor_metrics(
             f"the surface z_s = {z_s:g} lies at or below the field's lowest elevation {z.min():g}; "
             "give the surface in the units of z."
         )
-    z_sa = running_mean(armor_top(phi, z, z_s, level), t, smooth)
-    z_i = running_mean(armor_interface(phi, z, z_sa), t, smooth)
+    top = armor_top(phi, z, z_s, level)  # per frame; each frame's interface lies below its own top
+    z_sa = running_mean(top, t, smooth)
+    z_i = running_mean(armor_interface(phi, z, top), t, smooth)
     thickness = np.where(np.isfinite(z_sa), z_sa - z_i, 0.0)
     content = content_above(phi, z, z_i, z_s)
     J = np.full_like(content, np.nan)
