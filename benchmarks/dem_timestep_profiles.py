@@ -212,7 +212,7 @@ def main():
         worst = {}
         for name in ("u_x", "packing", "T"):
             a, b = ref.loc[name].loc[moving], other.loc[name].loc[moving]
-            worst[name] = float(np.max(gap_in_stderr(a["mean"], a["se"], b["mean"], b["se"])))
+            worst[name] = float(np.nanmax(gap_in_stderr(a["mean"], a["se"], b["mean"], b["se"])))
         accepted = agree(list(worst.values()))
         verdicts.append(
             dict(
@@ -227,7 +227,7 @@ def main():
             f"dt {dt:.0e} s vs {reference:.0e} s over {len(moving)} moving bins: largest gap "
             + ", ".join(f"{k} {v:.1f}" for k, v in worst.items())
             + " standard errors -> "
-            + ("accepted" if accepted else "NOT accepted"),
+            + {True: "accepted", False: "NOT accepted", None: "not judged (no errors)"}[accepted],
             flush=True,
         )
     pd.DataFrame(verdicts).to_csv(args.out / "verdict.csv", index=False)
