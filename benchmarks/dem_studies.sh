@@ -16,7 +16,9 @@ cd "$(dirname "$0")/.."
 python benchmarks/dem_column.py restore
 [ -d docs/dem_length/full/carry ] && python benchmarks/dem_length.py restore
 python benchmarks/dem_column.py run                 # both speeds to 60 s, one rank each
-python benchmarks/dem_timestep.py &                 # q over 5 seeds at 2e-6 and 5e-6 s (one core)
-python benchmarks/dem_engines.py &                  # bedarmor's deck beside LIGGGHTS (one core)
+python benchmarks/dem_timestep.py --dt 2e-6 &       # q over 5 seeds at 2e-6 s (one core, ~26 min a seed)
+(python benchmarks/dem_timestep.py --dt 5e-6 \
+  && python benchmarks/dem_engines.py) &             # at 5e-6 s (~10 min a seed), then the engines (one core)
 wait
+python benchmarks/dem_timestep.py                   # the verdict over both time steps (runs nothing new)
 mpirun -np 2 python benchmarks/dem_length.py run    # the paper's 0.2 m bed, first 5 s (two ranks)

@@ -5,14 +5,16 @@
 
 Each (dt, seed) run goes to benchmarks/_state/timestep/<preset>-dt-<dt>-seed-<seed>/ and, once
 measured, becomes a row of OUT/results.csv; rows already there are not run again, so the study
-resumes across sessions (seeds first: after any stop every dt has about as many seeds). For each run
-it prints q, the rate of Z_CM,l - Z_CM,s over the whole shear, and the separation and armor
-thickness at the end; then, per dt, the mean and standard deviation over seeds, and the rule
+resumes across sessions (seeds first: after any stop every dt has about as many seeds). Two
+processes may share the study, one per --dt (one core each); each adds its rows to the same table.
+For each run it prints q, the rate of Z_CM,l - Z_CM,s over the whole shear, and the separation and
+armor thickness at the end; then, per dt, the mean and standard deviation over seeds, and the rule
 (written before the runs): a dt is consistent when its mean q is within 2 combined standard errors
 of the mean q at the smallest dt.
 """
 
 import argparse
+import fcntl
 import json
 from pathlib import Path
 
@@ -54,6 +56,26 @@ def measure(out, config):
     }
 
 
+def same_run(row, dt, seed):
+    """Whether a table row is the run at time step dt [s] and this seed."""
+    return bool(np.isclose(row["dt"], dt)) and row["seed"] == seed
+
+
+def read_rows(saved):
+    """The study's rows saved so far (a list of dicts; empty before the first run)."""
+    return pd.read_csv(saved).to_dict("records") if saved.exists() else []
+
+
+def save_row(saved, row):
+    """Add one run's row to the saved table, keeping the rows that another process of this study
+    (e.g. one per --dt) wrote meanwhile."""
+    STUDY.mkdir(parents=True, exist_ok=True)
+    with open(STUDY / "results.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        rows = [r for r in read_rows(saved) if not same_run(r, row["dt"], row["seed"])] + [row]
+        pd.DataFrame(rows).to_csv(saved, index=False)
+
+
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -68,10 +90,9 @@ def main():
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     saved = args.out / "results.csv"
-    rows = pd.read_csv(saved).to_dict("records") if saved.exists() else []
     for seed in args.seeds:
         for dt in args.dt:
-            if any(np.isclose(r["dt"], dt) and r["seed"] == seed for r in rows):
+            if any(same_run(r, dt, seed) for r in read_rows(saved)):
                 continue
             config = dem_config(
                 {"dt": dt, "seed": seed, "shear_time": args.shear_time}, preset_name=args.preset
@@ -90,15 +111,14 @@ def main():
                 **measure(out, config),
                 **json.loads((out / "performance.json").read_text()),
             }
-            rows.append(result)
+            save_row(saved, result)
             print(
                 f"dt {dt:.0e} s seed {seed}: q = {result['q'] * 1e3:.3f} mm/s, separation "
                 f"{result['separation'] * 1e3:.3f} mm, "
                 f"armor {result['thickness'] * 1e3:.2f} mm ({result['steps_per_second']:.0f} steps/s)",
                 flush=True,
             )
-            pd.DataFrame(rows).to_csv(saved, index=False)
-    table = pd.DataFrame(rows)
+    table = pd.DataFrame(read_rows(saved))
     table = table[table["dt"].isin(args.dt) & table["seed"].isin(args.seeds)]
     summary = table.groupby("dt")[["q", "separation", "thickness"]].agg(["mean", "std", "count"])
     print(summary.to_string())
