@@ -193,13 +193,13 @@ def restore(carry_dir, folder):
 def joined(case_dir):
     """(field, centre of mass, u_x blocks) of all legs, in time order; separation from the first time."""
     legs = [case_dir / f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir)]
-    fields = [xr.open_dataset(leg / "phi_l.nc") for leg in legs]
+    fields = [xr.load_dataset(leg / "phi_l.nc") for leg in legs]
     field = xr.concat(fields, "t", join="exact", combine_attrs="override")
     com = pd.concat([pd.read_csv(leg / "com.csv", index_col="t") for leg in legs])
     gap = com["z_cm_large"] - com["z_cm_small"]
     com["separation"] = gap - gap.iloc[0]
     blocks = pd.concat([pd.read_csv(leg / "profiles_blocks.csv", index_col="z") for leg in legs])
-    return field.load(), com, blocks
+    return field, com, blocks
 
 
 def pooled_profile(blocks, t_start):
@@ -237,9 +237,9 @@ def case_numbers(case_dir, config):
     profile.to_csv(out / "kinematics" / "profiles.csv")
     numbers = json.loads((case_dir / "leg-01" / "kinematics" / "summary.json").read_text())
     dense = case_dir / "leg-01" / "msd_dense.nc"
-    msd = xr.open_dataset(case_dir / "leg-01" / "kinematics" / "msd.nc")
+    msd = xr.load_dataset(case_dir / "leg-01" / "kinematics" / "msd.nc")
     numbers.update(
-        report_dem.msd_record_numbers(msd, xr.open_dataset(dense) if dense.exists() else None, config)
+        report_dem.msd_record_numbers(msd, xr.load_dataset(dense) if dense.exists() else None, config)
     )
     q = kin.segregation_velocity(com)
     numbers.update(q=q.value, q_stderr=q.stderr, separation_end=float(com["separation"].iloc[-1]))
@@ -282,7 +282,7 @@ def report(out, scale="column"):
             report_dem.figure_map(field, metrics, out / "phi_l_map.png", "DEM column, u_top = 0.08 m/s")
             dense = out / case.name / "leg-01" / "msd_dense.nc"
             if dense.exists():
-                figure_msd(xr.open_dataset(dense), out / "msd_dense.png", n["z_s"] - n["z_c"])
+                figure_msd(xr.load_dataset(dense), out / "msd_dense.png", n["z_s"] - n["z_c"])
     report_dem.figure_thickness(results, model, out / "thickness.png")
     claims = report_dem.claims(numbers, model, results, scale, stage_config(scale, FAST))
     claims.to_csv(out / "claims.csv", index=False)

@@ -57,6 +57,18 @@ def test_missing_column_is_named():
         particle_table(table().drop(columns="d"))
 
 
+def test_missing_species_points_to_the_threshold():
+    with pytest.raises(InputError, match="missing column\\(s\\) species.*--threshold"):
+        particle_table(table().drop(columns="species"))
+
+
+def test_frames_numbered_from_times_when_absent():
+    data = pd.DataFrame(
+        {"t": [0.2, 0.0, 0.2, 0.1], "x": 0.0, "z": 0.01, "d": 1e-3, "species": "small"}
+    )
+    assert list(particle_table(data)["frame"]) == [2, 0, 2, 1]
+
+
 def test_species_from_the_paper_threshold():
     species = assign_species([1.2e-3, 1.38e-3, 1.39e-3, 3e-3])
     assert list(species) == ["small", "small", "large", "large"]

@@ -44,7 +44,8 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
     Parameters
     ----------
     data : DataFrame-like
-        Columns frame, t, x, z, d, species (and optionally y, particle, vx, vz), SI units.
+        Columns frame, t, x, z, d, species (and optionally y, particle, vx, vz), SI units. Without
+        a frame column, frames are numbered in the order of the distinct times t.
     threshold : float, optional
         Assign species from d [m] (large above it), ignoring any species column; without it a
         species column is required.
@@ -58,11 +59,15 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
         the first problem found.
     """
     table = pd.DataFrame(data).reset_index(drop=True)
+    if "frame" not in table and "t" in table:
+        table["frame"] = frames_from_times(table, name)
     needed = [c for c in REQUIRED if c != "species" or threshold is None]
     missing = [c for c in needed if c not in table]
     if missing:
+        hint = " (or a diameter threshold [m], --threshold, to assign it)" if missing == ["species"] else ""
         raise InputError(
-            f"{name}: missing column(s) {', '.join(missing)}; a ParticleTable needs {', '.join(REQUIRED)}."
+            f"{name}: missing column(s) {', '.join(missing)}; a ParticleTable needs "
+            f"{', '.join(REQUIRED)}{hint}."
         )
     if table.empty:
         raise InputError(f"{name}: it has no rows.")
@@ -81,6 +86,13 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
     result = pd.concat([out[[c for c in REQUIRED + OPTIONAL if c in out]], table[extra]], axis=1)
     result.attrs = dict(getattr(data, "attrs", {}))  # provenance (e.g. an image record's species threshold)
     return result
+
+
+def frames_from_times(table, name):
+    """Frame numbers 0, 1, ... in the order of the distinct times t [s] of a table without a frame
+    column."""
+    times = _check_finite(table, "t", name)
+    return np.unique(times, return_inverse=True)[1].astype(np.int64)
 
 
 def _integers(table, column, name):
