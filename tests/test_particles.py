@@ -63,9 +63,7 @@ def test_missing_species_points_to_the_threshold():
 
 
 def test_frames_numbered_from_times_when_absent():
-    data = pd.DataFrame(
-        {"t": [0.2, 0.0, 0.2, 0.1], "x": 0.0, "z": 0.01, "d": 1e-3, "species": "small"}
-    )
+    data = pd.DataFrame({"t": [0.2, 0.0, 0.2, 0.1], "x": 0.0, "z": 0.01, "d": 1e-3, "species": "small"})
     assert list(particle_table(data)["frame"]) == [2, 0, 2, 1]
 
 
