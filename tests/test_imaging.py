@@ -1,5 +1,7 @@
 """The image pipeline against rendered ground truth (DEM bed of the tiny preset, cut by a laser sheet)."""
 
+import json
+
 import imageio.v3 as iio
 import numpy as np
 import pandas as pd
@@ -378,3 +380,40 @@ def test_overlay_draws_each_detection_and_writes_a_video(tmp_path, bed):
     )
     assert len(list((tmp_path / "ov").glob("overlay-*.png"))) == 2
     assert iio.improps(tmp_path / "ov" / "overlay.mp4", plugin="pyav").shape[0] == 2
+
+
+def test_detect_follows_the_grain_sizes_it_is_given(tmp_path, bed):
+    """The tiny bed scaled x2 (3 and 6 mm grains) seen at 8 px/mm, not the 20 px/mm the detector was
+    tuned on: with --d-small/--d-large the detections meet the goals of the paper's sizes (recall,
+    diameters, phi_l of the true species); with the paper's sizes the 48-px large grains lie outside
+    the detector's radii and phi_l fails."""
+    config, particles = bed
+    scale, px_per_mm = 2.0, 8.0
+    scaled = particles[particles["frame"] <= 23].copy()
+    scaled[["x", "y", "z", "d"]] *= scale
+    geometry = type("Cell", (), {"width_y": scale * config.width_y, "length_x": scale * config.length_x})
+    calibration = ["--px-per-mm", str(px_per_mm), "--bottom-row", "330"]
+    frames = render_with_cli(tmp_path, geometry, scaled, calibration)
+    truth = pd.read_parquet(tmp_path / "r" / "truth.parquet")
+    truth["frame"] = truth["frame"].rank(method="dense").astype(int) - 1  # as the frame files are numbered
+    cal = Calibration(px_per_mm=px_per_mm, bottom_row=330.0)
+
+    def detect(*sizes):
+        out = tmp_path / f"det{len(sizes)}.parquet"
+        command = ["images", "detect", *frames, "-o", str(out), *calibration, "--quiet", "--workers", "1"]
+        assert main(command + ["--times", str(tmp_path / "r" / "times.csv"), *sizes]) == 0
+        found = pd.read_parquet(out)
+        scores = score.detection_scores(truth, found, (340, 600), cal.px_per_m, 0.25 * 12)[0]
+        rms = score.concentration_rms(
+            found, truth, cal, (340, 600), 1.5e-3, cut_threshold=found.attrs["species_threshold"]
+        )[0]
+        return found, scores, rms
+
+    found, scores, rms = detect("--d-small", "3e-3", "--d-large", "6e-3")
+    assert json.loads(found.attrs["grain_diameters"]) == [3e-3, 6e-3]
+    assert found.attrs["species_threshold"] == pytest.approx(3e-3 + 3 * 0.4 / (px_per_mm * 1e3))
+    assert scores["recall"] > 0.99 and scores["precision"] > 0.99
+    assert abs(scores["diameter_bias_px"]) < 0.2 and scores["diameter_rms_px"] < 0.5
+    assert rms < 0.05
+    _, scores, rms = detect()  # the paper's 1.5 and 3 mm
+    assert rms > 0.15

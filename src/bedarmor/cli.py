@@ -12,6 +12,7 @@ import pandas as pd
 
 from bedarmor.dem.settings import PRESETS
 from bedarmor.errors import InputError
+from bedarmor.physics import D_LARGE, D_SMALL
 
 
 def _keys_help(sections=None):
@@ -143,6 +144,7 @@ def cmd_analyze_kinematics(args):
         depth_step=args.depth_step,
         max_lag=args.max_lag,
         q_window=tuple(args.q_window) if args.q_window else None,
+        d_large=args.d_large,
     )
     write_kinematics(result, args.output)
     summary = result.summary()
@@ -233,6 +235,8 @@ def cmd_images_detect(args):
         chunk=args.chunk,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        d_small=args.d_small,
+        d_large=args.d_large,
     )
     print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
 
@@ -261,6 +265,7 @@ def cmd_images_velocity(args):
         calibration_of(args, source[0].shape[0]),
         detections=args.detections,
         max_shift=args.max_shift,
+        d_large=args.d_large,
     )
     profile.to_csv(args.output)
     print(
@@ -295,6 +300,23 @@ def add_calibration(p):
     p.add_argument("--x0", type=float, default=0.0, help="streamwise position of column 0 [m]")
 
 
+def add_grain_diameters(p, small=True):
+    """--d-small and --d-large: the grains' true diameters [m], the paper's by default."""
+    if small:
+        p.add_argument(
+            "--d-small",
+            type=positive,
+            default=D_SMALL,
+            help=f"the small grains' true diameter [m] (default {D_SMALL:g}, the paper's)",
+        )
+    p.add_argument(
+        "--d-large",
+        type=positive,
+        default=D_LARGE,
+        help=f"the large grains' true diameter [m] (default {D_LARGE:g}, the paper's)",
+    )
+
+
 def add_model_diffusivity(p):
     """--diffusivity and --ratio of a calibrated model (`model calibrate`, `experiment`)."""
     p.add_argument(
@@ -325,6 +347,8 @@ def cmd_experiment(args):
         threshold=args.threshold,
         search_range=args.search_range,
         dz=args.dz,
+        d_small=args.d_small,
+        d_large=args.d_large,
         time_bin=args.time_bin,
         diffusivity=args.diffusivity,
         ratio=args.ratio,
@@ -481,6 +505,7 @@ def build_parser():
         help="bed surface [m] (default: where the packing crosses half its saturated value)",
     )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
+    add_grain_diameters(p, small=False)
     p.set_defaults(func=cmd_analyze_kinematics)
 
     dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(
@@ -535,6 +560,7 @@ def build_parser():
     p.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
     p.add_argument("--chunk", type=positive_int, default=32, help="frames per resumable chunk (default 32)")
     p.add_argument("--scheduler", help="dask.distributed scheduler address (e.g. tcp://host:8786)")
+    add_grain_diameters(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_images_detect)
     p = images.add_parser("track", help="link detections into tracks (trackpy, channel-flow predictor)")
@@ -563,6 +589,7 @@ def build_parser():
         help="correlate binary images of these detections (the paper's way) instead of grain maps",
     )
     p.add_argument("--max-shift", type=int, help="largest displacement searched [px]")
+    add_grain_diameters(p, small=False)
     p.set_defaults(func=cmd_images_velocity)
 
     p = sub.add_parser(
@@ -581,7 +608,8 @@ def build_parser():
         help="species threshold on apparent diameter [m] (default d_s + 3 x 0.4 px)",
     )
     p.add_argument("--search-range", type=positive, default=8.0, help="tracking radius after prediction [px]")
-    p.add_argument("--dz", type=positive, default=7.5e-4, help="concentration and profile bins [m] (d_s/2)")
+    p.add_argument("--dz", type=positive, help="concentration and profile bins [m] (default d_s/2)")
+    add_grain_diameters(p)
     p.add_argument("--time-bin", type=positive, help="phi_l(z, t) averaging window [s] (default 10 frames)")
     add_model_diffusivity(p)
     p.add_argument("--workers", type=positive_int, default=2, help="detection processes (default 2)")

@@ -19,6 +19,7 @@ from skimage.draw import disk
 
 from bedarmor.errors import InputError
 from bedarmor.imaging.calibration import Calibration
+from bedarmor.physics import D_LARGE
 
 
 def binary_image(detections, shape):
@@ -104,7 +105,7 @@ def velocity_profile(frames, frame_interval, calibration, max_shift=None, estima
 
 
 def record_velocity_profile(
-    source, times, calibration, detections=None, max_shift: int | None = None
+    source, times, calibration, detections=None, max_shift: int | None = None, d_large: float = D_LARGE
 ) -> pd.DataFrame:
     """u_x(z) of a whole record by row-wise cross-correlation of successive frames (SI section 4).
 
@@ -120,6 +121,9 @@ def record_velocity_profile(
         Correlate binary images of these detections (Parquet; the paper's way) instead of grain maps.
     max_shift : int, optional
         Largest displacement searched [px].
+    d_large : float
+        The large grains' true diameter [m]: the grain maps' scale (without detections; default the
+        paper's 3 mm).
 
     Returns
     -------
@@ -128,7 +132,6 @@ def record_velocity_profile(
     """
     from bedarmor.imaging.background import grain_map
     from bedarmor.measure.particles import read_particles
-    from bedarmor.physics import D_LARGE
 
     interval = float(np.median(np.diff(times)))
     if detections is not None:
@@ -136,7 +139,7 @@ def record_velocity_profile(
         shape = source[0].shape
         frames = (binary_image(table[table["frame"] == k], shape) for k in range(len(source)))
     else:
-        frames = (grain_map(source[k], D_LARGE * calibration.px_per_m) for k in range(len(source)))
+        frames = (grain_map(source[k], d_large * calibration.px_per_m) for k in range(len(source)))
     return velocity_profile(frames, interval, calibration, max_shift)
 
 

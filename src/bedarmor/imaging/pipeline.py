@@ -113,6 +113,8 @@ def detect_record(
     chunk: int = 32,
     scheduler: str | None = None,
     progress: bool = True,
+    d_small: float = D_SMALL,
+    d_large: float = D_LARGE,
 ) -> pd.DataFrame:
     """Detect and classify the grains in every frame; write the ParticleTable (Parquet) to `output`.
 
@@ -134,19 +136,23 @@ def detect_record(
         A dask.distributed scheduler address instead of local processes.
     progress : bool
         Show a progress bar.
+    d_small, d_large : float
+        The grains' true diameters [m] (default the paper's 1.5 and 3 mm): the detector's radii,
+        the default threshold and the cut correction follow them.
 
     Returns
     -------
     DataFrame
-        The detections: a ParticleTable with column, row [px], mass and the species threshold and
-        calibration in attrs.
+        The detections: a ParticleTable with column, row [px], mass and the species threshold,
+        grain diameters and calibration in attrs.
     """
-    calibration.check(D_SMALL)
+    if not 0 < d_small < d_large:
+        raise InputError(f"grain diameters need 0 < d_small < d_large (got {d_small:g} and {d_large:g} m).")
+    calibration.check(d_small)
     source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
-    settings = settings_for(calibration)
-    threshold = (
-        threshold if threshold is not None else default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m)
-    )
+    settings = settings_for(calibration, d_small, d_large)
+    if threshold is None:
+        threshold = default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m, d_small)
     output = Path(output)
     work = output.with_suffix(".parts")
     work.mkdir(parents=True, exist_ok=True)
@@ -167,7 +173,7 @@ def detect_record(
         _write_chunk(work, number, table, errors)
         bar.update(len(chunks[number]))
     bar.close()
-    return _assemble(work, output, calibration, threshold, len(chunks))
+    return _assemble(work, output, calibration, threshold, len(chunks), (d_small, d_large))
 
 
 def _run_chunks(numbers, arguments, workers, scheduler):
@@ -193,7 +199,7 @@ def _run_chunks(numbers, arguments, workers, scheduler):
             yield futures[future], future.result()
 
 
-def _assemble(work, output, calibration, threshold, n_chunks):
+def _assemble(work, output, calibration, threshold, n_chunks, grain_diameters):
     tables = [pd.read_parquet(work / f"chunk-{k:06d}.parquet") for k in range(n_chunks)]
     errors = [
         e for k in range(n_chunks) for e in json.loads((work / f"chunk-{k:06d}.errors.json").read_text())
@@ -204,6 +210,7 @@ def _assemble(work, output, calibration, threshold, n_chunks):
     table.attrs = {
         "source": "images",
         "species_threshold": threshold,
+        "grain_diameters": json.dumps(list(grain_diameters)),  # true d_small, d_large [m]
         "calibration": json.dumps(asdict(calibration)),
         "edge_models": json.dumps(edges),  # per chunk: the measured blur, halo and edge offset [px]
     }

@@ -18,7 +18,7 @@ import xarray as xr
 from bedarmor.errors import InputError
 from bedarmor.measure.field import make_field
 from bedarmor.measure.particles import particle_table
-from bedarmor.measure.stereology import check_threshold, corrected_concentration
+from bedarmor.measure.stereology import check_threshold, corrected_concentration, grain_diameters
 from bedarmor.measure.surface import surface_and_threshold
 
 
@@ -99,7 +99,8 @@ def concentration_field(
     cut_threshold : float, optional
         The species threshold [m] the 2-D cuts were classified with: phi_l is corrected for the
         large cuts that look smaller than it (`stereology.corrected_concentration`; it must be at
-        or above d_s).
+        or above d_s). The grain diameters are those the table's attrs record
+        (`stereology.grain_diameters`; the paper's by default).
 
     Returns
     -------
@@ -109,10 +110,11 @@ def concentration_field(
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
+    diameters = grain_diameters(getattr(table, "attrs", {}))
     if cut_threshold is not None:
         if volumetric:
             raise InputError("the cut correction is for 2-D cuts, not volumetric concentration.")
-        check_threshold(cut_threshold)
+        check_threshold(cut_threshold, diameters[0])
     table = particle_table(table)
     mode = "2-D disk areas"
     if slice_y is not None:
@@ -153,7 +155,7 @@ def concentration_field(
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = np.where(total > 0, amounts[:, 1] / total, np.nan)
     if cut_threshold is not None:
-        phi = corrected_concentration(phi, cut_threshold)
+        phi = corrected_concentration(phi, cut_threshold, *diameters)
         mode += f", cut-corrected for threshold {cut_threshold:.4g} m"
     t = table.groupby("frame", sort=True)["t"].first().to_numpy()
     z_centres = z_min + dz * (np.arange(n_bins) + 0.5)

@@ -486,8 +486,9 @@ def creep_velocity(profiles, z_c):
     )
 
 
-def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
-    """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe, tracks.
+def msd_fits_by_depth(msd, profiles, z_s, lag_range=None, d_large=D_LARGE):
+    """Per depth bin: D_z and |u_z| of the MSD fit, the mean u_z,l of the nearest profile bin, Pe (with
+    the large grains' diameter d_large [m]), tracks.
 
     Bins with fewer than two lags in the fit range are left out.
     """
@@ -504,7 +505,7 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None):
                 "D_z": fit.D_z,
                 "u_z_fit": fit.u_z,
                 "u_z_mean": mean_uz,
-                "Pe": peclet(mean_uz, fit.D_z),
+                "Pe": peclet(mean_uz, fit.D_z, d_large),
                 "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
             }
         )
@@ -523,15 +524,16 @@ class BedloadKinematics:
     ratio: float
 
 
-def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None):
-    """BedloadKinematics above the fitted creep-zone top fit.z_c [m] up to the surface z_s [m]."""
+def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None, d_large=D_LARGE):
+    """BedloadKinematics above the fitted creep-zone top fit.z_c [m] up to the surface z_s [m]; Pe with
+    the large grains' diameter d_large [m]."""
     bedload = tracks[tracks["z"] > fit.z_c]
     mean_rise = velocity_profiles(bedload, z_s - fit.z_c, (fit.z_c, z_s))["u_z_l"].iloc[0]
     in_bedload = msd["depth"].values < z_s - fit.z_c
     pooled = msd["msd"].where(msd["n_tracks"] > 0).isel(depth=np.flatnonzero(in_bedload)).mean("depth")
     msd_fit = fit_msd(msd["lag"].values, pooled.values, lag_range)
-    pe = peclet(mean_rise, msd_fit.D_z)
-    return BedloadKinematics(float(mean_rise), msd_fit.D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s))
+    pe = peclet(mean_rise, msd_fit.D_z, d_large)
+    return BedloadKinematics(float(mean_rise), msd_fit.D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s, d_large))
 
 
 @dataclass
@@ -589,6 +591,7 @@ def analyze(
     lag_range: tuple[float, float] | None = None,
     z_bottom: float | None = None,
     profile_start: float | None = None,
+    d_large: float = D_LARGE,
 ) -> KinematicsResult:
     """All kinematics of a set of tracks (paper Fig. 2A-B, SI 6, Fig. S3).
 
@@ -612,6 +615,8 @@ def analyze(
         Lowest profile elevation [m] (default: the lowest grain).
     profile_start : float, optional
         Profiles from this time on [s] (default: all times).
+    d_large : float
+        The large grains' true diameter [m] of Pe = u_z d_l / D_z (default the paper's 3 mm).
 
     Returns
     -------
@@ -635,13 +640,13 @@ def analyze(
     edges = np.arange(0.0, z_s - z_bottom + depth_step, depth_step)
     msd = msd_by_depth(tracks, edges, max_lag=max_lag, z_s=z_s)
     msd.attrs["depth_edges"] = list(edges)
-    msd_fits = msd_fits_by_depth(msd, profiles, z_s, lag_range)
+    msd_fits = msd_fits_by_depth(msd, profiles, z_s, lag_range, d_large)
     try:
         exponents = msd_exponents(msd)
     except InputError:
         exponents = None
     try:
-        bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range) if fit is not None else None
+        bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range, d_large) if fit is not None else None
     except InputError:  # no populated MSD bin in the bed-load zone: not measured
         bedload = None
     return KinematicsResult(z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload)

@@ -7,6 +7,7 @@ stay small and the only error is the known share of large-grain cut area that fa
 threshold, which `corrected_concentration` puts back (docs/imaging.md).
 """
 
+import json
 import math
 
 import numpy as np
@@ -52,15 +53,25 @@ def corrected_concentration(phi_measured, threshold, d_small=D_SMALL, d_large=D_
     return np.clip(np.asarray(phi_measured, float) / large_area_correction(threshold, d_large), 0.0, 1.0)
 
 
-def applicable_cut_threshold(attrs, threshold=None, d_small=D_SMALL):
+def grain_diameters(attrs):
+    """(d_small, d_large) [m]: the true grain diameters image detections record in their attrs
+    (`grain_diameters`), else the paper's 1.5 and 3 mm."""
+    if "grain_diameters" in attrs:
+        d_small, d_large = json.loads(attrs["grain_diameters"])
+        return float(d_small), float(d_large)
+    return D_SMALL, D_LARGE
+
+
+def applicable_cut_threshold(attrs, threshold=None):
     """(threshold or None, why): the cut threshold for phi_l of a particle table with these attrs.
 
     Image detections record the threshold they were classified with (`species_threshold`); a new
     `threshold` [m] reclassifies them and replaces it. Tables without it (DEM grains, true
-    species) get none. A threshold below d_s gets none either, with the reason.
+    species) get none. A threshold below d_s (`grain_diameters`) gets none either, with the reason.
     """
     if "species_threshold" not in attrs:
         return None, "not image detections"
+    d_small = grain_diameters(attrs)[0]
     used = attrs["species_threshold"] if threshold is None else threshold
     if not used >= d_small:
         return (

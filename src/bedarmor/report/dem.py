@@ -225,19 +225,20 @@ def calibrated_model_numbers(folder, metrics):
     }
 
 
-def figure_map(field, metrics, path, title):
-    """Fig. 2C analogue: phi_l(z, t) from the virtual laser sheets, with z_sa and z_i."""
+def figure_map(field, metrics, path, title, d_small=physics.D_SMALL):
+    """Fig. 2C analogue: phi_l(z, t) from the virtual laser sheets, with z_sa and z_i, z in units of
+    d_small [m]."""
     fig, ax = plt.subplots(figsize=(6, 3.4), constrained_layout=True)
     mesh = ax.pcolormesh(
         field["t"].values,
-        field["z"].values / physics.D_SMALL,
+        field["z"].values / d_small,
         field["phi_l"].values.T,
         vmin=0,
         vmax=1,
         shading="nearest",
     )
-    ax.plot(metrics.index, metrics["z_sa"] / physics.D_SMALL, "r--", lw=1, label="$z_{sa}$")
-    ax.plot(metrics.index, metrics["z_i"] / physics.D_SMALL, "r:", lw=1.2, label="$z_i$")
+    ax.plot(metrics.index, metrics["z_sa"] / d_small, "r--", lw=1, label="$z_{sa}$")
+    ax.plot(metrics.index, metrics["z_i"] / d_small, "r:", lw=1.2, label="$z_i$")
     ax.set(xlabel="t [s]", ylabel="z / d_s", title=title)
     ax.legend(fontsize=8, loc="lower right")
     fig.colorbar(mesh, ax=ax, label=r"$\phi_l$")

@@ -55,7 +55,9 @@ class ExperimentSettings:
     fps: float = 24.0  # the paper's camera
     threshold: float | None = None  # species threshold on apparent diameter; None: d_s + 3 x 0.4 px
     search_range: float = 8.0  # tracking radius after the velocity prediction [px]
-    dz: float = physics.D_SMALL / 2  # concentration and profile bins
+    dz: float | None = None  # concentration and profile bins; None: d_small / 2
+    d_small: float = physics.D_SMALL  # the grains' true diameters (the paper's by default)
+    d_large: float = physics.D_LARGE
     time_bin: float | None = None  # averaging window of phi_l(z, t); None: 10 frames
     diffusivity: str = "ratio"  # D_r of the calibrated model: from S_rn/D_rn ("ratio") or the MSD ("msd")
     ratio: float | None = None  # S_rn/D_rn for diffusivity "ratio" (None: the paper's 318)
@@ -179,6 +181,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
 
     interval = float(np.median(np.diff(times)))
     window = settings.time_bin or 10 * interval
+    dz = settings.dz or settings.d_small / 2
 
     def detect():
         detect_record(
@@ -189,6 +192,8 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
             threshold=settings.threshold,
             workers=settings.workers,
             progress=not quiet,
+            d_small=settings.d_small,
+            d_large=settings.d_large,
         )
 
     def velocity():
@@ -205,9 +210,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         cut, _ = applicable_cut_threshold(detections.attrs, settings.threshold)
         top = calibration.bottom_row / calibration.px_per_m
         width = source[0].shape[1] / calibration.px_per_m
-        field = concentration_field(
-            detections, settings.dz, z_range=(0.0, top), width=width, cut_threshold=cut
-        )
+        field = concentration_field(detections, dz, z_range=(0.0, top), width=width, cut_threshold=cut)
         if field.sizes["t"] >= 2 * max(int(round(window / interval)), 1):
             field = bin_time(field, window).assign_attrs(field.attrs)
         field.to_netcdf(out / "phi_l.nc")
@@ -221,7 +224,12 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         z_s = read_field(out / "phi_l.nc").attrs["z_s"]
         n_frames = tracks["frame"].nunique()
         result = kin.analyze(
-            tracks, z_s, dz=settings.dz, depth_step=physics.D_SMALL, max_lag=max(n_frames // 3, 2)
+            tracks,
+            z_s,
+            dz=dz,
+            depth_step=settings.d_small,
+            max_lag=max(n_frames // 3, 2),
+            d_large=settings.d_large,
         )
         write_kinematics(result, out / "kinematics")
 
@@ -292,11 +300,17 @@ def write_figures(out, source, settings):
     folder.mkdir(exist_ok=True)
     measured = pd.read_csv(out / "armor.csv", index_col="t")
     model = pd.read_csv(out / "model_armor.csv", index_col="t")
-    figure_map(read_field(out / "phi_l.nc"), measured, folder / "phi_l.png", "phi_l(z, t) from the frames")
+    figure_map(
+        read_field(out / "phi_l.nc"),
+        measured,
+        folder / "phi_l.png",
+        "phi_l(z, t) from the frames",
+        settings.d_small,
+    )
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6, 5.6), sharex=True, constrained_layout=True)
-    top.plot(measured.index, measured["thickness"] / physics.D_SMALL, "k-", label="measured")
+    top.plot(measured.index, measured["thickness"] / settings.d_small, "k-", label="measured")
     late = model[model.index <= measured.index.max()]
-    top.plot(late.index, late["thickness"] / physics.D_SMALL, "r--", label="calibrated model")
+    top.plot(late.index, late["thickness"] / settings.d_small, "r--", label="calibrated model")
     top.set(ylabel="armor thickness / d_s")
     top.legend(fontsize=8)
     bottom.plot(measured.index, measured["J_per_A"] * 1e3, "k-", label="measured")
@@ -338,10 +352,10 @@ def write_report(out, summary, settings, n_frames):
         ),
         (
             "armor thickness at the end: measured, model",
-            f"{summary['thickness_end'] / physics.D_SMALL:.2f}, "
-            f"{summary['model_thickness_end'] / physics.D_SMALL:.2f} d_s",
+            f"{summary['thickness_end'] / settings.d_small:.2f}, "
+            f"{summary['model_thickness_end'] / settings.d_small:.2f} d_s",
         ),
-        ("RMS of model - measured thickness", f"{summary['thickness_rms'] / physics.D_SMALL:.2f} d_s"),
+        ("RMS of model - measured thickness", f"{summary['thickness_rms'] / settings.d_small:.2f} d_s"),
     ]
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>" for a, b in rows)
     figures = "\n".join(
