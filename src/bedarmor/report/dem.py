@@ -237,8 +237,8 @@ def figure_map(field, metrics, path, title, d_small=physics.D_SMALL):
         vmax=1,
         shading="nearest",
     )
-    ax.plot(metrics.index, metrics["z_sa"] / d_small, "r--", lw=1, label="$z_{sa}$")
-    ax.plot(metrics.index, metrics["z_i"] / d_small, "r:", lw=1.2, label="$z_i$")
+    ax.plot(metrics.index, metrics["z_sa"] / d_small, color="w", ls="--", lw=1.2, label="$z_{sa}$")
+    ax.plot(metrics.index, metrics["z_i"] / d_small, color="r", lw=1.2, label="$z_i$")
     ax.set(xlabel="t [s]", ylabel="z / d_s", title=title)
     ax.legend(fontsize=8, loc="lower right")
     fig.colorbar(mesh, ax=ax, label=r"$\phi_l$")
