@@ -20,5 +20,5 @@ python benchmarks/dem_timestep.py --dt 2e-6 &       # q over 5 seeds at 2e-6 s (
 (python benchmarks/dem_timestep.py --dt 5e-6 \
   && python benchmarks/dem_engines.py) &             # at 5e-6 s (~10 min a seed), then the engines (one core)
 wait
-python benchmarks/dem_timestep.py                   # the verdict over both time steps (runs nothing new)
+python benchmarks/dem_timestep.py --remeasure      # every row measured by this bedarmor; the verdict
 mpirun -np 2 python benchmarks/dem_length.py run    # the paper's 0.2 m bed, first 5 s (two ranks)

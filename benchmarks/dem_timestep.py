@@ -1,7 +1,7 @@
 """Is a larger DEM time step safe? Segregation at several dt and seeds (issues 4 and 11).
 
     python benchmarks/dem_timestep.py [--dt 2e-6 5e-6] [--seeds 1 2 3 4 5] [--shear-time 2.0]
-                                      [--preset small] [--out docs/dem_timestep_q]
+                                      [--preset small] [--out docs/dem_timestep_q] [--remeasure]
 
 Each (dt, seed) run goes to benchmarks/_state/timestep/<preset>-dt-<dt>-seed-<seed>/ and, once
 measured, becomes a row of OUT/results.csv; rows already there are not run again, so the study
@@ -24,30 +24,25 @@ import pandas as pd
 from bedarmor._version import __version__
 from bedarmor.dem.run import read_frames, run_dem
 from bedarmor.dem.settings import dem_config
+from bedarmor.dem.sheets import sheet_field
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics
-from bedarmor.measure.concentration import concentration_field
 from bedarmor.report.agreement import means_agree
+from bedarmor.report.dem import ARMOR_SMOOTH
 
 STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 
 
 def measure(out, config):
-    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m] of a
-    run."""
+    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m]
+    of a run, the thickness measured as `report.dem.analyze_run` measures it (virtual laser sheets,
+    the surface from the packing with the driven layer, z_sa and z_i smoothed)."""
     frames = read_frames(out)
     bed = frames[~frames["driven"]]
     com = kin.center_of_mass(bed)
     q = kin.segregation_velocity(com, (0.0, com.index.max()))
-    field = concentration_field(
-        bed,
-        config.d_small / 2,
-        z_range=(0.0, float(bed["z"].max())),
-        width=config.length_x,
-        depth=config.width_y,
-        volumetric=True,
-    )
-    metrics = armor_metrics(field, z_s=field.attrs.get("z_s"))
+    field = sheet_field(frames, config)
+    metrics = armor_metrics(field, z_s=field.attrs["z_s"], smooth=ARMOR_SMOOTH)
     return {
         "q": q.value,
         "q_stderr": q.stderr,
@@ -85,6 +80,11 @@ def main():
     parser.add_argument("--shear-time", type=float, default=2.0)
     parser.add_argument("--preset", default="small")
     parser.add_argument(
+        "--remeasure",
+        action="store_true",
+        help="measure again the saved rows whose runs are on disk (benchmarks/_state/timestep/)",
+    )
+    parser.add_argument(
         "--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs" / "dem_timestep_q"
     )
     args = parser.parse_args()
@@ -92,12 +92,13 @@ def main():
     saved = args.out / "results.csv"
     for seed in args.seeds:
         for dt in args.dt:
-            if any(same_run(r, dt, seed) for r in read_rows(saved)):
+            out = STUDY / f"{args.preset}-dt-{dt:.0e}-seed-{seed}"
+            saved_row = any(same_run(r, dt, seed) for r in read_rows(saved))
+            if saved_row and not (args.remeasure and (out / "performance.json").exists()):
                 continue
             config = dem_config(
                 {"dt": dt, "seed": seed, "shear_time": args.shear_time}, preset_name=args.preset
             )
-            out = STUDY / f"{args.preset}-dt-{dt:.0e}-seed-{seed}"
             if not (out / "performance.json").exists():
                 if out.exists():
                     run_dem(config, out, resume=(out / "state.json").exists(), progress=False)
@@ -107,7 +108,8 @@ def main():
                 "dt": dt,
                 "seed": seed,
                 "preset": args.preset,
-                "bedarmor": __version__,
+                "bedarmor": json.loads((out / "provenance.json").read_text())["bedarmor"],  # the run's
+                "measured_by": __version__,
                 **measure(out, config),
                 **json.loads((out / "performance.json").read_text()),
             }
