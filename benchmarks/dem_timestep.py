@@ -34,9 +34,10 @@ STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 
 
 def measure(out, config):
-    """q [m/s] (least squares over the whole shear), final separation [m] and final armor thickness [m]
-    of a run, the thickness measured as `report.dem.analyze_run` measures it (virtual laser sheets,
-    the surface from the packing with the driven layer, z_sa and z_i smoothed)."""
+    """q [m/s] (the drift rate over the whole shear, `kinematics.drift_rate`), final separation [m]
+    and final armor thickness [m] of a run, the thickness measured as `report.dem.analyze_run`
+    measures it (virtual laser sheets, the surface from the packing with the driven layer, z_sa and
+    z_i smoothed)."""
     frames = read_frames(out)
     bed = frames[~frames["driven"]]
     com = kin.center_of_mass(bed)
