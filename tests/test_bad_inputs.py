@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+import tifffile
 import xarray as xr
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -114,6 +115,17 @@ def test_detect_chunk_zero(tmp_path):
             ]
         )
     )
+
+
+def test_detect_with_the_large_grains_smaller_than_the_small(tmp_path):
+    frame = tmp_path / "f.tif"
+    tifffile.imwrite(frame, np.ones((200, 200), np.float32))
+    code, err = run(
+        ["images", "detect", frame, "--px-per-mm", 20, "-o", tmp_path / "d.parquet"]
+        + ["--d-small", 3e-3, "--d-large", 1.5e-3]
+    )
+    assert_one_sentence(code, err)
+    assert "0 < d_small < d_large" in err
 
 
 def test_render_negative_thickness(tmp_path):
