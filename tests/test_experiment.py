@@ -105,3 +105,34 @@ def test_a_rerun_resumes_and_other_inputs_are_refused_in_one_sentence(experiment
     message = capsys.readouterr().err.strip()
     assert "detect stage was computed from other inputs (settings.fps: 50.0 -> 25.0)" in message
     assert message.count("\n") == 0 and "Traceback" not in message
+
+
+def test_an_experiment_on_other_grains_measures_with_their_sizes(tiny_dem, tmp_path):
+    """The tiny bed scaled x2 (3 and 6 mm grains) at 8 px/mm, run with --d-small/--d-large: the
+    bins are d_s/2 of these grains, phi_l matches the rendering's truth, the kinematics are measured.
+    The frames are 900 px wide, so that a third of the width (the velocimetry's largest shift) stays
+    below the tiled cell's period (384 px): a periodic image correlates equally at shifts a period
+    apart."""
+    config, _, frames = tiny_dem
+    scale, cal = 2.0, Calibration(px_per_mm=8.0, bottom_row=330.0)
+    bed = frames[~frames["driven"]].copy()
+    bed[["x", "y", "z", "d"]] *= scale
+    write_rendering(
+        bed, tmp_path / "render", scale * config.width_y / 2, cal, (340, 900), "realistic",
+        x_period=scale * config.length_x,
+    )  # fmt: skip
+    paths = sorted(str(p) for p in (tmp_path / "render" / "frames").glob("*.tif"))
+    argv = [*paths, "--px-per-mm", "8", "--bottom-row", "330", "--fps", str(FPS), "--quiet"]
+    out = tmp_path / "out"
+    assert main(["experiment", *argv, "-o", str(out), "--d-small", "3e-3", "--d-large", "6e-3"]) == 0
+    field = xr.load_dataset(out / "phi_l.nc")
+    assert float(field.attrs["dz"]) == pytest.approx(1.5e-3)
+    truth = pd.read_parquet(tmp_path / "render" / "truth.parquet")
+    true_field = concentration_field(
+        truth[["frame", "t", "x", "z", "d", "species"]], 1.5e-3, z_range=(0.0, 330 / 8e3), width=900 / 8e3
+    )
+    dense = true_field["packing"].mean("t").values > 0.3
+    gap = field["phi_l"].mean("t").values[dense] - true_field["phi_l"].mean("t").values[dense]
+    assert np.sqrt(np.nanmean(gap**2)) < 0.05
+    summary = json.loads((out / "summary.json").read_text())
+    assert np.isfinite([summary["q"], summary["beta_hat"], summary["z_c"]]).all()
