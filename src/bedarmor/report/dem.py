@@ -297,7 +297,7 @@ def figure_thickness(results, model_metrics, path):
 
 TIMESTEP_STATUS = {  # docs/dem.md, "Time step" and "Time step, with the corrected law"
     2e-6: "the paper's",
-    5e-6: "profiles validated by the 5-copy ensemble study; q over seeds not yet (docs/dem.md)",
+    5e-6: "validated: profiles by the 5-copy ensemble study, q over 5 seeds (docs/dem.md)",
     1e-5: "not validated: rejected by the 5-copy ensemble profile study (T); q 30 % high in the old-law "
     "study (docs/dem.md)",
 }
