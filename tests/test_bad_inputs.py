@@ -219,6 +219,14 @@ def test_a_surface_below_the_grid(tmp_path):
     )
 
 
+def test_a_field_under_other_names_is_told_what_it_has(tmp_path):
+    path = tmp_path / "other.nc"
+    xr.Dataset({"phi": (("time", "z"), np.full((3, 4), 0.3))}, coords={"time": [0.0, 1, 2]}).to_netcdf(path)
+    code, err = run(["analyze", "armor", path, "-o", tmp_path / "m.csv"])
+    assert_one_sentence(code, err)
+    assert "needs a variable phi_l(t, z); it has phi(time, z)" in err
+
+
 def test_a_field_file_that_is_not_netcdf(tmp_path):
     path = tmp_path / "f.nc"
     path.write_text("not netcdf")

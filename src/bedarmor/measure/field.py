@@ -50,7 +50,12 @@ def check_field(field, name="concentration field"):
     A field whose z runs downward is returned with z increasing (the same field).
     """
     if not isinstance(field, xr.Dataset) or "phi_l" not in field or set(field["phi_l"].dims) != {"t", "z"}:
-        raise InputError(f"{name} needs a variable phi_l(t, z).")
+        found = (
+            ", ".join(f"{k}({', '.join(map(str, v.dims))})" for k, v in field.data_vars.items())
+            if isinstance(field, xr.Dataset)
+            else type(field).__name__
+        )
+        raise InputError(f"{name} needs a variable phi_l(t, z); it has {found or 'no variables'}.")
     t, z = field["t"].values, field["z"].values
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(z))):
         raise InputError(f"{name}: its t and z coordinates must be finite numbers.")
