@@ -1,7 +1,7 @@
 """Do bedarmor's LAMMPS deck and LIGGGHTS 3.8 shear the same bed alike? (issue 11, part 6)
 
     python benchmarks/dem_engines.py [--preset small] [--runs 4] [--seconds 2.0] [--dt 5e-6]
-                                     [--out docs/dem_engines]
+                                     [--out docs/dem_engines] [--tangential mindlin/force]
 
 1. One settled bed of the preset at e_n = 0.06 (LIGGGHTS 3.8 refuses e < 0.05) with its driven
    layer, written as a LAMMPS data file (cached under benchmarks/_state/engines-PRESET/).
@@ -28,11 +28,13 @@ import shutil
 import subprocess
 import time
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from bedarmor.dem.contact import TANGENTIAL_LAW
 from bedarmor.report.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
 from dem import lammps_command, liggghts_script
 
@@ -96,8 +98,9 @@ def realisation(folder, k, u_top):
     return path
 
 
-def lammps_run(folder, config, data, steps, dumps):
-    """bedarmor's deck from a data file (no contact history), dumping every SAMPLE s."""
+def lammps_run(folder, config, data, steps, dumps, tangential=TANGENTIAL_LAW):
+    """bedarmor's deck from a data file (no contact history), dumping every SAMPLE s; `tangential`
+    replaces the deck's tangential law (a LAMMPS `pair granular` keyword) in pairs and walls."""
     from bedarmor.dem import deck
 
     every = config.steps(SAMPLE)
@@ -109,9 +112,15 @@ def lammps_run(folder, config, data, steps, dumps):
         "dump_modify d sort id",
         f"run {steps}",
     ]
-    script = folder / f"in.lammps-{data.stem}"
+    commands = [c.replace(f"tangential {TANGENTIAL_LAW} ", f"tangential {tangential} ") for c in commands]
+    script = folder / f"in.lammps{law_tag(tangential)}-{data.stem}"
     script.write_text("\n".join(commands) + "\n")
     subprocess.run(lammps_command(1, script), cwd=folder, check=True, capture_output=True)
+
+
+def law_tag(tangential):
+    """'' for the deck's tangential law, else '-LAW' (slashes as underscores) for file names."""
+    return "" if tangential == TANGENTIAL_LAW else "-" + tangential.replace("/", "_")
 
 
 def liggghts_run(folder, config, data, steps, dumps):
@@ -192,6 +201,12 @@ def main():
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--dt", type=float, default=5e-6)
     parser.add_argument("--out", type=Path, default=HERE.parent / "docs" / "dem_engines")
+    parser.add_argument(
+        "--tangential",
+        default=TANGENTIAL_LAW,
+        help=f"LAMMPS's tangential law for the bedarmor side (default the deck's, {TANGENTIAL_LAW}); "
+        "another law's runs are kept beside the deck's and compared with the same LIGGGHTS runs",
+    )
     args = parser.parse_args()
     if shutil.which("liggghts") is None:
         raise SystemExit("LIGGGHTS is not installed (Debian: apt-get install liggghts)")
@@ -207,11 +222,12 @@ def main():
     measured = json.loads(saved.read_text()) if saved.exists() else {}
     for k in range(1, args.runs + 1):
         data = realisation(folder, k, config.u_top)
-        for engine, run in (("lammps", lammps_run), ("liggghts", liggghts_run)):
-            key = f"{engine}-{k}"
+        sides = (("lammps", partial(lammps_run, tangential=args.tangential)), ("liggghts", liggghts_run))
+        for engine, run in sides:
+            key = run_key(engine, k, args.tangential)
             if key in measured:
                 continue
-            dumps = folder / f"dumps-{key}-{args.seconds:g}s"
+            dumps = folder / f"dumps-{key.replace('/', '_')}-{args.seconds:g}s"
             shutil.rmtree(dumps, ignore_errors=True)
             dumps.mkdir()
             started = time.perf_counter()
@@ -222,14 +238,26 @@ def main():
             saved.write_text(json.dumps(measured))
             print(f"run {k}, {engine}: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
     results = {
-        engine: [measured[f"{engine}-{k}"] for k in range(1, args.runs + 1) if f"{engine}-{k}" in measured]
+        engine: [
+            measured[run_key(engine, k, args.tangential)]
+            for k in range(1, args.runs + 1)
+            if run_key(engine, k, args.tangential) in measured
+        ]
         for engine in ("lammps", "liggghts")
     }
-    report(results, edges, args.out)
+    report(results, edges, args.out, law_tag(args.tangential))
 
 
-def report(results, edges, out):
-    """Print and write the engines side by side, with the gaps in standard errors and the verdict."""
+def run_key(engine, k, tangential):
+    """The saved run's name: engine-k, with the LAMMPS side's tangential law when it is not the deck's."""
+    if engine == "lammps" and tangential != TANGENTIAL_LAW:
+        return f"lammps[{tangential}]-{k}"
+    return f"{engine}-{k}"
+
+
+def report(results, edges, out, tag=""):
+    """Print and write the engines side by side, with the gaps in standard errors and the verdict
+    (files named with `tag`, see law_tag)."""
     z = edges[:-1] + np.diff(edges) / 2
     rows, summary = [], []
     for name in ("u_x", "packing"):
@@ -244,7 +272,7 @@ def report(results, edges, out):
     table["gap_se"] = gap_in_stderr(
         table["lammps"], table["lammps_se"], table["liggghts"], table["liggghts_se"]
     )
-    table.to_csv(out / "profiles.csv", index=False)
+    table.to_csv(out / f"profiles{tag}.csv", index=False)
     for name in ("ke", "rise"):
         (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
         summary.append(
@@ -259,7 +287,8 @@ def report(results, edges, out):
         )
     for name in ("u_x", "packing"):
         part = table[(table["quantity"] == name) & table["z"].isin(moving)]
-        worst = part.loc[part["gap_se"].idxmax()]
+        gaps = part["gap_se"] if part["gap_se"].notna().any() else (part["lammps"] - part["liggghts"]).abs()
+        worst = part.loc[gaps.idxmax()]  # without errors (one run a side): the largest difference
         ratio = (part["lammps"] / part["liggghts"]).mean()
         summary.append(
             dict(
@@ -274,7 +303,7 @@ def report(results, edges, out):
         )
     summary = pd.DataFrame(summary)
     summary["agree"] = [agree(gap) for gap in summary["gap_se"]]
-    summary.to_csv(out / "summary.csv", index=False)
+    summary.to_csv(out / f"summary{tag}.csv", index=False)
     print(summary.to_string(index=False))
     print(
         {
@@ -283,7 +312,7 @@ def report(results, edges, out):
             None: "the engines cannot be judged (a compared value has no error)",
         }[agree(summary["gap_se"])]
     )
-    figure(table, moving, out / "engines.png")
+    figure(table, moving, out / f"engines{tag}.png")
 
 
 def figure(table, moving, path):
