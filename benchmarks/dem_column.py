@@ -256,7 +256,8 @@ def case_numbers(case_dir, config):
     numbers["u_creep"], numbers["u_creep_se"] = (
         kin.creep_velocity(profile, fit.z_c) if fit else (np.nan, np.nan)
     )
-    numbers["ratio"] = kin.bedload_ratio(numbers["Pe"], numbers["beta_hat"], z_top)  # the joined beta H
+    # S_rn/D_rn with the joined beta H
+    numbers["ratio"] = kin.bedload_ratio(numbers["Pe"], numbers["beta_hat"], z_top, config.d_large)
     (out / "kinematics" / "velocity_fit.json").write_text(json.dumps(fitted or None, indent=2))
     (out / "kinematics" / "summary.json").write_text(json.dumps(numbers, indent=2))
     numbers.update(

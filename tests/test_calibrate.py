@@ -156,3 +156,11 @@ def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
     # the model conserves the large grains it starts from
     phi = predicted["phi_l"].values
     assert phi[-1].mean() == pytest.approx(phi[0].mean(), abs=1e-6)
+
+
+def test_the_peclet_number_uses_the_large_grains_diameter_it_is_given(measured):
+    _, paper = measured
+    doubled = kin.analyze(synthetic_bed(), Z_S, dz=1e-3, depth_step=2e-3, max_lag=40, d_large=6e-3)
+    assert np.isfinite(paper.bedload.Pe)
+    assert doubled.bedload.Pe == pytest.approx(2 * paper.bedload.Pe, rel=1e-12)  # Pe = u_z d_l / D_z
+    assert doubled.bedload.ratio == pytest.approx(paper.bedload.ratio, rel=1e-12)  # Pe (H/d_l) beta_hat

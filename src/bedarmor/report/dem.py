@@ -181,7 +181,8 @@ def msd_exponents_or_nan(msd):
 
 def dem_kinematics(bed, z_s, config, profile_start=None):
     """`kinematics.analyze` of DEM bed grains: profiles in d_s/2 bins from the floor, MSD in d_s depth
-    bins up to a third of the record's frames, the profile from profile_start [s] on."""
+    bins up to a third of the record's frames, the profile from profile_start [s] on, Pe with the
+    run's d_l."""
     return kin.analyze(
         bed,
         z_s,
@@ -190,6 +191,7 @@ def dem_kinematics(bed, z_s, config, profile_start=None):
         max_lag=max(bed["frame"].nunique() // 3, 2),
         z_bottom=0.0,
         profile_start=profile_start,
+        d_large=config.d_large,
     )
 
 
