@@ -120,7 +120,9 @@ def test_paper_peclet_and_bulk_ratio():
     assert kin.bedload_ratio(pe, 13.0, 15.5 * 1.5e-3) == pytest.approx(140, rel=0.05)
 
 
-def test_analyze_kinematics_cli_writes_everything(tmp_path):
+def synthetic_tracks(path):
+    """Parquet tracks of 300 grains over 120 frames: large rise at 1e-4, small sink at 5e-5 m/s,
+    x advected by an exponential profile below z = 0.02 m. Returns (path, times)."""
     rng = np.random.default_rng(12)
     n, frames = 300, 120
     z0 = rng.uniform(0.0015, 0.02, n)
@@ -143,13 +145,18 @@ def test_analyze_kinematics_cli_writes_everything(tmp_path):
             "particle": np.repeat(np.arange(n), frames),
         }
     )
-    tracks.to_parquet(tmp_path / "tracks.parquet")
+    tracks.to_parquet(path)
+    return path, t
+
+
+def test_analyze_kinematics_cli_writes_everything(tmp_path):
+    tracks, t = synthetic_tracks(tmp_path / "tracks.parquet")
     assert (
         main(
             [
                 "analyze",
                 "kinematics",
-                str(tmp_path / "tracks.parquet"),
+                str(tracks),
                 "-o",
                 str(tmp_path / "out"),
                 "--z-s",
@@ -172,6 +179,22 @@ def test_analyze_kinematics_cli_writes_everything(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 0
     com = pd.read_csv(tmp_path / "out" / "com.csv")
     assert com["separation"].iloc[-1] == pytest.approx(1.5e-4 * t[-1], rel=0.1)
+
+
+def test_analyze_kinematics_bins_follow_the_grain_size(tmp_path):
+    """--d-small sets the default profile bins (d_s/2) and MSD depth bins (d_s)."""
+    import xarray as xr
+
+    tracks, _ = synthetic_tracks(tmp_path / "tracks.parquet")
+    common = ["analyze", "kinematics", str(tracks), "--z-s", "0.02", "--max-lag", "40", "-o"]
+    assert main([*common, str(tmp_path / "out")]) == 0
+    assert main([*common, str(tmp_path / "big"), "--d-small", "3e-3", "--d-large", "6e-3"]) == 0
+    for folder, d_small in (("out", 1.5e-3), ("big", 3e-3)):
+        profiles = pd.read_csv(tmp_path / folder / "profiles.csv")
+        assert np.diff(np.unique(profiles["z"])).min() == pytest.approx(d_small / 2)
+        depths = xr.open_dataset(tmp_path / folder / "msd.nc")["depth"].values
+        assert np.diff(depths) == pytest.approx(np.full(depths.size - 1, d_small))
+    assert main([*common, str(tmp_path / "bad"), "--d-small", "3e-3", "--d-large", "2e-3"]) == 2
 
 
 def ar1(rng, n, rho, sigma):

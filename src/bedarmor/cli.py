@@ -130,18 +130,21 @@ def cmd_analyze_concentration(args):
 
 
 def cmd_analyze_kinematics(args):
+    from bedarmor.errors import check_grain_diameters
     from bedarmor.measure import kinematics
     from bedarmor.measure.concentration import bed_surface
     from bedarmor.measure.particles import read_particles
     from bedarmor.report.kinematics import write_kinematics
 
+    check_grain_diameters(args.d_small, args.d_large)
+    dz = args.dz or args.d_small / 2
     tracks = read_particles(args.tracks, threshold=args.threshold)
-    z_s = args.z_s if args.z_s is not None else bed_surface(tracks, args.dz)
+    z_s = args.z_s if args.z_s is not None else bed_surface(tracks, dz)
     result = kinematics.analyze(
         tracks,
         z_s,
-        dz=args.dz,
-        depth_step=args.depth_step,
+        dz=dz,
+        depth_step=args.depth_step or args.d_small,
         max_lag=args.max_lag,
         q_window=tuple(args.q_window) if args.q_window else None,
         d_large=args.d_large,
@@ -485,9 +488,11 @@ def build_parser():
     )
     p.add_argument("tracks", type=Path, help="ParticleTable with 'particle' track ids (Parquet or CSV)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
-    p.add_argument("--dz", type=positive, default=7.5e-4, help="profile bin height [m] (default d_s/2)")
     p.add_argument(
-        "--depth-step", type=positive, default=1.5e-3, help="MSD depth-bin height [m] (default d_s)"
+        "--dz", type=positive, help="profile bin height [m] (default d_s/2: 7.5e-4 for the paper's)"
+    )
+    p.add_argument(
+        "--depth-step", type=positive, help="MSD depth-bin height [m] (default d_s: 1.5e-3 for the paper's)"
     )
     p.add_argument(
         "--max-lag", type=positive_int, default=100, help="largest MSD lag in frames (default 100)"
@@ -505,7 +510,7 @@ def build_parser():
         help="bed surface [m] (default: where the packing crosses half its saturated value)",
     )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
-    add_grain_diameters(p, small=False)
+    add_grain_diameters(p)
     p.set_defaults(func=cmd_analyze_kinematics)
 
     dem = sub.add_parser("dem", help="the DEM of a sheared bidisperse bed, on LAMMPS").add_subparsers(

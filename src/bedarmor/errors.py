@@ -7,3 +7,9 @@ class InputError(ValueError):
     The message is a single sentence naming the offending field and the allowed range;
     the command line prints it without a traceback and exits with status 2.
     """
+
+
+def check_grain_diameters(d_small, d_large):
+    """Raise InputError unless 0 < d_small < d_large [m]."""
+    if not 0 < d_small < d_large:
+        raise InputError(f"grain diameters need 0 < d_small < d_large (got {d_small:g} and {d_large:g} m).")

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, check_grain_diameters
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.classify import classify, default_threshold
 from bedarmor.imaging.detect import DetectorSettings, detect_in_record
@@ -146,8 +146,7 @@ def detect_record(
         The detections: a ParticleTable with column, row [px], mass and the species threshold,
         grain diameters and calibration in attrs.
     """
-    if not 0 < d_small < d_large:
-        raise InputError(f"grain diameters need 0 < d_small < d_large (got {d_small:g} and {d_large:g} m).")
+    check_grain_diameters(d_small, d_large)
     calibration.check(d_small)
     source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
     settings = settings_for(calibration, d_small, d_large)
