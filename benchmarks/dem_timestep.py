@@ -24,11 +24,9 @@ import pandas as pd
 from bedarmor._version import __version__
 from bedarmor.dem.run import read_frames, run_dem
 from bedarmor.dem.settings import dem_config
-from bedarmor.dem.sheets import sheet_field
 from bedarmor.measure import kinematics as kin
-from bedarmor.measure.armor import armor_metrics
 from bedarmor.report.agreement import means_agree
-from bedarmor.report.dem import ARMOR_SMOOTH
+from bedarmor.report.dem import dem_armor
 
 STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 
@@ -42,8 +40,7 @@ def measure(out, config):
     bed = frames[~frames["driven"]]
     com = kin.center_of_mass(bed)
     q = kin.segregation_velocity(com, (0.0, com.index.max()))
-    field = sheet_field(frames, config)
-    metrics = armor_metrics(field, z_s=field.attrs["z_s"], smooth=ARMOR_SMOOTH)
+    _, metrics = dem_armor(frames, config)
     return {
         "q": q.value,
         "q_stderr": q.stderr,

@@ -103,10 +103,9 @@ def analyze_run(folder, config):
     folder = Path(folder)
     frames = read_frames(folder)
     bed = frames[~frames["driven"]]
-    field = sheet_field(frames, config)
+    field, metrics = dem_armor(frames, config)
     field.to_netcdf(folder / "phi_l.nc")
     z_s = field.attrs["z_s"]
-    metrics = armor_metrics(field, z_s=z_s, smooth=ARMOR_SMOOTH)
     z_top = moving_bed_top(frames, z_s, config)
     metrics.to_csv(folder / "armor.csv")
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
@@ -125,6 +124,13 @@ def analyze_run(folder, config):
     figure_profiles(result.profiles, result.fit, z_top, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
+
+
+def dem_armor(frames, config):
+    """(phi_l field of the virtual laser sheets, its armor metrics) of a run's frames: the surface
+    z_s from the packing with the driven layer, z_sa and z_i smoothed over ARMOR_SMOOTH [s]."""
+    field = sheet_field(frames, config)
+    return field, armor_metrics(field, z_s=field.attrs["z_s"], smooth=ARMOR_SMOOTH)
 
 
 def moving_bed_top(frames, z_s, config):
