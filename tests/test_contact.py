@@ -99,3 +99,21 @@ def test_tangential_damping_ratio_matches_liggghts():
     e_star, g_star = contact.effective_moduli(config)
     assert contact.tangential_damping_ratio(0.45) == pytest.approx(math.sqrt(4 * g_star / e_star), rel=1e-12)
     assert contact.tangential_damping_ratio(0.45) == pytest.approx(0.8424, abs=1e-4)
+
+
+def test_the_deck_loads_the_tangential_force_incrementally():
+    """Under a no-slip load cycle with F_t in quadrature with F_n, a law with dF_t = k_t(delta) dx
+    (Mindlin-Deresiewicz without slip; the deck's `mindlin/force`) walks the grain by the loop
+    integral of dF_t / k_t each cycle: a ratchet of about 0.6 of F_t's elastic amplitude."""
+    config = config_at(0.06)
+    theory = contact.incremental_cycle_drift(config)
+    assert theory < 0
+    assert contact.load_cycle_drift(config) == pytest.approx(theory, rel=0.05)
+
+
+def test_a_displacement_history_does_not_ratchet():
+    """`tangential mindlin` stores the displacement (F_t = k_t(delta) x, LIGGGHTS's form): the same
+    cycle returns the grain to where it started, within 5 % of the incremental law's step."""
+    config = config_at(0.06)
+    drift = contact.load_cycle_drift(config, tangential="mindlin")
+    assert abs(drift) < 0.05 * abs(contact.incremental_cycle_drift(config))

@@ -8,6 +8,9 @@ The law is LIGGGHTS's `model hertz tangential history` (the paper's) written for
 caps the total tangential force at mu |F_n|, as LIGGGHTS does. Plain `tangential mindlin` stores a
 displacement that, while sliding, is overwritten with the damping force included; at the paper's
 e = 0.01 an oblique impact then leaves almost without spin (docs/dem.md, "The contact law").
+Storing a force makes the law incremental (dF_t = k_t(delta) dx, Mindlin-Deresiewicz without slip),
+so a contact walks under load cycles that never slide (`load_cycle_drift`); LIGGGHTS's displacement
+history does not (docs/dem.md, "The two laws, read from their sources").
 """
 
 import math
@@ -167,3 +170,60 @@ def sticking_stiffness(config, normal_force, tangential_force, diameter=None, se
     x_after = _state(lmp, "x")[0]
     lmp.close()
     return tangential_force / (x_after[0] - x_before[0]), r - x_before[2]
+
+
+def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, cycles=4, model=None):
+    """Commands (settle, then `cycles` load cycles) for a non-rotating grain (d_l) on a wall: normal
+    force F_n = normal_force (1 + amplitude cos theta) [N], tangential F_t = pull mu normal_force
+    sin theta, theta = 2 pi t / period [s]. Returns (setup commands, steps per cycle, time step [s])."""
+    model = contact_model(config) if model is None else model
+    r = config.d_large / 2
+    dt = collision_time(config, 0.01, config.d_large) / 500
+    steps = round(period / dt)
+    f_n, f_t = normal_force, pull * config.friction * normal_force
+    theta = f"(2*PI*step/{steps})"
+    setup = _box(model, 0.0) + [
+        f"create_atoms 1 single 0 0 {r - hertz_overlap(config, f_n * (1 + amplitude), r)!r} units box",
+        f"set group all diameter {config.d_large!r}",
+        f"set group all density {config.density!r}",
+        f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
+        f"fix push all addforce 0.0 0.0 {-f_n * (1 + amplitude)!r}",
+        f"timestep {dt!r}",
+        "fix integrate all nve",  # point-particle integration: omega stays 0
+        f"run {steps}",
+        "unfix push",
+        "reset_timestep 0",
+        f"variable fx equal {f_t!r}*sin{theta}",
+        f"variable fz equal {-f_n!r}*(1+{amplitude!r}*cos{theta})",
+        "fix push all addforce v_fx 0.0 v_fz",
+    ]
+    return setup, steps, dt
+
+
+def load_cycle_drift(config, tangential=TANGENTIAL_LAW, cycles=4, **load):
+    """Streamwise drift [m] per load cycle (`load_cycle`) of a grain that never slides, under a LAMMPS
+    tangential law: the mean step of x between the cycles' starts (F_t = 0)."""
+    setup, steps, _ = load_cycle(config, model=contact_model(config, tangential), **load)
+    lmp = _lammps(setup)
+    x = [_state(lmp, "x")[0, 0]]
+    for _ in range(cycles):
+        lmp.command(f"run {steps}")
+        x.append(_state(lmp, "x")[0, 0])
+    lmp.close()
+    return float(np.mean(np.diff(x)))
+
+
+def incremental_cycle_drift(config, amplitude=0.5, pull=0.3, normal_force=1e-3, **_):
+    """Theory of `load_cycle_drift` for a law that loads the tangential force incrementally
+    (dF_t = k_t(delta) dx, Mindlin-Deresiewicz without slip): the loop integral of dF_t / k_t [m].
+    A law that stores the displacement (F_t = k_t(delta) x, LIGGGHTS's) gives 0."""
+    from scipy.integrate import quad
+
+    r = config.d_large / 2
+    f_t = pull * config.friction * normal_force
+
+    def slope(theta):
+        f_n = normal_force * (1 + amplitude * math.cos(theta))
+        return f_t * math.cos(theta) / mindlin_stiffness(config, r, hertz_overlap(config, f_n, r))
+
+    return quad(slope, 0.0, 2 * math.pi)[0]
