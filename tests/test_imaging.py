@@ -128,32 +128,64 @@ def test_tracking_recovers_the_true_links(bed):
     assert n_links > 1000 and recovered >= 0.95
 
 
-def test_velocimetry_recovers_a_known_shear_profile():
+def sheared_section(scale, frames=12, interval=0.02, calibration=CAL, shape=SHAPE):
+    """(frames, speed) of a random bidisperse section (1.5 and 3 mm grains, 16 mm deep, all sizes
+    times `scale`) advected by a gentle bed-load profile speed(z) [m/s], rendered every interval [s]."""
     rng = np.random.default_rng(3)
     n = 900
     section = pd.DataFrame(
         {
-            "x": rng.uniform(-0.01, 0.07, n),
-            "z": rng.uniform(0.0, 0.016, n),
-            "d": np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3),
+            "x": rng.uniform(-0.01, 0.07, n) * scale,
+            "z": rng.uniform(0.0, 0.016, n) * scale,
+            "d": np.where(rng.random(n) < 0.3, 3e-3, 1.5e-3) * scale,
         }
     )
-    speed = lambda z: 0.02 * np.exp(150 * (z - 0.016))  # m/s, a gentle bed-load profile
-    interval = 0.02
-    frames = [
+    speed = lambda z: 0.02 * scale * np.exp(150 / scale * (z - 0.016 * scale))  # noqa: E731
+    images = [
         render_frame(
             section.assign(x=section["x"] + speed(section["z"]) * interval * k),
-            CAL,
-            SHAPE,
+            calibration,
+            shape,
             Look.realistic(),
             seed=k,
         )
-        for k in range(12)
+        for k in range(frames)
     ]
-    profile = motion.velocity_profile([grain_map(f, 60) for f in frames], interval, CAL)
-    rows = (profile.index > 0.004) & (profile.index < 0.015)
+    return images, speed
+
+
+def median_relative_error(profile, speed, z_low, z_high):
+    rows = (profile.index > z_low) & (profile.index < z_high)
     truth = speed(profile.index.to_numpy()[rows])
-    assert np.median(np.abs(profile["u_x"].to_numpy()[rows] - truth) / truth) < 0.05
+    return np.median(np.abs(profile["u_x"].to_numpy()[rows] - truth) / truth)
+
+
+def test_velocimetry_recovers_a_known_shear_profile():
+    frames, speed = sheared_section(1.0)
+    profile = motion.velocity_profile([grain_map(f, 60) for f in frames], 0.02, CAL)
+    assert median_relative_error(profile, speed, 0.004, 0.015) < 0.05
+
+
+def test_record_velocimetry_of_other_grains_at_another_scale(tmp_path):
+    """Grains twice the paper's (3 and 6 mm) at 8 px/mm, the grain maps scaled by d_large.
+
+    The realistic look's fixed stripes (60 px) survive in these grain maps and correlate at zero
+    shift: the default centroid reads 10 % low here (3 % at the paper's scale), the peak 3 %.
+    With the paper's d_large (maps made with blocks half the grains' size) the centroid reads 29 %
+    low; the peak is insensitive to it (3 %)."""
+    calibration = Calibration(px_per_mm=8.0, bottom_row=262.0)
+    frames, speed = sheared_section(2.0, calibration=calibration, shape=(272, 1200))
+    tifffile.imwrite(tmp_path / "stack.tif", (np.stack(frames) * 30000).astype(np.uint16))
+    times = np.arange(len(frames)) * 0.02
+    source = FrameSource([tmp_path / "stack.tif"])
+
+    def error(**options):
+        profile = motion.record_velocity_profile(source, times, calibration, **options)
+        return median_relative_error(profile, speed, 0.008, 0.030)
+
+    assert error(d_large=6e-3, estimator="peak") < 0.05
+    assert error(d_large=6e-3) < 0.12
+    assert error() > 0.2
 
 
 def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):

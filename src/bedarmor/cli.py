@@ -269,6 +269,7 @@ def cmd_images_velocity(args):
         detections=args.detections,
         max_shift=args.max_shift,
         d_large=args.d_large,
+        estimator=args.estimator,
     )
     profile.to_csv(args.output)
     print(
@@ -594,6 +595,14 @@ def build_parser():
         help="correlate binary images of these detections (the paper's way) instead of grain maps",
     )
     p.add_argument("--max-shift", type=int, help="largest displacement searched [px]")
+    p.add_argument(
+        "--estimator",
+        choices=("centroid", "peak"),
+        default="centroid",
+        help="the correlation peak's centroid above a quarter of its height (default: the mean "
+        "displacement) or its sub-pixel maximum (the mode; less pulled towards zero by a static "
+        "pattern in grain maps, e.g. fixed stripes, at a few px/mm)",
+    )
     add_grain_diameters(p, small=False)
     p.set_defaults(func=cmd_images_velocity)
 

@@ -105,7 +105,13 @@ def velocity_profile(frames, frame_interval, calibration, max_shift=None, estima
 
 
 def record_velocity_profile(
-    source, times, calibration, detections=None, max_shift: int | None = None, d_large: float = D_LARGE
+    source,
+    times,
+    calibration,
+    detections=None,
+    max_shift: int | None = None,
+    d_large: float = D_LARGE,
+    estimator: str = "centroid",
 ) -> pd.DataFrame:
     """u_x(z) of a whole record by row-wise cross-correlation of successive frames (SI section 4).
 
@@ -124,6 +130,8 @@ def record_velocity_profile(
     d_large : float
         The large grains' true diameter [m]: the grain maps' scale (without detections; default the
         paper's 3 mm).
+    estimator : {"centroid", "peak"}
+        How the correlation peak is read (`velocity_profile`).
 
     Returns
     -------
@@ -140,7 +148,7 @@ def record_velocity_profile(
         frames = (binary_image(table[table["frame"] == k], shape) for k in range(len(source)))
     else:
         frames = (grain_map(source[k], d_large * calibration.px_per_m) for k in range(len(source)))
-    return velocity_profile(frames, interval, calibration, max_shift)
+    return velocity_profile(frames, interval, calibration, max_shift, estimator)
 
 
 def track(
