@@ -125,11 +125,102 @@ def compare():
     return table
 
 
+SECTIONS = 8  # column-length pieces of the full bed (0.2 m / 0.025 m)
+
+
+def section_profiles(folder, config, z_range, z_top):
+    """Post hoc, after the rule's verdict: the full-length bed cut into SECTIONS column-length pieces
+    (x wrapped into the cell, then cut). Per piece, phi_l(z) over SPAN - 0.5 to SPAN (virtual laser
+    sheets, as the legs) and u_x(z) over the frames on disk (bed grains below z_top). Returns two
+    DataFrames, z by piece."""
+    from dataclasses import replace
+
+    from bedarmor.dem.run import read_frames
+    from bedarmor.dem.sheets import sheet_field
+    from bedarmor.measure import kinematics as kin
+
+    frames = read_frames(folder)
+    piece = config.length_x / SECTIONS
+    x = np.mod(frames["x"].to_numpy(), config.length_x)
+    frames = frames.assign(section=(x // piece).astype(int), x=np.mod(x, piece))
+    late = frames["t"] >= SPAN - 0.5 - 1e-9
+    cut = replace(config, length_x=piece)
+    phi, u_x = {}, {}
+    for k, part in frames.groupby("section"):
+        field = sheet_field(part[late[part.index]], cut, z_range=z_range)
+        phi[k] = field["phi_l"].mean("t").to_series()
+        bed = part[~part["driven"]]
+        u_x[k] = kin.velocity_profiles(bed, config.d_small / 2, (0.0, z_top))["u_x"]
+    return pd.DataFrame(phi), pd.DataFrame(u_x)
+
+
+def sections():
+    """Print and write (sections.csv, length.png) how the column sits among the full bed's pieces."""
+    legs = json.loads((DOCS / "full" / "legs.json").read_text())
+    phi, u_x = section_profiles(
+        RUNS / "full", full_length_config(), tuple(legs[0]["z_range"]), legs[0]["z_top"]
+    )
+    table = pd.read_csv(DOCS / "compare.csv")
+    rows = []
+    for name, pieces in (("phi_l", phi), ("u_x", u_x)):
+        pieces.index = pieces.index.round(7)
+        part = table[table["quantity"] == name]
+        part = part.set_index(part["z"].round(7))
+        spread = pieces.std(axis=1).reindex(part.index)
+        rows.append(
+            part.assign(
+                sections_sd=spread.values,
+                gap_sections_sd=((part["column"] - part["full"]).abs() / spread).values,
+            )
+        )
+    out = pd.concat(rows).reset_index(drop=True)
+    out.to_csv(DOCS / "sections.csv", index=False)
+    for name, part in out.groupby("quantity"):
+        within = (part["gap_sections_sd"] < 2).mean()
+        print(f"{name}: the column within 2 section SDs of the full bed in {within:.0%} of {len(part)} bins")
+    figure(out, phi, u_x, DOCS / "length.png")
+    return out
+
+
+def figure(table, phi, u_x, path):
+    """phi_l(z) and u_x(z): the column, the full bed, and the full bed's column-length pieces."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.5), sharey=True)
+    for ax, name, pieces, unit in ((axes[0], "phi_l", phi, 1.0), (axes[1], "u_x", u_x, 1e3)):
+        part = table[table["quantity"] == name]
+        ax.plot(pieces * unit, pieces.index * 1e3, color="0.8", lw=0.8)
+        ax.errorbar(
+            part["full"] * unit,
+            part["z"] * 1e3,
+            xerr=2 * part["full_se"] * unit,
+            fmt="s-",
+            label="full 0.2 m",
+        )
+        ax.errorbar(
+            part["column"] * unit,
+            part["z"] * 1e3,
+            xerr=2 * part["column_se"] * unit,
+            fmt="o-",
+            label="column",
+        )
+        ax.set_xlabel({"phi_l": "phi_l, 4.5-5 s", "u_x": "u_x [mm/s]"}[name])
+    axes[1].set_xscale("log")
+    axes[0].set_ylabel("z [mm]")
+    axes[0].legend(title="grey: the full bed's 8 pieces", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("action", choices=["run", "measure", "restore", "compare"])
+    parser.add_argument("action", choices=["run", "measure", "restore", "compare", "sections"])
     parser.add_argument("--runs", type=Path, default=RUNS)
     args = parser.parse_args()
     folder, case_dir = args.runs / "full", DOCS / "full"
@@ -141,8 +232,10 @@ def main():
         print(json.dumps(measure_leg(folder, case_dir, full_length_config())))
     elif args.action == "restore":
         restore(case_dir / "carry", folder)
-    else:
+    elif args.action == "compare":
         compare()
+    else:
+        sections()
 
 
 if __name__ == "__main__":

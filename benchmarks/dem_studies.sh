@@ -21,4 +21,7 @@ python benchmarks/dem_timestep.py --dt 2e-6 &       # q over 5 seeds at 2e-6 s (
   && python benchmarks/dem_engines.py) &             # at 5e-6 s (~10 min a seed), then the engines (one core)
 wait
 python benchmarks/dem_timestep.py --remeasure      # every row measured by this bedarmor; the verdict
-mpirun -np 2 python benchmarks/dem_length.py run    # the paper's 0.2 m bed, first 5 s (two ranks)
+# the paper's 0.2 m bed, first 5 s on two ranks: finished 2026-12-16 (its restart no longer carried),
+# so it runs (from the start) only when its committed record is shorter than 5 s
+python -c "import json, sys; sys.exit(json.load(open('docs/dem_length/full/legs.json'))[-1]['t1'] < 4.99)" \
+  || mpirun -np 2 python benchmarks/dem_length.py run
