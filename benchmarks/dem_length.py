@@ -216,12 +216,86 @@ def figure(table, phi, u_x, path):
     plt.close(fig)
 
 
+SEEDS = (1, 2, 3, 4)  # independent column-length beds (the 60-s column's seed is the preset's 12345)
+
+
+def column_seed_config(seed):
+    """A column-length bed of another seed, made and sheared as the 60-s column for SPAN s."""
+    from bedarmor.dem.settings import dem_config
+
+    return dem_config({"u_top": 0.08, "shear_time": SPAN, "seed": seed, "restart_interval": 0.5}, "column")
+
+
+def seed_profiles(folder, config, z_top):
+    """(phi_l over SPAN - 0.5 to SPAN, u_x over 0 to SPAN, q [m/s]) of one column-length run, measured
+    as the legs are (virtual laser sheets; `velocity_profiles` below z_top; `segregation_velocity`)."""
+    from bedarmor.dem.run import read_frames
+    from bedarmor.dem.sheets import sheet_field
+    from bedarmor.measure import kinematics as kin
+
+    frames = read_frames(folder)
+    late = frames[frames["t"] >= SPAN - 0.5 - 1e-9]
+    phi = sheet_field(late, config, z_range=(0.0, float(frames["z"].max()) + config.d_large))["phi_l"]
+    bed = frames[~frames["driven"]]
+    u_x = kin.velocity_profiles(bed, config.d_small / 2, (0.0, z_top))["u_x"]
+    q = kin.segregation_velocity(kin.center_of_mass(bed), (0.0, SPAN)).value
+    return phi.mean("t").to_series(), u_x, q
+
+
+def seeds():
+    """Post hoc: the column's and the full bed's profiles against SEEDS independent column-length beds
+    (those run so far); writes seeds.csv and seeds_summary.csv."""
+    z_top = json.loads((COLUMN_DOCS / "u_top_0.08" / "legs.json").read_text())[0]["z_top"]
+    done = [k for k in SEEDS if (RUNS / f"seed-{k}" / "state.json").exists() and finished(RUNS / f"seed-{k}")]
+    rows = []
+    for k in done:
+        phi, u_x, q = seed_profiles(RUNS / f"seed-{k}", column_seed_config(k), z_top)
+        rows += [dict(seed=k, quantity="phi_l", z=z, value=v) for z, v in phi.items()]
+        rows += [dict(seed=k, quantity="u_x", z=z, value=v) for z, v in u_x.items()]
+        rows.append(dict(seed=k, quantity="q", z=np.nan, value=q))
+    table = pd.DataFrame(rows)
+    table["z"] = table["z"].round(7)
+    table.to_csv(DOCS / "seeds.csv", index=False)
+    compared = pd.read_csv(DOCS / "compare.csv").assign(z=lambda t: t["z"].round(7))
+    beds = table.groupby(["quantity", "z"], dropna=False)["value"].agg(["mean", "std", "count"]).reset_index()
+    out = compared.merge(beds, on=["quantity", "z"], how="left")
+    # columns: the 60-s column's seed and the new ones, as len(done) + 1 realisations
+    n = out["count"] + 1
+    out["columns_mean"] = (out["mean"] * out["count"] + out["column"]) / n
+    out["columns_sd"] = np.sqrt(
+        ((out["std"] ** 2) * (out["count"] - 1) + (out["column"] - out["mean"]) ** 2 * out["count"] / n)
+        / (n - 1)
+    )
+    # the full bed holds 8 column lengths: its realisation SD is taken as the columns' / sqrt(8)
+    out["gap_realisations"] = (out["columns_mean"] - out["full"]).abs() / np.sqrt(
+        out["columns_sd"] ** 2 / n + out["columns_sd"] ** 2 / SECTIONS
+    )
+    out.to_csv(DOCS / "seeds_summary.csv", index=False)
+    for name, part in out.groupby("quantity"):
+        within = (part["gap_realisations"] < 2).mean()
+        worst = part["gap_realisations"].max()
+        print(
+            f"{name}: the {len(done) + 1} column-length beds' mean within 2 errors of the full bed in "
+            f"{within:.0%} of {len(part)} bins; worst {worst:.1f}"
+        )
+    return out
+
+
+def finished(folder):
+    """Whether a run folder's shear reached SPAN (its last restart's step)."""
+    state = json.loads((folder / "state.json").read_text())
+    return state["step"] * column_seed_config(1).timestep >= SPAN - 1e-9
+
+
 def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("action", choices=["run", "measure", "restore", "compare", "sections"])
+    parser.add_argument(
+        "action", choices=["run", "measure", "restore", "compare", "sections", "seed", "seeds"]
+    )
     parser.add_argument("--runs", type=Path, default=RUNS)
+    parser.add_argument("--seed", type=int, help="with `seed`: shear one more column-length bed of this seed")
     args = parser.parse_args()
     folder, case_dir = args.runs / "full", DOCS / "full"
     if args.action == "run":
@@ -234,6 +308,13 @@ def main():
         restore(case_dir / "carry", folder)
     elif args.action == "compare":
         compare()
+    elif args.action == "seed":
+        from bedarmor.dem.run import run_dem
+
+        folder = args.runs / f"seed-{args.seed}"
+        run_dem(column_seed_config(args.seed), folder, resume=(folder / "state.json").exists())
+    elif args.action == "seeds":
+        seeds()
     else:
         sections()
 
