@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from bedarmor.report.agreement import agree, gap_in_stderr, moving_bins
 from dem_column import DOCS as COLUMN_DOCS
@@ -271,12 +272,14 @@ def seeds():
         out["columns_sd"] ** 2 / n + out["columns_sd"] ** 2 / SECTIONS
     )
     out.to_csv(DOCS / "seeds_summary.csv", index=False)
+    # the gaps use an SD from len(done) + 1 beds: Student's t with len(done) degrees of freedom
+    chance = 2 * stats.t.sf(2.0, len(done))
     for name, part in out.groupby("quantity"):
         within = (part["gap_realisations"] < 2).mean()
         worst = part["gap_realisations"].max()
         print(
             f"{name}: the {len(done) + 1} column-length beds' mean within 2 errors of the full bed in "
-            f"{within:.0%} of {len(part)} bins; worst {worst:.1f}"
+            f"{within:.0%} of {len(part)} bins (by chance alone {1 - chance:.0%}); worst {worst:.1f}"
         )
     return out
 
