@@ -172,10 +172,11 @@ def sticking_stiffness(config, normal_force, tangential_force, diameter=None, se
     return tangential_force / (x_after[0] - x_before[0]), r - x_before[2]
 
 
-def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, cycles=4, model=None):
-    """Commands (settle, then `cycles` load cycles) for a non-rotating grain (d_l) on a wall: normal
-    force F_n = normal_force (1 + amplitude cos theta) [N], tangential F_t = pull mu normal_force
-    sin theta, theta = 2 pi t / period [s]. Returns (setup commands, steps per cycle, time step [s])."""
+def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, model=None):
+    """LAMMPS commands that settle a non-rotating grain (d_l) on a wall for one period, then load it
+    with F_n = normal_force (1 + amplitude cos theta) [N] and F_t = pull mu normal_force sin theta,
+    theta = 2 pi t / period [s] (each `run` of steps-per-cycle is one cycle). Returns (commands,
+    steps per cycle, time step [s])."""
     model = contact_model(config) if model is None else model
     r = config.d_large / 2
     dt = collision_time(config, 0.01, config.d_large) / 500
@@ -201,8 +202,9 @@ def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, 
 
 
 def load_cycle_drift(config, tangential=TANGENTIAL_LAW, cycles=4, **load):
-    """Streamwise drift [m] per load cycle (`load_cycle`) of a grain that never slides, under a LAMMPS
-    tangential law: the mean step of x between the cycles' starts (F_t = 0)."""
+    """Streamwise drift [m] per load cycle (`load_cycle`) under a LAMMPS tangential law: the mean step
+    of x between the cycles' starts (F_t = 0). The contact sticks throughout while
+    pull |sin theta| < 1 + amplitude cos theta (the defaults 0.3 and 0.5 do)."""
     setup, steps, _ = load_cycle(config, model=contact_model(config, tangential), **load)
     lmp = _lammps(setup)
     x = [_state(lmp, "x")[0, 0]]
