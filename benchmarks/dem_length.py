@@ -4,6 +4,9 @@
     python benchmarks/dem_length.py measure            [--runs DIR]   # frames on disk -> the next leg
     python benchmarks/dem_length.py restore            [--runs DIR]   # a new session: the carry back
     python benchmarks/dem_length.py compare                           # column vs full length, 0-5 s
+    python benchmarks/dem_length.py sections                          # post hoc: the full bed's 8 pieces
+    python benchmarks/dem_length.py seed --seed K                     # post hoc: one more column bed
+    python benchmarks/dem_length.py seeds                             # post hoc: 5 column beds vs full
 
 The full-length run is the `paper` preset's bed (38,812 grains, 0.2 m x 0.027 m) made and sheared
 exactly as the column (`column` preset: dt 5e-6 s, grown bed, frames every 0.05 s) for 5 s at u_top
@@ -17,7 +20,8 @@ in every bin where u_x > 1 % of its maximum (the errors of `velocity_profiles`: 
 over tracks and time blocks), its q within 2 combined Newey-West errors, and its phi_l(z) averaged
 over 4.5-5 s within 2 combined errors in every bin below the surface (the error of a bin: the
 standard deviation of its 11 frames, taken whole, as the frames are correlated).
-Writes compare.csv, summary.csv and length.png under docs/dem_length/.
+Writes compare.csv and summary.csv under docs/dem_length/ (`sections`: sections.csv, length.png;
+`seeds`: seeds.csv, seeds_summary.csv). The post-hoc actions read the runs' frames in --runs.
 """
 
 import argparse
