@@ -198,20 +198,9 @@ def figure(table, phi, u_x, path):
     for ax, name, pieces, unit in ((axes[0], "phi_l", phi, 1.0), (axes[1], "u_x", u_x, 1e3)):
         part = table[table["quantity"] == name]
         ax.plot(pieces * unit, pieces.index * 1e3, color="0.8", lw=0.8)
-        ax.errorbar(
-            part["full"] * unit,
-            part["z"] * 1e3,
-            xerr=2 * part["full_se"] * unit,
-            fmt="s-",
-            label="full 0.2 m",
-        )
-        ax.errorbar(
-            part["column"] * unit,
-            part["z"] * 1e3,
-            xerr=2 * part["column_se"] * unit,
-            fmt="o-",
-            label="column",
-        )
+        for side, style, label in (("full", "s-", "full 0.2 m"), ("column", "o-", "column")):
+            error = 2 * part[f"{side}_se"] * unit
+            ax.errorbar(part[side] * unit, part["z"] * 1e3, xerr=error, fmt=style, label=label)
         ax.set_xlabel({"phi_l": "phi_l, 4.5-5 s", "u_x": "u_x [mm/s]"}[name])
     axes[1].set_xscale("log")
     axes[0].set_ylabel("z [mm]")
