@@ -1,6 +1,6 @@
 """One contact, two engines: does a grain under slow load cycles walk alike in LAMMPS and LIGGGHTS?
 
-    python benchmarks/dem_contact_laws.py [--out docs/dem_engines]     # ~1 min; needs Debian's liggghts
+    python benchmarks/dem_contact_laws.py [--out docs/dem_engines]     # ~30 s; needs Debian's liggghts
 
 A non-rotating large grain on the bottom wall (the `tiny` preset's material, e = 0.06, which
 LIGGGHTS 3.8 accepts) carries a normal force F_n = F_0 (1 + A cos theta) and a tangential force
@@ -11,8 +11,9 @@ cycle of settling; `bedarmor.dem.contact.load_cycle`). Two pulls:
   law that stores the displacement (F_t = k_t x) comes back to where it started.
 - c = 1.2: the contact slides each cycle near the peak of F_t; no closed-form theory.
 For each, the drift per cycle [m] of every LAMMPS tangential law and of LIGGGHTS's `tangential
-history` (the paper's engine). This is the contact-level difference behind the engines' creep gap
-(docs/dem.md, "The two laws, read from their sources"). Writes contact_laws.csv under --out.
+history` (the paper's engine): a contact-level difference that may underlie the engines' creep gap
+(docs/dem.md, "The two laws, read from their sources"; not shown to be its cause). Writes
+contact_laws.csv under --out.
 """
 
 import argparse

@@ -133,30 +133,33 @@ def compare():
 SECTIONS = 8  # column-length pieces of the full bed (0.2 m / 0.025 m)
 
 
+def late_phi_and_u_x(frames, config, z_range, z_top):
+    """(phi_l(z) over SPAN - 0.5 to SPAN from virtual laser sheets, u_x(z) of the bed grains below
+    z_top over all frames) of one bed's frames, binned d_s/2 from z = 0."""
+    from bedarmor.dem.sheets import sheet_field
+    from bedarmor.measure import kinematics as kin
+
+    late = frames[frames["t"] >= SPAN - 0.5 - 1e-9]
+    phi = sheet_field(late, config, z_range=z_range)["phi_l"].mean("t").to_series()
+    bed = frames[~frames["driven"]]
+    return phi, kin.velocity_profiles(bed, config.d_small / 2, (0.0, z_top))["u_x"]
+
+
 def section_profiles(folder, config, z_range, z_top):
     """Post hoc, after the rule's verdict: the full-length bed cut into SECTIONS column-length pieces
-    (x wrapped into the cell, then cut). Per piece, phi_l(z) over SPAN - 0.5 to SPAN (virtual laser
-    sheets, as the legs) and u_x(z) over the frames on disk (bed grains below z_top). Returns two
-    DataFrames, z by piece."""
+    (x wrapped into the cell, then cut), each measured by `late_phi_and_u_x` (u_x over the frames on
+    disk). Returns two DataFrames, z by piece."""
     from dataclasses import replace
 
     from bedarmor.dem.run import read_frames
-    from bedarmor.dem.sheets import sheet_field
-    from bedarmor.measure import kinematics as kin
 
     frames = read_frames(folder)
     piece = config.length_x / SECTIONS
     x = np.mod(frames["x"].to_numpy(), config.length_x)
     frames = frames.assign(section=(x // piece).astype(int), x=np.mod(x, piece))
-    late = frames["t"] >= SPAN - 0.5 - 1e-9
     cut = replace(config, length_x=piece)
-    phi, u_x = {}, {}
-    for k, part in frames.groupby("section"):
-        field = sheet_field(part[late[part.index]], cut, z_range=z_range)
-        phi[k] = field["phi_l"].mean("t").to_series()
-        bed = part[~part["driven"]]
-        u_x[k] = kin.velocity_profiles(bed, config.d_small / 2, (0.0, z_top))["u_x"]
-    return pd.DataFrame(phi), pd.DataFrame(u_x)
+    profiles = {k: late_phi_and_u_x(part, cut, z_range, z_top) for k, part in frames.groupby("section")}
+    return (pd.DataFrame({k: p[i] for k, p in profiles.items()}) for i in (0, 1))
 
 
 def sections():
@@ -221,48 +224,40 @@ def column_seed_config(seed):
 
 
 def seed_profiles(folder, config, z_top):
-    """(phi_l over SPAN - 0.5 to SPAN, u_x over 0 to SPAN, q [m/s]) of one column-length run, measured
-    as the legs are (virtual laser sheets; `velocity_profiles` below z_top; `segregation_velocity`)."""
+    """(phi_l, u_x over 0 to SPAN, q [m/s]) of one column-length run (`late_phi_and_u_x`;
+    `segregation_velocity`)."""
     from bedarmor.dem.run import read_frames
-    from bedarmor.dem.sheets import sheet_field
     from bedarmor.measure import kinematics as kin
 
     frames = read_frames(folder)
-    late = frames[frames["t"] >= SPAN - 0.5 - 1e-9]
-    phi = sheet_field(late, config, z_range=(0.0, float(frames["z"].max()) + config.d_large))["phi_l"]
+    phi, u_x = late_phi_and_u_x(frames, config, (0.0, float(frames["z"].max()) + config.d_large), z_top)
     bed = frames[~frames["driven"]]
-    u_x = kin.velocity_profiles(bed, config.d_small / 2, (0.0, z_top))["u_x"]
-    q = kin.segregation_velocity(kin.center_of_mass(bed), (0.0, SPAN)).value
-    return phi.mean("t").to_series(), u_x, q
+    return phi, u_x, kin.segregation_velocity(kin.center_of_mass(bed), (0.0, SPAN)).value
 
 
 def seeds():
     """Post hoc: the column's and the full bed's profiles against SEEDS independent column-length beds
     (those run so far); writes seeds.csv and seeds_summary.csv."""
     z_top = json.loads((COLUMN_DOCS / "u_top_0.08" / "legs.json").read_text())[0]["z_top"]
-    done = [k for k in SEEDS if (RUNS / f"seed-{k}" / "state.json").exists() and finished(RUNS / f"seed-{k}")]
+    done = [k for k in SEEDS if finished(RUNS / f"seed-{k}")]
     rows = []
     for k in done:
         phi, u_x, q = seed_profiles(RUNS / f"seed-{k}", column_seed_config(k), z_top)
         rows += [dict(seed=k, quantity="phi_l", z=z, value=v) for z, v in phi.items()]
         rows += [dict(seed=k, quantity="u_x", z=z, value=v) for z, v in u_x.items()]
         rows.append(dict(seed=k, quantity="q", z=np.nan, value=q))
-    table = pd.DataFrame(rows)
-    table["z"] = table["z"].round(7)
-    table.to_csv(DOCS / "seeds.csv", index=False)
     compared = pd.read_csv(DOCS / "compare.csv").assign(z=lambda t: t["z"].round(7))
-    beds = table.groupby(["quantity", "z"], dropna=False)["value"].agg(["mean", "std", "count"]).reset_index()
-    out = compared.merge(beds, on=["quantity", "z"], how="left")
-    # columns: the 60-s column's seed and the new ones, as len(done) + 1 realisations
-    n = out["count"] + 1
-    out["columns_mean"] = (out["mean"] * out["count"] + out["column"]) / n
-    out["columns_sd"] = np.sqrt(
-        ((out["std"] ** 2) * (out["count"] - 1) + (out["column"] - out["mean"]) ** 2 * out["count"] / n)
-        / (n - 1)
+    # the 60-s column's first 5 s is one more realisation (its preset seed)
+    column = compared[["quantity", "z", "column"]].rename(columns={"column": "value"}).assign(seed=12345)
+    table = pd.concat([pd.DataFrame(rows).assign(z=lambda t: t["z"].round(7)), column], ignore_index=True)
+    table.to_csv(DOCS / "seeds.csv", index=False)
+    beds = table.groupby(["quantity", "z"], dropna=False)["value"].agg(
+        columns_mean="mean", columns_sd="std", n="count"
     )
+    out = compared.merge(beds.reset_index(), on=["quantity", "z"], how="left")
     # the full bed holds 8 column lengths: its realisation SD is taken as the columns' / sqrt(8)
     out["gap_realisations"] = (out["columns_mean"] - out["full"]).abs() / np.sqrt(
-        out["columns_sd"] ** 2 / n + out["columns_sd"] ** 2 / SECTIONS
+        out["columns_sd"] ** 2 / out["n"] + out["columns_sd"] ** 2 / SECTIONS
     )
     out.to_csv(DOCS / "seeds_summary.csv", index=False)
     # the gaps use an SD from len(done) + 1 beds: Student's t with len(done) degrees of freedom
@@ -278,7 +273,9 @@ def seeds():
 
 
 def finished(folder):
-    """Whether a run folder's shear reached SPAN (its last restart's step)."""
+    """Whether a run folder's shear reached SPAN (its last restart's step); False before it starts."""
+    if not (folder / "state.json").exists():
+        return False
     state = json.loads((folder / "state.json").read_text())
     return state["step"] * column_seed_config(1).timestep >= SPAN - 1e-9
 

@@ -215,10 +215,11 @@ def load_cycle_drift(config, tangential=TANGENTIAL_LAW, cycles=4, **load):
     return float(np.mean(np.diff(x)))
 
 
-def incremental_cycle_drift(config, amplitude=0.5, pull=0.3, normal_force=1e-3, **_):
+def incremental_cycle_drift(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=None):
     """Theory of `load_cycle_drift` for a law that loads the tangential force incrementally
     (dF_t = k_t(delta) dx, Mindlin-Deresiewicz without slip): the loop integral of dF_t / k_t [m].
-    A law that stores the displacement (F_t = k_t(delta) x, LIGGGHTS's) gives 0."""
+    A law that stores the displacement (F_t = k_t(delta) x, LIGGGHTS's) gives 0. Quasi-static: the
+    period is accepted, as `load_cycle` takes it, and does not enter."""
     from scipy.integrate import quad
 
     r = config.d_large / 2
