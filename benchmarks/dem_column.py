@@ -31,6 +31,7 @@ the legs' measurements.
 """
 
 import argparse
+import dataclasses
 import json
 import re
 import shutil
@@ -59,14 +60,20 @@ BLOCK = 5.0  # s, the span of one velocity-profile block
 CARRIED = ("config.toml", "provenance.json", "settle.json", "state.json", "thermo.csv")
 
 
-def run_both(runs, scale="column"):
+def case_config(scale, case, seed=None):
+    """The reproduction's settings of one case, with another insertion seed where given."""
+    config = stage_config(scale, case)
+    return config if seed is None else dataclasses.replace(config, seed=seed)
+
+
+def run_both(runs, scale="column", seed=None):
     """Shear both cases side by side (one LAMMPS process each), resuming where a restart exists."""
     processes = []
     for case in CASES:
         folder = runs / case.name
         folder.mkdir(parents=True, exist_ok=True)
         config_file = folder.parent / f"{case.name}.toml"
-        config_file.write_text(stage_config(scale, case).to_toml())
+        config_file.write_text(case_config(scale, case, seed).to_toml())
         command = ["bedarmor", "dem", "run", str(config_file), "--preset", scale, "--out", str(folder)]
         if (folder / "state.json").exists():
             command.append("--resume")
@@ -302,9 +309,10 @@ def main():
     )
     parser.add_argument("--out", type=Path, default=DOCS)
     parser.add_argument("--scale", default="column", help="the reproduction scale's settings (tiny: a trial)")
+    parser.add_argument("--seed", type=int, help="insertion seed (default: the preset's 12345)")
     args = parser.parse_args()
     if args.action == "run":
-        sys.exit(run_both(args.runs, args.scale))
+        sys.exit(run_both(args.runs, args.scale, args.seed))
     if args.action == "report":
         report(args.out, args.scale)
         return
@@ -313,7 +321,7 @@ def main():
         if args.action == "restore":
             restore(case_dir / "carry", folder)
             continue
-        record = measure_leg(folder, case_dir, stage_config(args.scale, case))
+        record = measure_leg(folder, case_dir, case_config(args.scale, case, args.seed))
         if record:
             print(json.dumps(record), flush=True)
 
