@@ -1,17 +1,22 @@
 """`model calibrate`: a model config from measured kinematics, for any source (issue 11, part 4)."""
 
+import dataclasses
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
 import xarray as xr
 
 from bedarmor.cli import main
-from bedarmor.continuum.calibrate import bedload_diffusivity_constant, calibrate
+from bedarmor.continuum.calibrate import bedload_diffusivity_constant, calibrate, write_calibrated
 from bedarmor.continuum.profiles import diffusivity_profile
-from bedarmor.continuum.settings import config_from_dict
+from bedarmor.continuum.settings import load_config
+from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.particles import SPECIES
-from bedarmor.report.kinematics import write_kinematics
+from bedarmor.measure.top import driving_layer_base
+from bedarmor.report.kinematics import read_kinematics, write_kinematics
 
 Z_S, Z_C, BETA, GAMMA, U_TOP = 0.02, 0.012, 600.0, 150.0, 0.05  # m, m, 1/m, 1/m, m/s
 U_Z, D = 2e-4, 2e-8  # large-grain rise [m/s] and vertical diffusivity [m^2/s]
@@ -54,28 +59,49 @@ def measured(tmp_path_factory):
 
 
 def test_calibration_recovers_the_known_kinematics(measured):
-    folder, result = measured
-    values = calibrate(folder, diffusivity="msd")
-    model, scales = values["model"], values["scales"]
-    assert scales["H"] == Z_S
-    assert model["beta_hat"] == pytest.approx(BETA * Z_S, rel=0.05)
-    assert model["z_c_hat"] == pytest.approx(Z_C / Z_S, abs=0.05)
-    T = scales["L"] / scales["u_mean"]
-    assert model["S_r"] * Z_S / T == pytest.approx(result.q.value, rel=1e-12)  # S_r = T q / H
+    _, result = measured
+    config = calibrate(result, diffusivity="msd")
+    model, scales = config.model, config.scales
+    assert scales.H == Z_S
+    assert model.beta_hat == pytest.approx(BETA * Z_S, rel=0.05)
+    assert model.z_c_hat == pytest.approx(Z_C / Z_S, abs=0.05)
+    T = scales.T
+    assert model.S_r * Z_S / T == pytest.approx(result.q.value, rel=1e-12)  # S_r = T q / H
     assert abs(result.q.value - U_Z) < 3 * result.q.stderr  # q is the known rise, within its Newey-West error
     # D_r from the MSD: the model's D_rn averaged over the bed-load zone is the measured D (dimensionless)
-    z_hat = np.linspace(model["z_c_hat"], 1, 2001)
-    mean_D_rn = diffusivity_profile(z_hat, model["beta_hat"], model["D_r"], model["z_c_hat"]).mean()
+    z_hat = np.linspace(model.z_c_hat, 1, 2001)
+    mean_D_rn = diffusivity_profile(z_hat, model.beta_hat, model.D_r, model.z_c_hat).mean()
     assert mean_D_rn * Z_S**2 / T == pytest.approx(D, rel=0.15)
-    assert model["D_creep"] * Z_S**2 / T == pytest.approx(D, rel=0.25)  # the creep bins diffuse alike
-    config_from_dict({k: v for k, v in values.items() if k != "calibration"})  # a valid config
+    # the creep zone's diffusivity is a depth profile of the MSD bins below z_c; every bin diffuses alike
+    creep = np.asarray(model.D_creep.value) * Z_S**2 / T
+    assert len(creep) >= 3 and np.all(np.abs(creep / D - 1) < 0.35)
+    assert max(model.D_creep.z_hat) < model.z_c_hat
+    assert "depth-weighted log-mean" in config.notes["creep"] and "tracks" in config.notes["creep"]
+
+
+def test_the_folder_gives_the_same_calibration_as_the_object(measured, tmp_path):
+    folder, result = measured
+    from_folder = calibrate(read_kinematics(folder))
+    from_object = calibrate(result)
+    assert from_folder.model == from_object.model and from_folder.scales == from_object.scales
+    path = write_calibrated(from_object, tmp_path / "m.toml")
+    again = load_config(path)
+    assert again.model.beta_hat == from_object.model.beta_hat
+    np.testing.assert_allclose(again.model.D_creep.value, from_object.model.D_creep.value, rtol=1e-12)
 
 
 def test_ratio_calibration_uses_the_papers_318(measured):
-    values = calibrate(measured[0])
-    m = values["model"]
-    assert m["S_r"] * m["beta_hat"] / m["D_r"] == pytest.approx(318.0)
-    assert "318" in values["calibration"]["diffusivity"]
+    config = calibrate(measured[1])
+    m = config.model
+    assert m.S_r * m.beta_hat / m.D_r == pytest.approx(318.0)
+    assert "318" in config.notes["diffusivity"]
+
+
+def test_a_fit_that_found_no_two_zones_gives_no_model(measured):
+    _, result = measured
+    failed = dataclasses.replace(result.fit, gamma=2 * result.fit.beta, accepted=False, why="gamma >= beta")
+    with pytest.raises(InputError, match="two zones"):
+        calibrate(dataclasses.replace(result, fit=failed))
 
 
 def test_bedload_diffusivity_constant_inverts_the_zone_average():
@@ -84,54 +110,42 @@ def test_bedload_diffusivity_constant_inverts_the_zone_average():
     assert diffusivity_profile(z_hat, 13.0, D_r, 0.58).mean() == pytest.approx(0.01, rel=1e-4)
 
 
-def test_calibrate_without_a_fit_is_one_sentence(tmp_path):
-    (tmp_path / "velocity_fit.json").write_text("null")
-    for name in ("summary.json", "profiles.csv", "msd_fit.csv"):
-        (tmp_path / name).write_text("{}" if name.endswith("json") else "z\n")
-    assert main(["model", "calibrate", str(tmp_path), "-o", str(tmp_path / "m.toml")]) == 2
+def test_calibrate_without_a_fit_is_one_sentence(measured, tmp_path, capsys):
+    folder, _ = measured
+    shutil.copytree(folder, tmp_path / "k")
+    (tmp_path / "k" / "velocity_fit.json").write_text("null")
+    assert main(["model", "calibrate", str(tmp_path / "k"), "-o", str(tmp_path / "m.toml")]) == 2
+    assert "no velocity fit" in capsys.readouterr().err
+    assert main(["model", "calibrate", str(tmp_path), "-o", str(tmp_path / "m.toml")]) == 2  # not a folder of it
 
 
 def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
-    """DEM frames -> analyze concentration/armor/kinematics -> model calibrate -> model run -> model fit."""
+    """DEM frames as the run writes them (driving layer flagged) -> analyze concentration/kinematics ->
+    model calibrate -> model run: every step below the one top, the driving layer's base."""
     config, out, frames = tiny_dem
-    bed = frames[~frames["driven"]]
-    bed.to_parquet(tmp_path / "bed.parquet")
-    z_s = float(frames[frames["frame"] == 0]["z"].max())
-    assert (
-        main(
-            [
-                "analyze",
-                "kinematics",
-                str(tmp_path / "bed.parquet"),
-                "-o",
-                str(tmp_path / "kin"),
-                "--z-s",
-                str(z_s),
-                "--max-lag",
-                "10",
-            ]
-        )
-        == 0
-    )
+    frames.to_parquet(tmp_path / "grains.parquet")
+    top = driving_layer_base(frames)
+    assert main(["analyze", "kinematics", str(tmp_path / "grains.parquet"), "-o", str(tmp_path / "kin"), "--max-lag", "10"]) == 0
+    assert read_kinematics(tmp_path / "kin").z_s == pytest.approx(top, rel=1e-12)
     assert (
         main(
             [
                 "analyze",
                 "concentration",
-                str(tmp_path / "bed.parquet"),
+                str(tmp_path / "grains.parquet"),
                 "-o",
                 str(tmp_path / "phi.nc"),
                 "--slice-y",
                 str(config.width_y / 2),
                 "--dz",
                 "7.5e-4",
-                "--z-range",
-                "0",
-                str(z_s),
             ]
         )
         == 0
     )
+    assert xr.load_dataset(tmp_path / "phi.nc").attrs["z_s"] == pytest.approx(top, rel=1e-12)
+    if not read_kinematics(tmp_path / "kin").fit.accepted:
+        pytest.skip("the tiny run's 0.6 s gave no accepted velocity fit to calibrate from")
     assert (
         main(
             [

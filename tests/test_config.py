@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bedarmor.continuum.model import initial_cells
-from bedarmor.continuum.settings import config_from_dict, load_config
+from bedarmor.continuum.settings import config_from_dict, load_config, read_profile
 from bedarmor.errors import InputError
 
 GOOD = {
@@ -80,11 +80,11 @@ def test_a_config_path_that_is_a_folder_is_one_sentence(tmp_path):
 def test_initial_profile_csv_is_averaged_exactly_over_each_cell(tmp_path):
     path = tmp_path / "phi0.csv"
     path.write_text("z_hat,phi\n0,0.1\n1,0.5\n")  # linear: cell average = value at the centre
-    cells = initial_cells(str(path), 8)
+    cells = initial_cells(read_profile(path, "phi", (0.0, 1.0), "initial profile"), 8)
     np.testing.assert_allclose(cells, 0.1 + 0.4 * (np.arange(8) + 0.5) / 8, atol=1e-15)
     toml = tmp_path / "run.toml"
     toml.write_text('[model]\nbeta_hat = 0\nS_r = 1\nD_r = 0.1\nphi0 = "phi0.csv"\n[solver]\nt_end = 1\n')
-    assert load_config(toml).model.phi0 == str(path)
+    assert str(load_config(toml).model.phi0) == str(path)
 
 
 def test_bad_initial_profile_file_is_named(tmp_path):

@@ -64,24 +64,21 @@ def cmd_model_fit(args):
 
 def cmd_model_calibrate(args):
     from bedarmor.continuum.calibrate import calibrate, write_calibrated
+    from bedarmor.report.kinematics import read_kinematics
 
-    phi0_path = args.output.with_name(args.output.stem + ".phi0.csv") if args.field else None
-    values = calibrate(
-        args.kinematics,
+    config = calibrate(
+        read_kinematics(args.kinematics),
         field=args.field,
         diffusivity=args.diffusivity,
         ratio=args.ratio,
         length=args.length,
         duration=args.duration,
-        phi0_path=phi0_path,
     )
-    write_calibrated(values, args.output)
-    m = values["model"]
+    write_calibrated(config, args.output)
+    m = config.model
     print(
-        f"wrote {args.output}: beta_hat = {m['beta_hat']:.3g}, z_c_hat = {m['z_c_hat']:.3g}, S_r = "
-        f"{m['S_r']:.3g}, "
-        f"D_r = {m['D_r']:.3g} ({values['calibration']['diffusivity']}); run it with: bedarmor model run "
-        f"{args.output}"
+        f"wrote {args.output}: beta_hat = {m.beta_hat:.3g}, z_c_hat = {m.z_c_hat:.3g}, S_r = {m.S_r:.3g}, "
+        f"D_r = {m.D_r:.3g} ({config.notes['diffusivity']}); run it with: bedarmor model run {args.output}"
     )
 
 
@@ -125,24 +122,22 @@ def cmd_analyze_concentration(args):
     z_s = field.attrs.get("z_s", float("nan"))
     print(
         f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} bins "
-        f"({field.attrs['mode']}); z_s = {z_s:.4g} m"
+        f"({field.attrs['mode']}); the bed's top z_s = {z_s:.4g} m ({field.attrs.get('top_method', 'not found')})"
     )
 
 
 def cmd_analyze_kinematics(args):
     from bedarmor.errors import check_grain_diameters
     from bedarmor.measure import kinematics
-    from bedarmor.measure.concentration import bed_surface
     from bedarmor.measure.particles import read_particles
     from bedarmor.report.kinematics import write_kinematics
 
     check_grain_diameters(args.d_small, args.d_large)
     dz = args.dz or args.d_small / 2
     tracks = read_particles(args.tracks, threshold=args.threshold)
-    z_s = args.z_s if args.z_s is not None else bed_surface(tracks, dz)
     result = kinematics.analyze(
         tracks,
-        z_s,
+        args.z_s,
         dz=dz,
         depth_step=args.depth_step or args.d_small,
         max_lag=args.max_lag,
@@ -151,11 +146,14 @@ def cmd_analyze_kinematics(args):
     )
     write_kinematics(result, args.output)
     summary = result.summary()
+    fit = (
+        f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m"
+        if summary["fit_accepted"]
+        else f"no accepted velocity fit ({summary['fit_why']})"
+    )
     print(
-        f"wrote {args.output}: z_s = {summary['z_s']:.4g} m, q = {summary['q']:.3g} +- "
-        f"{summary['q_stderr']:.2g} m/s, "
-        f"beta H = {summary['beta_hat']:.3g}, z_c = {summary['z_c']:.4g} m, MSD at {summary['n_depths']} "
-        "depths"
+        f"wrote {args.output}: top z_s = {summary['z_s']:.4g} m ({result.top_method}), q = {summary['q']:.3g} +- "
+        f"{summary['q_stderr']:.2g} m/s, {fit}, MSD at {summary['n_depths']} depths"
     )
 
 
@@ -508,7 +506,8 @@ def build_parser():
     p.add_argument(
         "--z-s",
         type=positive,
-        help="bed surface [m] (default: where the packing crosses half its saturated value)",
+        help="the bed's top [m] (default: a driving layer's base where the table has `driven` grains, "
+        "else where the packing crosses half its saturated value)",
     )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     add_grain_diameters(p)

@@ -1,24 +1,28 @@
-"""The continuum model calibrated from a source's measured kinematics (issue 11, part 4; paper SI 6).
+"""The continuum model calibrated from a source's measured kinematics (paper SI 6; issues 11 and 21).
 
-Input: the folder `bedarmor analyze kinematics` writes (summary.json, velocity_fit.json,
-profiles.csv, msd_fit.csv) and, optionally, the source's ConcentrationField. Output: a model config
-whose run predicts that source's phi_l(z, t) in seconds and metres:
+Input: the KinematicsResult of `measure.kinematics.analyze` (`report.kinematics.read_kinematics`
+reads one back from the folder `bedarmor analyze kinematics` writes) and, optionally, the
+source's ConcentrationField. Output: a RunConfig whose run predicts that source's phi_l(z, t) in
+seconds and metres. The calibration never sees a thickness.
 
-- H = z_s, the measured surface; <u_x> = the depth average of the measured u_x(z) over [0, z_s];
-  L only sets the time unit T = L / <u_x> (S_r, D_r and t_hat all scale with it), default the
-  paper's flume centreline.
-- beta_hat = beta H and z_c_hat = z_c / H from the two-exponential velocity fit.
+- H = the bed's top z_s of the kinematics (`measure.top`: a driving layer's base, else the
+  half-saturated packing); <u_x> = the depth average of the measured u_x(z) over [0, H]; L only
+  sets the time unit T = L / <u_x> (S_r, D_r and t_hat all scale with it), default the paper's
+  flume centreline.
+- beta_hat = beta H and z_c_hat = z_c / H from the velocity fit, which must have found the two
+  zones (`VelocityFit.accepted`).
 - S_r = L q / (H <u_x>) from the centre-of-mass rate q (SI 6: "q ... measured from Z_CM").
 - D_r, either from the paper's bed-load ratio S_rn/D_rn (D_r = S_r beta_hat / ratio; `ratio`), or
   from the measured bed-load diffusivity (`msd`): D_r such that the model's D_rn averaged over
   the bed-load zone [z_c_hat, 1] equals D_z T / H^2, i.e.
   D_r = D_hat beta_hat (e^beta_hat - 1)(1 - z_c_hat) / (e^beta_hat - e^(beta_hat z_c_hat)).
-- D_creep = D_z T / H^2 of the creep-zone MSD bins (depth > z_s - z_c) holding >= 5 tracks;
-  without any, D_rn is continuous at z_c (the Eq. 3 default).
-- phi0 = the field's first profile phi_l(z_hat, t_0) (a CSV beside the config), else 1/3.
+- D_creep, a depth profile D_rn(z_hat) = D_z T / H^2 of the MSD bins whose centre lies below z_c
+  with >= MIN_TRACKS tracks and D_z > 0 (`creep_bins`); without any, D_rn is continuous at z_c.
+  Its scalar summary (provenance) is the depth-weighted log-mean.
+- phi0 = the field's first profile phi_l(z / H) below the top, else 1/3.
 """
 
-import json
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -27,37 +31,13 @@ import pandas as pd
 from bedarmor import physics
 from bedarmor.continuum.paper import estimates
 from bedarmor.continuum.profiles import diffusivity_from_ratio
-from bedarmor.continuum.settings import config_from_dict
+from bedarmor.continuum.settings import DepthProfile, RunConfig, config_from_dict, depth_profile
 from bedarmor.errors import InputError
 from bedarmor.measure.field import read_field
 from bedarmor.settings import to_toml
 
 DIFFUSIVITY_SOURCES = ("ratio", "msd")
 MIN_TRACKS = 5
-
-
-def read_kinematics(folder):
-    """(summary dict, velocity-fit dict, profiles, msd fits) of an `analyze kinematics` folder."""
-    folder = Path(folder)
-    needed = ["summary.json", "velocity_fit.json", "profiles.csv", "msd_fit.csv"]
-    missing = [name for name in needed if not (folder / name).exists()]
-    if missing:
-        raise InputError(
-            f"{str(folder)!r} lacks {', '.join(missing)}; give the output folder of `bedarmor analyze "
-            "kinematics`."
-        )
-    fit = json.loads((folder / "velocity_fit.json").read_text())
-    if fit is None:
-        raise InputError(
-            f"{str(folder)!r} has no velocity fit (too few moving samples), so beta and z_c are unknown."
-        )
-    summary = json.loads((folder / "summary.json").read_text())
-    return (
-        summary,
-        fit,
-        pd.read_csv(folder / "profiles.csv", index_col="z"),
-        pd.read_csv(folder / "msd_fit.csv"),
-    )
 
 
 def depth_mean_velocity(profiles, z_s):
@@ -82,19 +62,61 @@ def bedload_diffusivity_constant(D_hat, beta_hat, z_c_hat):
 
 
 def initial_profile(field, H):
-    """(z_hat, phi) of the field's first time, within [0, 1] and finite."""
+    """The field's first profile below the top H [m] as a DepthProfile of phi(z / H)."""
     z_hat = field["z"].values / H
     phi = field["phi_l"].isel(t=0).values
     keep = np.isfinite(phi) & (z_hat >= 0) & (z_hat <= 1)
     if keep.sum() < 2:
         raise InputError(
-            "the field's first profile has fewer than two finite phi_l values below the surface."
+            "the field's first profile has fewer than two finite phi_l values below the bed's top."
         )
-    return z_hat[keep], np.clip(phi[keep], 0.0, 1.0)
+    return depth_profile(
+        z_hat[keep], np.clip(phi[keep], 0.0, 1.0), "phi", (0.0, 1.0), "the field's first profile"
+    )
+
+
+def creep_bins(msd_fits, H, z_c, min_tracks=MIN_TRACKS):
+    """The MSD-fit rows that give the creep diffusivity: bin centre below z_c [m] (depth > H - z_c),
+    >= min_tracks tracks and D_z > 0, shallowest first."""
+    chosen = msd_fits[
+        (msd_fits["depth"] > H - z_c) & (msd_fits["n_tracks"] >= min_tracks) & (msd_fits["D_z"] > 0)
+    ]
+    return chosen.sort_values("depth")
+
+
+def log_mean(values, weights):
+    """exp(sum w ln v / sum w): the weighted log-mean (for values spanning decades)."""
+    values, weights = np.asarray(values, float), np.asarray(weights, float)
+    return float(np.exp(np.sum(weights * np.log(values)) / np.sum(weights)))
+
+
+def creep_profile(bins, H, T):
+    """D_rn(z_hat) of the creep bins (DepthProfile, deepest first), or None without any bin."""
+    if bins.empty:
+        return None
+    ordered = bins.sort_values("depth", ascending=False)
+    z_hat = 1.0 - ordered["depth"].to_numpy() / H
+    return depth_profile(
+        z_hat, ordered["D_z"].to_numpy() * T / H**2, "D_rn", (0.0, None), "the creep diffusivity profile"
+    )
+
+
+def accepted_fit(kinematics):
+    """The kinematics' velocity fit, or one sentence saying why it cannot calibrate a model."""
+    fit = kinematics.fit
+    if fit is None:
+        raise InputError(
+            "the kinematics have no velocity fit (too few moving samples), so beta and z_c are unknown."
+        )
+    if not fit.accepted:
+        raise InputError(
+            f"the velocity fit did not find the paper's two zones ({fit.why}); it cannot give z_c."
+        )
+    return fit
 
 
 def calibrate(
-    kinematics_dir,
+    kinematics,
     field=None,
     diffusivity="ratio",
     ratio=None,
@@ -102,15 +124,15 @@ def calibrate(
     duration=None,
     n_cells=200,
     n_out=201,
-    phi0_path=None,
-) -> dict:
-    """A model config (nested dict, as in TOML) calibrated from measured kinematics.
+) -> RunConfig:
+    """The model config calibrated from a source's kinematics (and its first profile).
 
     Parameters
     ----------
-    kinematics_dir : path
-        The output folder of `bedarmor analyze kinematics`.
-    field : path or xarray.Dataset, optional
+    kinematics : KinematicsResult
+        What `analyze_kinematics` measured on the source (`report.kinematics.read_kinematics`
+        reads a folder of `bedarmor analyze kinematics`).
+    field : xarray.Dataset or path, optional
         The source's ConcentrationField: its first profile becomes phi0, its duration t_end.
     diffusivity : {"ratio", "msd"}
         D_r from the bed-load ratio, or from the measured bed-load MSD diffusivity.
@@ -122,27 +144,26 @@ def calibrate(
         t_end [s] (default: the field's duration, else 60 s).
     n_cells, n_out : int
         Solver cells and output times.
-    phi0_path : path, optional
-        Where to write the initial profile CSV (needed with a field).
 
     Returns
     -------
-    dict
-        {"model": ..., "solver": ..., "scales": ..., "calibration": provenance}; `write_calibrated`
-        writes it; `config_from_dict` validates it.
+    RunConfig
+        Validated; its `notes` say what went in (bins, lags, tracks, time windows);
+        `write_calibrated` writes it as TOML with its profiles as CSV beside it.
     """
     if diffusivity not in DIFFUSIVITY_SOURCES:
         raise InputError(f"diffusivity {diffusivity!r} must be one of {', '.join(DIFFUSIVITY_SOURCES)}.")
-    summary, fit, profiles, msd_fits = read_kinematics(kinematics_dir)
-    H = float(summary["z_s"])
-    u_mean = depth_mean_velocity(profiles, H)
+    fit = accepted_fit(kinematics)
+    summary = kinematics.summary()
+    H = float(kinematics.z_s)
+    u_mean = depth_mean_velocity(kinematics.profiles, H)
     if not u_mean > 0:
         raise InputError(
             f"the depth-averaged u_x is {u_mean:g} m/s; a calibration needs a bed that moves downstream."
         )
     T = length / u_mean
-    beta_hat, z_c_hat = float(fit["beta"] * H), float(np.clip(fit["z_c"] / H, 0.0, 1.0))
-    q = float(summary["q"])
+    beta_hat, z_c_hat = float(fit.beta * H), float(np.clip(fit.z_c / H, 0.0, 1.0))
+    q = float(kinematics.q.value)
     if not q > 0:
         raise InputError(
             f"q = {q:g} m/s: the large grains do not rise, so S_r = L q / (H <u_x>) is not positive."
@@ -158,51 +179,78 @@ def calibrate(
             raise InputError("the bed-load MSD diffusivity is not positive; use --diffusivity ratio.")
         D_r = float(bedload_diffusivity_constant(D_z * T / H**2, beta_hat, z_c_hat))
         how = f"D_r from the bed-load MSD diffusivity D_z = {D_z:.4g} m^2/s"
-    model = {"beta_hat": beta_hat, "S_r": S_r, "D_r": D_r, "z_c_hat": z_c_hat}
-    creep = msd_fits[
-        (msd_fits["depth"] > H - fit["z_c"]) & (msd_fits["n_tracks"] >= MIN_TRACKS) & (msd_fits["D_z"] > 0)
-    ]
-    if not creep.empty:
-        model["D_creep"] = float(creep["D_z"].mean() * T / H**2)
+    bins = creep_bins(kinematics.msd_fits, H, fit.z_c)
+    creep = creep_profile(bins, H, T)
     t_end = duration if duration is not None else 60.0
-    model["phi0"] = 1.0 / 3.0
+    phi0 = 1.0 / 3.0
     if field is not None:
         field = read_field(field) if not hasattr(field, "data_vars") else field
         if duration is None:
             t_end = float(field["t"].values[-1] - field["t"].values[0]) or 60.0
-        if phi0_path is None:
-            raise InputError("a calibration from a field needs a path for its initial-profile CSV.")
-        z_hat, phi = initial_profile(field, H)
-        pd.DataFrame({"z_hat": z_hat, "phi": phi}).to_csv(phi0_path, index=False)
-        model["phi0"] = str(phi0_path)
-    provenance = {
-        "kinematics": str(kinematics_dir),
-        "q": q,
-        "u_mean": u_mean,
-        "diffusivity": how,
-        "creep": f"D_creep from {len(creep)} MSD bins" if not creep.empty else "D_creep continuous at z_c",
-    }
+        phi0 = initial_profile(field, H)
+    model = {"beta_hat": beta_hat, "S_r": S_r, "D_r": D_r, "z_c_hat": z_c_hat, "phi0": phi0}
+    if creep is not None:
+        model["D_creep"] = creep
+    config = config_from_dict(
+        {
+            "model": model,
+            "solver": {"t_end": t_end / T, "n_cells": n_cells, "n_out": n_out},
+            "scales": {"H": H, "L": length, "u_mean": u_mean},
+        },
+        name="calibrated",
+    )
+    config = dataclasses.replace(config, notes=provenance(kinematics, fit, bins, how, q, u_mean, T, H))
+    return config
+
+
+def provenance(kinematics, fit, bins, how, q, u_mean, T, H):
+    """What went into a calibration, as {name: one line}."""
+    windows = kinematics.windows
+    span = lambda part: "{:.4g}-{:.4g} s".format(*windows[part]) if part in windows else "not recorded"
+    lags = (
+        f"lags {bins['lag_min'].min():.3g}-{bins['lag_max'].max():.3g} s"
+        if {"lag_min", "lag_max"} <= set(bins) and not bins.empty
+        else "lags: the MSD fit's default (last decade)"
+    )
+    creep = (
+        f"D_creep(z) from {len(bins)} MSD bins at depths {bins['depth'].min() * 1e3:.2f}-"
+        f"{bins['depth'].max() * 1e3:.2f} mm below the top (centres below z_c, >= {MIN_TRACKS} tracks, "
+        f"{int(bins['n_tracks'].min())}-{int(bins['n_tracks'].max())} tracks each), {lags}, MSD window "
+        f"{span('msd')}; depth-weighted log-mean {log_mean(bins['D_z'], np.ones(len(bins))):.3g} m^2/s"
+        if not bins.empty
+        else "D_creep continuous at z_c (no MSD bin below z_c with enough tracks)"
+    )
     return {
-        "model": model,
-        "solver": {"t_end": t_end / T, "n_cells": n_cells, "n_out": n_out},
-        "scales": {"H": H, "L": length, "u_mean": u_mean},
-        "calibration": provenance,
+        "top": f"H = {H:.6g} m ({kinematics.top_method or 'given'})",
+        "velocity fit": f"{fit.form}: beta = {fit.beta:.4g} +- {fit.beta_stderr:.2g} /m, z_c = {fit.z_c:.5g} +- "
+        f"{fit.z_c_stderr:.2g} m, profile window {span('profile')}",
+        "q": f"{q:.4g} +- {kinematics.q.stderr:.2g} m/s over {span('q')}",
+        "u_mean": f"{u_mean:.4g} m/s; T = L / <u_x> = {T:.4g} s",
+        "diffusivity": how,
+        "creep": creep,
     }
 
 
-def write_calibrated(values, path):
-    """Write a calibrated config as TOML (the provenance as comments) after validating it; return the path."""
+def profile_csv(profile, path):
+    """Write a DepthProfile as a z_hat,<name> CSV; return the file name."""
+    pd.DataFrame({"z_hat": profile.z_hat, profile.name: profile.value}).to_csv(path, index=False)
+    return Path(path).name
+
+
+def write_calibrated(config, path):
+    """Write a calibrated RunConfig as TOML (its notes as comments), its profiles as CSV files beside
+    it (PATH.phi0.csv, PATH.creep.csv); return the path."""
     path = Path(path)
-    config = {k: v for k, v in values.items() if k != "calibration"}
-    model = dict(config["model"])
-    if isinstance(model["phi0"], str) and Path(model["phi0"]).resolve().parent == path.parent.resolve():
-        model["phi0"] = Path(model["phi0"]).name  # beside the config: found from its folder
-    config["model"] = model
-    config_from_dict(config, base_dir=path.parent)
-    comments = "".join(f"# {key}: {value}\n" for key, value in values.get("calibration", {}).items())
+    values = config.to_dict()
+    for key, suffix in (("phi0", "phi0"), ("D_creep", "creep")):
+        value = getattr(config.model, key)
+        if isinstance(value, DepthProfile):
+            values["model"][key] = profile_csv(value, path.with_name(f"{path.stem}.{suffix}.csv"))
+    config_from_dict(values, base_dir=path.parent)
+    comments = "".join(f"# {key}: {value}\n" for key, value in config.notes.items())
     path.write_text(
         "# bedarmor model calibrate (docs/parameters.md, continuum/calibrate.py)\n"
         + comments
-        + to_toml(config)
+        + to_toml(values)
     )
     return path

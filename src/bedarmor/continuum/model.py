@@ -5,20 +5,20 @@ import xarray as xr
 
 from bedarmor._version import __version__
 from bedarmor.continuum.profiles import diffusivity_profile, segregation_profile
-from bedarmor.continuum.settings import RunConfig, read_initial_profile
+from bedarmor.continuum.settings import DepthProfile, RunConfig
 from bedarmor.continuum.solver import cell_centres, cell_faces, solve
 from bedarmor.measure.field import make_field
 
 
 def initial_cells(phi0, n_cells):
-    """Cell averages of the initial profile: a number, or a z_hat,phi CSV averaged over each cell.
+    """Cell averages of the initial profile: a number, or a DepthProfile averaged over each cell.
 
-    The CSV samples are joined linearly (held constant beyond the first and last sample) and the
+    The samples are joined linearly (held constant beyond the first and last sample) and the
     interpolant is integrated exactly over each cell.
     """
-    if not isinstance(phi0, str):
+    if not isinstance(phi0, DepthProfile):
         return np.full(n_cells, float(phi0))
-    z_hat, phi = read_initial_profile(phi0)
+    z_hat, phi = np.asarray(phi0.z_hat), np.asarray(phi0.value)
     nodes = np.concatenate([[0.0], z_hat, [1.0]])
     values = np.concatenate([[phi[0]], phi, [phi[-1]]])
     cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(nodes))])
@@ -49,7 +49,8 @@ def run(config: RunConfig, t_hat=None) -> xr.Dataset:
     m, s = config.model, config.solver
     faces = cell_faces(s.n_cells)
     S_faces = segregation_profile(faces, m.beta_hat, m.S_r, m.z_c_hat)
-    D_faces = diffusivity_profile(faces, m.beta_hat, m.D_r, m.z_c_hat, m.D_creep)
+    creep = m.D_creep.at(faces, log=True) if isinstance(m.D_creep, DepthProfile) else m.D_creep
+    D_faces = diffusivity_profile(faces, m.beta_hat, m.D_r, m.z_c_hat, creep)
     phi0 = initial_cells(m.phi0, s.n_cells)
     t_hat = s.output_times() if t_hat is None else np.asarray(t_hat, dtype=float)
     phi = solve(phi0, S_faces, D_faces, t_hat, rtol=s.rtol, atol=s.atol)

@@ -3,7 +3,7 @@
 Dimensionless model quantities carry a hat: beta_hat = beta H, z_c_hat = z_c / H.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +36,9 @@ MODEL_KEYS = {
         "top of the creep zone, z_c / H, dimensionless; 0 = no creep zone", low=0.0, high=1.0, default=0.0
     ),
     "D_creep": Key(
-        "constant creep-zone diffusivity, dimensionless; default makes D_rn continuous at z_c",
-        low=0.0,
-        low_open=True,
+        "creep-zone diffusivity D_rn below z_c, dimensionless: a number, or a CSV file with header "
+        "z_hat,D_rn (joined in log D, held beyond its ends); default makes D_rn continuous at z_c",
+        kind=object,
     ),
     "phi0": Key(
         "initial large-grain concentration: a number in [0, 1], or a CSV file with header z_hat,phi",
@@ -80,16 +80,16 @@ ALIASES = {"beta": "beta_hat", "z_c": "z_c_hat"}  # the [model] names of bedarmo
 class ModelParams:
     """Dimensionless coefficients of Eqs. 1–3 (see docs/parameters.md for the paper's values).
 
-    beta_hat = beta H; z_c_hat = z_c / H; D_creep: creep-zone D_rn (None: continuous at z_c);
-    phi0: a number, or a path to a z_hat,phi CSV.
+    beta_hat = beta H; z_c_hat = z_c / H; D_creep: creep-zone D_rn, a number or a DepthProfile
+    (None: continuous at z_c); phi0: a number, or a DepthProfile of phi.
     """
 
     beta_hat: float
     S_r: float
     D_r: float
     z_c_hat: float = MODEL_KEYS["z_c_hat"].default
-    D_creep: float | None = MODEL_KEYS["D_creep"].default
-    phi0: object = 1.0 / 3.0
+    D_creep: "float | DepthProfile | None" = MODEL_KEYS["D_creep"].default
+    phi0: "float | DepthProfile" = 1.0 / 3.0
 
     @property
     def ratio(self):
@@ -133,16 +133,23 @@ class Scales:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything one continuum run needs."""
+    """Everything one continuum run needs; notes: where its values came from (a calibration's)."""
 
     model: ModelParams
     solver: SolverParams
     scales: Scales | None = None
     name: str = "run"
+    notes: dict = field(default_factory=dict, compare=False)
 
     def to_dict(self):
-        """Plain nested dict, as written to a TOML file and into NetCDF attributes."""
-        out = {"model": {k: v for k, v in asdict(self.model).items() if v is not None}}
+        """Plain nested dict, as written to a TOML file and into NetCDF attributes (a DepthProfile as
+        its file name, or a description where it has none)."""
+        model = {k: getattr(self.model, k) for k in asdict(self.model)}
+        out = {
+            "model": {
+                k: str(v) if isinstance(v, DepthProfile) else v for k, v in model.items() if v is not None
+            }
+        }
         out["solver"] = {k: v for k, v in asdict(self.solver).items() if v is not None}
         if self.scales is not None:
             out["scales"] = asdict(self.scales)
@@ -173,12 +180,21 @@ def model_from_dict(values, base_dir=None):
         D_r = diffusivity_from_ratio(checked["S_r"], checked["beta_hat"], checked["ratio"])
     phi0 = checked["phi0"]
     if isinstance(phi0, str):
-        path = Path(phi0)
-        phi0 = str(path if path.is_absolute() or base_dir is None else Path(base_dir) / path)
-        read_initial_profile(phi0)  # validate now, not mid-run
-    else:
+        phi0 = read_profile(resolve(phi0, base_dir), "phi", (0.0, 1.0), "initial profile")
+    elif not isinstance(phi0, DepthProfile):
         phi0 = check_value("model", "phi0", Key("initial concentration", low=0.0, high=1.0), phi0)
-    return ModelParams(checked["beta_hat"], checked["S_r"], D_r, checked["z_c_hat"], checked["D_creep"], phi0)
+    creep = checked["D_creep"]
+    if isinstance(creep, str):
+        creep = read_profile(resolve(creep, base_dir), "D_rn", (0.0, None), "creep diffusivity profile")
+    elif creep is not None and not isinstance(creep, DepthProfile):
+        creep = check_value("model", "D_creep", Key("creep diffusivity", low=0.0, low_open=True), creep)
+    return ModelParams(checked["beta_hat"], checked["S_r"], D_r, checked["z_c_hat"], creep, phi0)
+
+
+def resolve(name, base_dir):
+    """A config's file name as a path: absolute, or taken from the config's folder."""
+    path = Path(name)
+    return str(path if path.is_absolute() or base_dir is None else Path(base_dir) / path)
 
 
 def config_from_dict(values: dict, base_dir=None, name: str = "run") -> RunConfig:
@@ -229,20 +245,57 @@ def load_config(path) -> RunConfig:
     return config_from_dict(read_toml(path), base_dir=path.parent, name=path.stem)
 
 
-def read_initial_profile(path):
-    """(z_hat, phi) samples of an initial profile from a CSV file with header z_hat,phi."""
+@dataclass(frozen=True)
+class DepthProfile:
+    """Samples of a depth profile (z_hat strictly increasing in [0, 1]) joined linearly, or in log
+    where `log`, and held constant beyond the first and last sample; path: the CSV it came from."""
+
+    z_hat: tuple
+    value: tuple
+    name: str = "phi"
+    path: str = ""
+
+    def __str__(self):
+        return self.path or f"{len(self.z_hat)}-point {self.name} profile"
+
+    def at(self, z_hat, log=False):
+        """The profile at z_hat (linear interpolation, of log value where log)."""
+        values = np.asarray(self.value, float)
+        if log:
+            return np.exp(np.interp(z_hat, self.z_hat, np.log(values)))
+        return np.interp(z_hat, self.z_hat, values)
+
+
+def depth_profile(z_hat, value, name, bounds, what):
+    """A checked DepthProfile; InputError (one sentence naming `what`) where it is not one."""
+    z_hat, value = np.asarray(z_hat, float), np.asarray(value, float)
+    low, high = bounds
+    if high is not None and np.any((value < low) | (value > high)):
+        raise InputError(f"{what}: {name} must lie in [{low:g}, {high:g}].")
+    if high is None and np.any(value <= low):
+        raise InputError(f"{what}: {name} must be above {low:g}.")
+    return DepthProfile(tuple(z_hat.tolist()), tuple(value.tolist()), name)
+
+
+def read_profile(path, name, bounds, what):
+    """A DepthProfile from a CSV file with header z_hat,<name>."""
+    what = f"{what} {str(path)!r}"
     try:
         table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"initial profile {str(path)!r} could not be read ({err}).") from None
-    if list(table.columns) != ["z_hat", "phi"]:
-        raise InputError(f"initial profile {str(path)!r} must have the header line 'z_hat,phi'.")
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise InputError(f"{what} could not be read ({err}).") from None
+    if list(table.columns) != ["z_hat", name]:
+        raise InputError(f"{what} must have the header line 'z_hat,{name}'.")
     z_hat = pd.to_numeric(table["z_hat"], errors="coerce").to_numpy()
-    phi = pd.to_numeric(table["phi"], errors="coerce").to_numpy()
-    if len(z_hat) < 2 or not (np.all(np.isfinite(z_hat)) and np.all(np.isfinite(phi))):
-        raise InputError(f"initial profile {str(path)!r} needs at least two rows of numbers.")
-    if np.any(np.diff(z_hat) <= 0) or z_hat[0] < 0 or z_hat[-1] > 1:
-        raise InputError(f"initial profile {str(path)!r}: z_hat must increase strictly within [0, 1].")
-    if np.any((phi < 0) | (phi > 1)):
-        raise InputError(f"initial profile {str(path)!r}: phi must lie in [0, 1].")
-    return z_hat, phi
+    value = pd.to_numeric(table[name], errors="coerce").to_numpy()
+    minimum = 2 if name == "phi" else 1
+    if len(z_hat) < minimum:
+        raise InputError(f"{what} needs at least {minimum} rows of numbers.")
+    profile = depth_profile(z_hat, value, name, bounds, what)
+    return DepthProfile(profile.z_hat, profile.value, name, str(path))
+
+
+def read_initial_profile(path):
+    """(z_hat, phi) samples of an initial profile from a CSV file with header z_hat,phi."""
+    profile = read_profile(path, "phi", (0.0, 1.0), "initial profile")
+    return np.asarray(profile.z_hat), np.asarray(profile.value)

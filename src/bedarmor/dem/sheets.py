@@ -1,7 +1,7 @@
 """What a camera would see of a DEM bed: virtual laser sheets through it, and their ConcentrationField.
 
-The DEM is measured the way the experiment is (Methods; SI 2): phi_l(z, t) from plane cuts, the
-surface z_s from the packing of the cuts. N_SHEETS evenly spaced sheets are laid side by side in x
+The DEM is measured the way the experiment is (Methods; SI 2): phi_l(z, t) and the packing from
+plane cuts through the bed grains; the bed's top is the driving layer's base (`measure.top`). N_SHEETS evenly spaced sheets are laid side by side in x
 (shifted by one cell length each), so they average like a longer image.
 """
 
@@ -10,6 +10,7 @@ import pandas as pd
 
 from bedarmor.errors import InputError
 from bedarmor.measure.concentration import concentration_field, laser_sheet
+from bedarmor.measure.top import bed_grains, driving_layer_base
 
 N_SHEETS = 5
 
@@ -27,24 +28,25 @@ def sheet_section(particles, config, n_sheets=N_SHEETS):
 
 
 def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
-    """phi_l(t, z) of the bed grains and the packing of all grains, from virtual laser sheets.
+    """phi_l(t, z) and packing of the bed grains, from virtual laser sheets; z_s the bed's top.
 
-    z_s is where that packing, averaged over the first 100 s (the whole run here), crosses half
-    its saturated value (SI 2; `measure.surface`). The driven layer counts for the packing: it is
-    the top of the granular pack, the DEM's stand-in for the fluid above the bed; without it the
-    sheared, dilated bed-load layer would sit above the surface. z_range [m] defaults to the floor
-    up to d_l above the highest centre.
+    The driving layer is not bed (`measure.top`): the field holds the bed grains only, and its
+    z_s is the driving layer's base, found from the 3-D grains before the cut. z_range [m]
+    defaults to the floor up to d_l above the highest centre.
     """
     z_range = z_range or (0.0, float(frames["z"].max()) + config.d_large)
-    width = n_sheets * config.length_x
-    dz = config.d_small / 2
-    pack = concentration_field(sheet_section(frames, config, n_sheets), dz, z_range=z_range, width=width)
-    bed = frames[~frames["driven"]]
-    field = concentration_field(sheet_section(bed, config, n_sheets), dz, z_range=z_range, width=width)
-    if "z_s" not in pack.attrs:
+    top = driving_layer_base(frames)
+    bed = bed_grains(frames)
+    field = concentration_field(
+        sheet_section(bed, config, n_sheets),
+        config.d_small / 2,
+        z_range=z_range,
+        width=n_sheets * config.length_x,
+        top=top,
+    )
+    if "z_s" not in field.attrs:
         raise InputError(
-            "no bed surface found in the DEM run: the packing of its laser sheets never reaches 0.35."
+            "no bed top found in the DEM run: it has no driving layer and its packing never "
+            "reaches half its saturated value."
         )
-    field["packing"] = pack["packing"]
-    field.attrs.update(z_s=pack.attrs["z_s"], packing="all grains, driven layer included")
     return field

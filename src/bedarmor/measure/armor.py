@@ -4,7 +4,9 @@
   (z_s itself when phi_l >= 0.9 already at the top sample); NaN while no armor exists.
 - z_i: the armor's interface with the bed, the steepest decline of phi_l with depth below z_sa
   (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values).
-- thickness = z_sa - z_i (0 while no armor exists). With smoothing, z_sa and z_i are found in each
+- thickness = z_sa - z_i (0 while no armor exists); thickness_solid = the integral of phi_l C / C_sat
+  from z_i to z_sa, the armor's large grains at the bed's saturated packing C_sat (a dilated armor
+  cannot hide in it; for the model, one packing, C / C_sat = 1). With smoothing, z_sa and z_i are found in each
   frame and then each is smoothed by a running mean (SI 5), frames without armor skipped: a frame
   with no armor has no interface, even where its neighbours' armor smooths into its z_sa.
 - J/A = d/dt of the large-grain content between z_i and z_s (units of z per unit of t).
@@ -19,6 +21,7 @@ import xarray as xr
 from scipy import optimize
 
 from bedarmor.errors import InputError
+from bedarmor.measure.surface import early_packing, saturated_packing
 
 ARMOR_LEVEL = 0.9
 
@@ -79,24 +82,46 @@ def running_mean(values, t, window):
     )
 
 
-def content_above(phi, z, z_low, z_s):
-    """Integral of phi dz from z_low to z_s per profile, on the piecewise-linear interpolant.
-
-    The top sample's value is held from the top sample up to z_s.
-    """
-    phi = np.atleast_2d(np.asarray(phi, dtype=float))
+def profile_integral(values, z, low, high, z_s):
+    """Integral of values dz from low to high per profile (n_t, n_z), on the piecewise-linear
+    interpolant through the samples below z_s, the top sample's value held up to z_s; NaN where
+    low or high is NaN, 0 where high <= low."""
+    values = np.atleast_2d(np.asarray(values, dtype=float))
     z = np.asarray(z, dtype=float)
     nodes = np.append(z[z < z_s], z_s)
-    out = np.full(phi.shape[0], np.nan)
-    for row, (profile, low) in enumerate(zip(phi[:, z < z_s], z_low)):
-        if not np.isfinite(low):
+    high = np.broadcast_to(np.asarray(high, dtype=float), (values.shape[0],))
+    out = np.full(values.shape[0], np.nan)
+    for row, (profile, a, b) in enumerate(zip(values[:, z < z_s], low, high)):
+        if not (np.isfinite(a) and np.isfinite(b)):
             continue
-        values = np.append(profile, profile[-1])
-        inside = nodes > low
-        xs = np.concatenate([[low], nodes[inside]])
-        ys = np.concatenate([[np.interp(low, nodes, values)], values[inside]])
-        out[row] = np.trapezoid(ys, xs)
+        if b <= a:
+            out[row] = 0.0
+            continue
+        samples = np.append(profile, profile[-1])
+        inside = (nodes > a) & (nodes < b)
+        xs = np.concatenate([[a], nodes[inside], [b]])
+        out[row] = np.trapezoid(np.interp(xs, nodes, samples), xs)
     return out
+
+
+def content_above(phi, z, z_low, z_s):
+    """Integral of phi dz from z_low to z_s per profile (`profile_integral`)."""
+    return profile_integral(phi, z, z_low, z_s, z_s)
+
+
+def packing_weight(field):
+    """C(t, z) / C_sat of a field with a packing (the solid-equivalent weight), else 1.
+
+    C_sat is attrs["packing_saturated"], else the saturated value of its early packing (SI 2)."""
+    if "packing" not in field:
+        return 1.0
+    packing = field["packing"].transpose("t", "z").values
+    saturated = field.attrs.get("packing_saturated")
+    if saturated is None or not np.isfinite(saturated):
+        saturated = saturated_packing(early_packing(field), field["z"].values)
+    if not (np.isfinite(saturated) and saturated > 0):
+        return 1.0
+    return packing / saturated
 
 
 def armor_metrics(
@@ -113,7 +138,7 @@ def armor_metrics(
     field : xarray.Dataset
         A ConcentrationField with phi_l(t, z).
     z_s : float, optional
-        Bed surface (units of z); default field.attrs['z_s'], else the top of z.
+        The bed's top (units of z); default field.attrs['z_s'] (`measure.top`), else the top of z.
     smooth : float, optional
         Running-mean window on z_sa and z_i, in the units of t (the paper: 8.33 s for video,
         833 s for the slow captures).
@@ -125,8 +150,11 @@ def armor_metrics(
     Returns
     -------
     DataFrame
-        Indexed by t: z_sa, z_i, thickness, content, J_per_A, J_over_J0 (J(0) is the first finite
-        flux of the record) and, with t_adv, t_over_t_adv.
+        Indexed by t: z_sa, z_i, thickness (z_sa - z_i), thickness_solid (the integral of
+        phi_l C / C_sat from z_i to z_sa: the height the armor's large grains fill at the bed's
+        saturated packing; C / C_sat = 1 for a field without packing, such as the model's), content,
+        J_per_A, J_over_J0 (J(0) is the first finite flux of the record) and, with t_adv,
+        t_over_t_adv.
     """
     phi = field["phi_l"].transpose("t", "z").values
     z = field["z"].values
@@ -142,13 +170,22 @@ def armor_metrics(
     z_sa = running_mean(top, t, smooth)
     z_i = running_mean(armor_interface(phi, z, top), t, smooth)
     thickness = np.where(np.isfinite(z_sa), z_sa - z_i, 0.0)
+    solid = profile_integral(phi * packing_weight(field), z, z_i, z_sa, z_s)
+    thickness_solid = np.where(np.isfinite(z_sa), np.nan_to_num(solid), 0.0)
     content = content_above(phi, z, z_i, z_s)
     J = np.full_like(content, np.nan)
     finite = np.isfinite(content)
     if finite.sum() >= 2:
         J[finite] = np.gradient(content[finite], t[finite])
     metrics = pd.DataFrame(
-        {"z_sa": z_sa, "z_i": z_i, "thickness": thickness, "content": content, "J_per_A": J},
+        {
+            "z_sa": z_sa,
+            "z_i": z_i,
+            "thickness": thickness,
+            "thickness_solid": thickness_solid,
+            "content": content,
+            "J_per_A": J,
+        },
         index=pd.Index(t, name="t"),
     )
     first = np.flatnonzero(np.isfinite(J))
@@ -187,6 +224,14 @@ class TwoStageFit:
     rapid_se: float
     slow: float
     slow_se: float
+    rss: float = float("nan")
+    rho: float = float("nan")
+    n: int = 0
+
+    @property
+    def n_eff(self):
+        """Effective sample count n (1 - rho) / (1 + rho) of the autocorrelated residuals (>= 2)."""
+        return max(self.n * (1 - self.rho) / (1 + self.rho), 2.0)
 
     @property
     def ratio(self):
@@ -240,4 +285,69 @@ def two_stage_fit(t, thickness):
         float(np.sqrt(covariance[1, 1])),
         float(slow),
         float(np.sqrt(covariance[2, 2])),
+        float(residual @ residual),
+        rho,
+        int(t.size),
     )
+
+
+def _relaxation(params, t):
+    """h0 + A (1 - exp(-(t - t[0]) / tau)): one saturating relaxation."""
+    h0, amplitude, tau = params
+    return h0 + amplitude * -np.expm1(-(t - t[0]) / tau)
+
+
+def _power_law(params, t):
+    """h0 + A (t - t[0])^p: one power law."""
+    h0, amplitude, power = params
+    return h0 + amplitude * np.maximum(t - t[0], 0.0) ** power
+
+
+def _best_rss(model, starts, bounds, t, h):
+    """The least residual sum of squares of a model over several starts."""
+    best = np.inf
+    for start in starts:
+        solution = optimize.least_squares(lambda p: model(p, t) - h, start, bounds=bounds)
+        best = min(best, float(solution.fun @ solution.fun))
+    return best
+
+
+def one_stage_rss(t, h):
+    """{form: residual sum of squares} of the one-stage descriptions of h(t): one saturating
+    relaxation, one power law, one line."""
+    span, rise = t[-1] - t[0], h[-1] - h[0]
+    relaxation = _best_rss(
+        _relaxation,
+        [[h[0], rise, span * f] for f in (0.02, 0.1, 0.3, 1.0, 3.0)],
+        ([-np.inf, -np.inf, 1e-9 * span], [np.inf, np.inf, np.inf]),
+        t,
+        h,
+    )
+    power = _best_rss(
+        _power_law,
+        [[h[0], rise / span**p, p] for p in (0.2, 0.5, 1.0, 2.0)],
+        ([-np.inf, -np.inf, 0.01], [np.inf, np.inf, 5.0]),
+        t,
+        h,
+    )
+    line = np.polyfit(t, h, 1, full=True)[1]
+    return {"relaxation": relaxation, "power law": power, "line": float(line[0]) if line.size else 0.0}
+
+
+ONE_STAGE_PARAMETERS = {"relaxation": 3, "power law": 3, "line": 2}
+
+
+def stage_bic(t, thickness):
+    """(TwoStageFit, {form: BIC}) of a thickness series: the two joined lines (4 parameters) against
+    the one-stage forms (`one_stage_rss`), all on the two-line fit's effective sample count
+    n_eff: BIC = n_eff ln(RSS / n) + k ln n_eff (docs/parameters.md, rule 3d)."""
+    fit = two_stage_fit(t, thickness)
+    t, h = np.asarray(t, float), np.asarray(thickness, float)
+    keep = np.isfinite(t) & np.isfinite(h)
+    t, h = t[keep], h[keep]
+    n, n_eff = t.size, fit.n_eff
+    criterion = lambda rss, k: float(n_eff * np.log(max(rss, 1e-300) / n) + k * np.log(n_eff))
+    values = {"two stages": criterion(fit.rss, 4)}
+    for form, rss in one_stage_rss(t, h).items():
+        values[form] = criterion(rss, ONE_STAGE_PARAMETERS[form])
+    return fit, values

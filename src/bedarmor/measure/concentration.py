@@ -5,8 +5,9 @@
   phi_l = <A_l>_x / <A_l + A_s>_x and C = occupied area / (bin height x width).
 - 3-D (DEM): each sphere adds the exact volume of the sphere inside the slab;
   phi_l = V_l / (V_l + V_s) and C = solid volume / (slab height x width x depth).
-The surface z_s (`measure.surface`) is where C crosses half its saturated value (SI 2; 0.35 in
-the paper's experiments), after averaging C over the first 100 s. Image detections can be
+The bed's top z_s is `measure.top`'s: a driving layer's base (its grains are never bed), else
+where C crosses half its saturated value (SI 2; 0.35 in the paper's experiments), after averaging
+C over the first 100 s. Image detections can be
 corrected for large cuts classified small (`measure.stereology`).
 """
 
@@ -19,7 +20,7 @@ from bedarmor.errors import InputError
 from bedarmor.measure.field import make_field
 from bedarmor.measure.particles import particle_table
 from bedarmor.measure.stereology import check_threshold, corrected_concentration, grain_diameters
-from bedarmor.measure.surface import surface_and_threshold
+from bedarmor.measure.top import bed_grains, driving_layer_base, mark_top
 
 
 @numba.njit(cache=True)
@@ -77,6 +78,7 @@ def concentration_field(
     volumetric: bool = False,
     slice_y: float | None = None,
     cut_threshold: float | None = None,
+    top: float | None = None,
 ) -> xr.Dataset:
     """ConcentrationField phi_l(t, z) and packing(t, z) of a ParticleTable (Methods; SI 2, 5).
 
@@ -101,12 +103,17 @@ def concentration_field(
         large cuts that look smaller than it (`stereology.corrected_concentration`; it must be at
         or above d_s). The grain diameters are those the table's attrs record
         (`stereology.grain_diameters`; the paper's by default).
+    top : float, optional
+        The bed's top [m] where it is known already (the base of a driving layer cut away before).
+        By default a table with a driving layer (`driven` rows) gets that layer's base, and any
+        other the half-saturated packing surface (`measure.top`).
 
     Returns
     -------
     xarray.Dataset
-        The ConcentrationField (`measure.field`), with the surface z_s in attrs where the packing
-        crosses half its saturated value (attrs["surface_packing"]).
+        The ConcentrationField (`measure.field`) of the bed grains (a driving layer is never bed),
+        with the bed's top z_s, top_method, packing_saturated and surface_packing in attrs
+        (`top.mark_top`).
     """
     if not dz > 0:
         raise InputError(f"bin height dz must be positive (got {dz}).")
@@ -116,6 +123,9 @@ def concentration_field(
             raise InputError("the cut correction is for 2-D cuts, not volumetric concentration.")
         check_threshold(cut_threshold, diameters[0])
     table = particle_table(table)
+    if top is None:
+        top = driving_layer_base(table)
+    table = bed_grains(table)
     mode = "2-D disk areas"
     if slice_y is not None:
         if volumetric:
@@ -169,10 +179,7 @@ def concentration_field(
     field = make_field(phi, t, z_centres, packing=total / cross_section, attrs=attrs).assign_coords(
         frame=("t", frames)
     )
-    z_s, threshold = surface_and_threshold(field)
-    if np.isfinite(z_s):
-        field.attrs.update(z_s=z_s, surface_packing=threshold)
-    return field
+    return mark_top(field, top)
 
 
 def bin_time(field, width):
@@ -189,8 +196,8 @@ def bin_time(field, width):
 
 
 def bed_surface(particles, dz):
-    """z_s [m] of a ParticleTable: volumetric packing for 3-D particles (with y), disk areas for 2-D."""
-    field = concentration_field(particles, dz, volumetric="y" in particles)
-    if "z_s" not in field.attrs:
-        raise InputError("no bed surface found (the packing never reaches 0.35); give the surface z_s.")
-    return field.attrs["z_s"]
+    """The bed's top [m] of a ParticleTable (`top.bed_top`): a driving layer's base, else the
+    half-saturated packing (volumetric for 3-D particles with y, disk areas for 2-D)."""
+    from bedarmor.measure.top import bed_top
+
+    return bed_top(particles, dz)[0]

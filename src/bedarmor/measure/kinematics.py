@@ -8,7 +8,7 @@
 - The two-exponential velocity-profile fit: bed load (decay beta) above z_c, creep below.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -16,6 +16,7 @@ import xarray as xr
 from scipy import fft, optimize, stats
 
 from bedarmor.errors import InputError
+from bedarmor.measure.top import bed_grains, bed_top
 from bedarmor.physics import D_LARGE, D_SMALL
 
 
@@ -346,10 +347,16 @@ def bedload_ratio(pe, beta_hat, H, d=D_LARGE):
 
 @dataclass
 class VelocityFit:
-    """Two-exponential fit of u_x(z): u = U_c exp(beta (z - z_c)) above z_c, U_c exp(gamma (z - z_c)) below.
+    """Piecewise-exponential fit of u_x(z) (docs/parameters.md, "The velocity fit").
 
-    beta, gamma [1/m]; z_c [m]; beta_hat = beta H and z_c_hat = z_c / H, the model's dimensionless
-    forms with H the bed height z_s (z from the bottom); U_s = u at z_s [m/s]; rms of log residuals.
+    u = U_c exp(gamma (z - z_c)) below z_c (creep, zone II), U_c exp(beta (z - z_c)) above it (bed
+    load, zone I) up to z_bedload_top; above it, by `form`, nothing more ("two-part"), a segment of
+    log-slope top_slope [1/m] ("log-linear top") or u linear in z with the bed load's shear rate at
+    the joint ("linear top"): the near-linear flow under a driving boundary. beta, gamma [1/m] and z_c
+    [m] with standard errors; beta_hat = beta H and z_c_hat = z_c / H, H the bed's top [m]; U_s = u
+    at the top [m/s]; rms of log residuals; bic of the chosen form. accepted: the fit found the
+    paper's two zones (gamma < beta, beta > 0, z_c inside the bed, >= 3 bed-load bins); else why
+    says what failed, and z_c and beta must not be used.
     """
 
     beta: float
@@ -362,94 +369,277 @@ class VelocityFit:
     beta_hat: float
     z_c_hat: float
     rms_log_residual: float
+    gamma_stderr: float = float("nan")
+    z_c_stderr: float = float("nan")
+    form: str = "two-part"
+    z_bedload_top: float = float("nan")
+    top_slope: float = float("nan")
+    bic: float = float("nan")
+    accepted: bool = True
+    why: str = ""
+
+    def params(self):
+        """The profile's parameters in `log_profile`'s order for its form."""
+        head = [np.log(self.U_c), self.beta, self.gamma, self.z_c]
+        return head + {"two-part": [], "linear top": [self.z_bedload_top]}.get(
+            self.form, [self.z_bedload_top, self.top_slope]
+        )
+
+    def velocity(self, z):
+        """The fitted u_x [m/s] at z [m]."""
+        return np.exp(log_profile(self.params(), np.asarray(z, float), self.form))
 
     def as_dict(self):
         return asdict(self)
 
 
-def _broken_line(params, z):
-    log_u_c, beta, gamma, z_c = params
-    return log_u_c + np.where(z >= z_c, beta, gamma) * (z - z_c)
+MIN_BEDLOAD_BINS = 3
 
 
-def _log_space_guess(z, log_u, log_sigma):
-    """Best (log U_c, beta, gamma, z_c) of the broken line through log u: a grid over breakpoints,
-    then a joint least-squares refinement."""
-
-    def residual(params):
-        return (_broken_line(params, z) - log_u) / log_sigma
-
-    best = None
-    for k in range(2, z.size - 2):
-        guess = [
-            log_u[k],
-            *(np.polyfit(z[k:], log_u[k:], 1)[:1]),
-            *(np.polyfit(z[: k + 1], log_u[: k + 1], 1)[:1]),
-            z[k],
-        ]
-        cost = np.sum(residual(guess) ** 2)
-        if best is None or cost < best[0]:
-            best = (cost, guess)
-    bounds = ([-np.inf, -np.inf, -np.inf, z[0]], [np.inf, np.inf, np.inf, z[-1]])
-    return optimize.least_squares(residual, best[1], bounds=bounds).x
+FORMS = ("two-part", "log-linear top", "linear top")
+FORM_PARAMETERS = {"two-part": 4, "log-linear top": 6, "linear top": 5}
 
 
-def fit_velocity_profile(z, u, z_s, sigma=None, H=None):
-    """Fit u_x(z) [m/s] by two exponentials joined at z_c (bed load above, creep below), for z <= z_s [m].
+def log_profile(params, z, form="two-part"):
+    """log u of the profile: (log U_c, beta, gamma, z_c) of the two exponentials joined at z_c, then
+    for "log-linear top" (z_l, top_slope) and for "linear top" (z_l,): above z_l, log u of slope
+    top_slope, or u = U_l (1 + beta (z - z_l)), u and its gradient continuous at z_l."""
+    log_u_c, beta, gamma, z_c = params[:4]
+    out = log_u_c + np.where(z >= z_c, beta, gamma) * (z - z_c)
+    if form == "two-part":
+        return out
+    z_l = params[4]
+    log_u_l = log_u_c + beta * (z_l - z_c)
+    if form == "log-linear top":
+        top = log_u_l + params[5] * (z - z_l)
+    else:
+        top = log_u_l + np.log(np.maximum(1.0 + beta * (z - z_l), 1e-12))
+    return np.where(z >= z_l, top, out)
 
-    sigma: standard errors of u (weights); H [m]: the model's bed height (default z_s). With the
-    errors given, the fit is made to what was measured, u itself, zero and negative samples
-    included (weighted by 1/sigma); the broken line through log u of the positive samples only
-    starts it. Without errors only that log-space fit is possible. rms_log_residual is over the
-    samples that show motion (u > 2 sigma; all positive ones without errors).
+
+def _slope(z, y):
+    return np.polyfit(z, y, 1)[0]
+
+
+def _grid_guess(z, log_u, log_sigma, form):
+    """Best starting parameters of a form through log u: its breakpoints at every sample (pair),
+    slopes of separate line fits, the cheapest continuous profile kept."""
+    n = z.size
+    candidates = []
+    for k in range(2, n - 2):
+        head = [log_u[k], _slope(z[k:], log_u[k:]), _slope(z[: k + 1], log_u[: k + 1]), z[k]]
+        if form == "two-part":
+            candidates.append(head)
+            continue
+        for m in range(k + 2, n - 2):
+            head[1] = _slope(z[k : m + 1], log_u[k : m + 1])
+            tail = [z[m], _slope(z[m:], log_u[m:])] if form == "log-linear top" else [z[m]]
+            candidates.append(head + tail)
+    costs = [np.sum(((log_profile(c, z, form) - log_u) / log_sigma) ** 2) for c in candidates]
+    return np.array(candidates[int(np.argmin(costs))], float)
+
+
+def _fit_form(z, u, sigma, z_s, form):
+    """One form fitted: (params, covariance, residuals), or None with too few samples.
+
+    With errors on >= 5 samples the fit is to u itself (zero and negative samples included,
+    weighted by 1/sigma); otherwise to log u of the positive samples. The log-space grid starts it.
     """
-    z, u = np.asarray(z, float), np.asarray(u, float)
-    sigma = np.ones_like(u) * np.nan if sigma is None else np.asarray(sigma, float)
     below = (z <= z_s) & np.isfinite(u)
     positive = below & (u > 0)
+    order = np.argsort(z[positive])
+    zp, log_u = z[positive][order], np.log(u[positive][order])
+    if zp.size < FORM_PARAMETERS[form] + 2:
+        return None
+    has_error = np.isfinite(sigma) & (sigma > 0)
+    log_sigma = np.where(has_error[positive], sigma[positive] / u[positive], 1.0)[order]
+    start = _grid_guess(zp, log_u, log_sigma, form)
+    weighted = below & has_error
+    if weighted.sum() >= 5:
+        zw, uw, sw = z[weighted], u[weighted], sigma[weighted]
+
+        def residual(p):
+            return (np.exp(log_profile(p, zw, form)) - uw) / sw
+
+        span = (zw.min(), zw.max())
+    else:
+
+        def residual(p):
+            return (log_profile(p, zp, form) - log_u) / log_sigma
+
+        span = (zp.min(), zp.max())
+    low = np.full(start.size, -np.inf)
+    high = np.full(start.size, np.inf)
+    for i in (3, 4)[: 1 if form == "two-part" else 2]:
+        low[i], high[i] = span
+        start[i] = np.clip(start[i], *span)
+    solution = optimize.least_squares(residual, start, bounds=(low, high))
+    dof = max(solution.fun.size - start.size, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        covariance = np.linalg.pinv(solution.jac.T @ solution.jac) * np.sum(solution.fun**2) / dof
+    return solution.x, covariance, solution.fun
+
+
+def bic(residuals, n_params):
+    """Bayesian information criterion n ln(RSS / n) + k ln n of a least-squares fit."""
+    n = residuals.size
+    return float(n * np.log(max(np.sum(residuals**2), 1e-300) / n) + n_params * np.log(n))
+
+
+def zones_found(beta, gamma, z_c, z_low, z_s, n_bedload):
+    """'' where a fit found the paper's two zones, else the reason it did not (one phrase)."""
+    if not beta > 0:
+        return "its bed-load branch does not decay with depth (beta <= 0)"
+    if not gamma < beta:
+        return (
+            f"its creep branch decays as fast as its bed-load branch or faster (gamma {gamma:.0f} >= "
+            f"beta {beta:.0f} /m): the two zones were not found"
+        )
+    if not z_low < z_c < z_s:
+        return "its bed-load/creep break z_c is not inside the bed"
+    if n_bedload < MIN_BEDLOAD_BINS:
+        return f"its bed-load segment holds {n_bedload} bins (< {MIN_BEDLOAD_BINS})"
+    return ""
+
+
+def _velocity_fit(form, params, covariance, residuals, z, u, sigma, z_s, H):
+    """A VelocityFit of one fitted form, judged by `zones_found`."""
+    log_u_c, beta, gamma, z_c = params[:4]
+    z_l = z_s if form == "two-part" else params[4]
+    below = (z <= z_s) & np.isfinite(u)
+    in_bedload = below & (z >= z_c) & (z < z_l) if form != "two-part" else below & (z >= z_c)
+    why = "its top segment starts below z_c" if form != "two-part" and not z_l > z_c else ""
+    if form == "log-linear top" and not params[5] < beta:
+        why = why or "its top segment decays faster than its bed load (it is no flattening under a boundary)"
+    why = why or zones_found(beta, gamma, z_c, float(z[below].min()), z_s, int(in_bedload.sum()))
+    has_error = np.isfinite(sigma) & (sigma > 0)
+    significant = below & (u > 0) & ((u > 2 * sigma) | ~has_error)
+    log_residual = log_profile(params, z[significant], form) - np.log(u[significant])
+    error = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    return VelocityFit(
+        beta=float(beta),
+        beta_stderr=float(error[1]),
+        gamma=float(gamma),
+        z_c=float(z_c),
+        U_c=float(np.exp(log_u_c)),
+        U_s=float(np.exp(log_profile(params, np.array([z_s]), form)[0])),
+        H=float(H),
+        beta_hat=float(beta * H),
+        z_c_hat=float(z_c / H),
+        rms_log_residual=float(np.sqrt(np.mean(log_residual**2))) if log_residual.size else float("nan"),
+        gamma_stderr=float(error[2]),
+        z_c_stderr=float(error[3]),
+        form=form,
+        z_bedload_top=float(z_l),
+        top_slope=float(params[5]) if form == "log-linear top" else float("nan"),
+        bic=bic(residuals, params.size),
+        accepted=not why,
+        why=why,
+    )
+
+
+UNRESOLVED = "creep unresolved"  # the fallback's form suffix: z_c at the lowest moving bin
+
+
+def _fit_resolved(z, u, sigma, z_s, form):
+    """The bed load alone (form "two-part" or "linear top" above it) over the bins that move (u > 2
+    sigma), z_c fixed at the lowest of them and no creep branch: (params, covariance, residuals,
+    z_c's half bin) or None. For a creep zone whose velocities are within noise of zero."""
+    below = (z <= z_s) & np.isfinite(u) & np.isfinite(sigma) & (sigma > 0)
+    moving = below & (u > 2 * sigma)
+    if moving.sum() < FORM_PARAMETERS[form]:
+        return None
+    z_c = float(z[moving].min())
+    used = below & (z >= z_c)
+    zu, uu, su = z[used], u[used], sigma[used]
+    order = np.argsort(zu)
+    start_full = _grid_guess(
+        zu[order], np.log(np.maximum(uu[order], 1e-300)), su[order] / np.abs(uu[order]), form
+    )
+
+    def full(p):
+        return np.concatenate([[p[0], p[1], 0.0, z_c], p[2:]])
+
+    def residual(p):
+        return (np.exp(log_profile(full(p), zu, form)) - uu) / su
+
+    start = np.concatenate(
+        [[start_full[0] - start_full[1] * (start_full[3] - z_c), start_full[1]], start_full[4:]]
+    )
+    low, high = np.full(start.size, -np.inf), np.full(start.size, np.inf)
+    if form != "two-part":
+        low[2], high[2] = zu.min(), zu.max()
+        start[2] = np.clip(start[2], zu.min(), zu.max())
+    solution = optimize.least_squares(residual, start, bounds=(low, high))
+    dof = max(solution.fun.size - start.size, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        small = np.linalg.pinv(solution.jac.T @ solution.jac) * np.sum(solution.fun**2) / dof
+    index = [0, 1] + list(range(4, 4 + start.size - 2))
+    covariance = np.full((start.size + 2, start.size + 2), np.nan)
+    covariance[np.ix_(index, index)] = small
+    spacing = np.diff(np.unique(z[below]))
+    covariance[3, 3] = (0.5 * np.median(spacing)) ** 2 if spacing.size else np.nan
+    return full(solution.x), covariance, solution.fun
+
+
+def _resolved_fit(form, fitted, z, u, sigma, z_s, H):
+    """The VelocityFit of `_fit_resolved`: gamma unknown (NaN); accepted only where the mean u_x
+    below z_c is within 2 standard errors of zero (creep not resolved) and the bed load decays."""
+    params, covariance, residuals = fitted
+    below = (z <= z_s) & np.isfinite(u) & np.isfinite(sigma) & (sigma > 0)
+    deep = below & (z < params[3])
+    weight = 1.0 / sigma[deep] ** 2
+    mean = float(np.sum(weight * u[deep]) / weight.sum()) if deep.any() else 0.0
+    error = float(1.0 / np.sqrt(weight.sum())) if deep.any() else np.inf
+    fit = _velocity_fit(form, params, covariance, residuals, z, u, sigma, z_s, H)
+    fit.gamma = fit.gamma_stderr = float("nan")
+    fit.form = f"{form}, {UNRESOLVED}"
+    why = zones_found(fit.beta, -np.inf, fit.z_c, -np.inf, z_s, _bedload_bins(fit, z, u, z_s))
+    if not why and mean > 2 * error:
+        why = f"the creep zone moves ({mean:.3g} +- {error:.2g} m/s below z_c) but no two-zone fit was found"
+    fit.accepted, fit.why = not why, why
+    return fit
+
+
+def _bedload_bins(fit, z, u, z_s):
+    below = (z <= z_s) & np.isfinite(u)
+    top = fit.z_bedload_top if np.isfinite(fit.z_bedload_top) else z_s
+    return int(np.sum(below & (z >= fit.z_c) & ((z < top) if top < z_s else True)))
+
+
+def fit_velocity_profile(z, u, z_s, sigma=None, H=None, forms=FORMS):
+    """Fit u_x(z) [m/s] for z <= z_s [m]: creep below z_c, bed load above (two exponentials), and,
+    under a driving boundary, a top segment of its own (`log_profile`'s forms).
+
+    sigma: standard errors of u (weights); H [m]: the model's bed height (default z_s); forms: the
+    forms tried. Of the fits that found the paper's two zones (`zones_found`), the one with the
+    lowest BIC is returned. Where none did and the velocities below the moving bins are within
+    noise of zero (creep unresolved), the bed load alone is fitted over the moving bins, z_c at the
+    lowest of them, gamma NaN (form "..., creep unresolved"). Otherwise the lowest-BIC fit is
+    returned with accepted = False and the reason. Raises InputError with fewer than 5 positive
+    samples below z_s.
+    """
+    z, u = np.asarray(z, float), np.asarray(u, float)
+    sigma = np.full_like(u, np.nan) if sigma is None else np.asarray(sigma, float)
+    positive = (z <= z_s) & np.isfinite(u) & (u > 0)
     if positive.sum() < 5:
         raise InputError(
             f"the velocity fit needs at least 5 positive samples below z_s (got {positive.sum()})."
         )
-    order = np.argsort(z[positive])
-    zp, log_u = z[positive][order], np.log(u[positive][order])
-    has_error = np.isfinite(sigma) & (sigma > 0)
-    log_sigma = np.where(has_error[positive], sigma[positive] / u[positive], 1.0)[order]
-    params = _log_space_guess(zp, log_u, log_sigma)
-    weighted = below & has_error
-    if weighted.sum() >= 5:
-
-        def residual(p):
-            return (np.exp(_broken_line(p, z[weighted])) - u[weighted]) / sigma[weighted]
-
-        bounds = ([-np.inf, -np.inf, -np.inf, z[weighted].min()], [np.inf, np.inf, np.inf, z[weighted].max()])
-        params[3] = np.clip(params[3], *[b[3] for b in bounds])
-        solution = optimize.least_squares(residual, params, bounds=bounds)
-    else:
-
-        def residual(p):
-            return (_broken_line(p, zp) - log_u) / log_sigma
-
-        solution = optimize.least_squares(residual, params)
-    log_u_c, beta, gamma, z_c = solution.x
-    dof = max(solution.fun.size - 4, 1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        covariance = np.linalg.pinv(solution.jac.T @ solution.jac) * np.sum(solution.fun**2) / dof
     H = z_s if H is None else H
-    significant = (u[positive][order] > 2 * sigma[positive][order]) | ~has_error[positive][order]
-    rms = float(np.sqrt(np.mean((_broken_line(solution.x, zp) - log_u)[significant] ** 2)))
-    return VelocityFit(
-        beta=float(beta),
-        beta_stderr=float(np.sqrt(covariance[1, 1])),
-        gamma=float(gamma),
-        z_c=float(z_c),
-        U_c=float(np.exp(log_u_c)),
-        U_s=float(np.exp(log_u_c + beta * (z_s - z_c))),
-        H=float(H),
-        beta_hat=float(beta * H),
-        z_c_hat=float(z_c / H),
-        rms_log_residual=rms,
-    )
+    fits = []
+    for form in forms:
+        fitted = _fit_form(z, u, sigma, z_s, form)
+        if fitted is not None:
+            fits.append(_velocity_fit(form, *fitted, z, u, sigma, z_s, H))
+    accepted = [fit for fit in fits if fit.accepted]
+    if not accepted:
+        for form in ("two-part", "linear top"):
+            fitted = _fit_resolved(z, u, sigma, z_s, form)
+            if fitted is not None:
+                fallback = _resolved_fit(form, fitted, z, u, sigma, z_s, H)
+                accepted += [fallback] if fallback.accepted else []
+    return min(accepted or fits, key=lambda fit: fit.bic)
 
 
 EXPONENT_KEYS = ("alpha_shallow_short", "alpha_deep_short", "alpha_deep_long", "depth_shallow", "depth_deep")
@@ -507,9 +697,12 @@ def msd_fits_by_depth(msd, profiles, z_s, lag_range=None, d_large=D_LARGE):
                 "u_z_mean": mean_uz,
                 "Pe": peclet(mean_uz, fit.D_z, d_large),
                 "n_tracks": int(msd["n_tracks"].sel(depth=depth)),
+                "lag_min": fit.lag_min,
+                "lag_max": fit.lag_max,
             }
         )
-    return pd.DataFrame(rows, columns=["depth", "D_z", "u_z_fit", "u_z_mean", "Pe", "n_tracks"])
+    columns = ["depth", "D_z", "u_z_fit", "u_z_mean", "Pe", "n_tracks", "lag_min", "lag_max"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 @dataclass
@@ -540,10 +733,12 @@ def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None, d_large=D_LARGE):
 class KinematicsResult:
     """Everything `analyze` measures on a set of tracks (SI units).
 
-    z_s: bed surface [m]; profiles: `velocity_profiles`; com: `center_of_mass`; q: its initial
-    rate; fit: the two-exponential velocity fit (None when u_x has too few positive samples);
-    msd: `msd_by_depth`; msd_fits: `msd_fits_by_depth`; exponents: `msd_exponents` (None without
-    a populated bin); bedload: `bedload_kinematics` (None without a fit).
+    z_s: the bed's top [m] (`measure.top`); profiles: `velocity_profiles`; com: `center_of_mass`;
+    q: its initial rate; fit: the velocity fit (None when u_x has too few positive samples; not
+    accepted when it did not find the two zones); msd: `msd_by_depth`; msd_fits:
+    `msd_fits_by_depth`; exponents: `msd_exponents` (None without a populated bin); bedload:
+    `bedload_kinematics` (None without an accepted fit); windows: the time span [s] each part was
+    measured over ({"q": (t0, t1), "profile": ..., "msd": ...}); top_method: how z_s was found.
     """
 
     z_s: float
@@ -555,21 +750,32 @@ class KinematicsResult:
     msd_fits: pd.DataFrame
     exponents: dict | None
     bedload: BedloadKinematics | None
+    windows: dict = field(default_factory=dict)
+    top_method: str = ""
+
+    @property
+    def accepted_fit(self):
+        """The velocity fit where it found the two zones, else None."""
+        return self.fit if self.fit is not None and self.fit.accepted else None
 
     def summary(self):
         """The scalar results as one flat dict (NaN where not measured)."""
         out = {
             "z_s": self.z_s,
+            "top_method": self.top_method,
             "q": self.q.value,
             "q_stderr": self.q.stderr,
             "separation_end": float(self.com["separation"].iloc[-1]),
             "n_depths": len(self.msd_fits),
         }
-        names = ("beta", "beta_hat", "gamma", "z_c", "rms_log_residual")
+        names = FIT_KEYS
         fit = self.fit.as_dict() if self.fit else dict.fromkeys(names, np.nan)
         out.update({k: fit[k] for k in names})
+        out["fit_accepted"] = bool(self.fit.accepted) if self.fit else False
+        out["fit_why"] = self.fit.why if self.fit else "too few moving samples for a velocity fit"
+        accepted = self.accepted_fit
         out["u_creep"], out["u_creep_se"] = (
-            creep_velocity(self.profiles, self.fit.z_c) if self.fit else (np.nan, np.nan)
+            creep_velocity(self.profiles, accepted.z_c) if accepted else (np.nan, np.nan)
         )
         bedload = (
             asdict(self.bedload) if self.bedload else dict.fromkeys(("u_z", "D_z", "Pe", "ratio"), np.nan)
@@ -578,12 +784,32 @@ class KinematicsResult:
             u_z_bedload=bedload["u_z"], D_z_bedload=bedload["D_z"], Pe=bedload["Pe"], ratio=bedload["ratio"]
         )
         out.update(self.exponents or dict.fromkeys(EXPONENT_KEYS, np.nan))
+        for part, (t0, t1) in self.windows.items():
+            out[f"{part}_t0"], out[f"{part}_t1"] = float(t0), float(t1)
         return {k: float(v) if isinstance(v, (float, np.floating)) else v for k, v in out.items()}
+
+
+FIT_KEYS = (
+    "beta",
+    "beta_stderr",
+    "beta_hat",
+    "gamma",
+    "z_c",
+    "z_c_stderr",
+    "form",
+    "z_bedload_top",
+    "rms_log_residual",
+)
+
+
+def span(table):
+    """(first, last) time [s] of a table."""
+    return float(table["t"].min()), float(table["t"].max())
 
 
 def analyze(
     tracks: pd.DataFrame,
-    z_s: float,
+    z_s: float | None = None,
     dz: float = D_SMALL / 2,
     depth_step: float = D_SMALL,
     max_lag: int = 100,
@@ -593,14 +819,16 @@ def analyze(
     profile_start: float | None = None,
     d_large: float = D_LARGE,
 ) -> KinematicsResult:
-    """All kinematics of a set of tracks (paper Fig. 2A-B, SI 6, Fig. S3).
+    """All kinematics of a set of tracks (paper Fig. 2A-B, SI 6, Fig. S3), below the bed's top.
 
     Parameters
     ----------
     tracks : DataFrame
-        A ParticleTable with `particle` track ids (or with vx and vz).
-    z_s : float
-        The bed surface [m] (`concentration.bed_surface` finds it from the packing).
+        A ParticleTable with `particle` track ids (or with vx and vz). Rows of a driving layer
+        (`driven`) are not bed and are left out.
+    z_s : float, optional
+        The bed's top [m] (default `measure.top.bed_top`: a driving layer's base, else the
+        half-saturated packing surface).
     dz : float
         Profile bin height [m] (default d_s / 2).
     depth_step : float
@@ -622,12 +850,18 @@ def analyze(
     -------
     KinematicsResult
         Profiles, centre-of-mass separation and q, the velocity fit (beta, z_c), MSD by depth with
-        its fits, exponents, and the bed-load Pe and S_rn/D_rn.
+        its fits, exponents, the bed-load Pe and S_rn/D_rn, and the time window of each.
     """
     if not max_lag >= 1:
         raise InputError(f"the largest MSD lag must be at least 1 frame (got {max_lag}).")
+    top_method = "given"
+    if z_s is None:
+        z_s, top_method = bed_top(tracks, dz)
+    tracks = bed_grains(tracks)
     z_bottom = float(tracks["z"].min()) if z_bottom is None else z_bottom
     later = tracks if profile_start is None else tracks[tracks["t"] >= profile_start]
+    if later.empty:
+        raise InputError(f"no track sample lies at or after the profile start {profile_start} s.")
     profiles = velocity_profiles(later, dz, (z_bottom, z_s))
     com = center_of_mass(tracks)
     q = segregation_velocity(com, q_window)
@@ -645,8 +879,12 @@ def analyze(
         exponents = msd_exponents(msd)
     except InputError:
         exponents = None
+    accepted = fit if fit is not None and fit.accepted else None
     try:
-        bedload = bedload_kinematics(tracks, msd, fit, z_s, lag_range, d_large) if fit is not None else None
+        bedload = bedload_kinematics(tracks, msd, accepted, z_s, lag_range, d_large) if accepted else None
     except InputError:  # no populated MSD bin in the bed-load zone: not measured
         bedload = None
-    return KinematicsResult(z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload)
+    windows = {"q": (q.t_start, q.t_end), "profile": span(later), "msd": span(tracks)}
+    return KinematicsResult(
+        z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload, windows, top_method
+    )

@@ -20,14 +20,14 @@ from bedarmor import physics
 from bedarmor.continuum.calibrate import calibrate, write_calibrated
 from bedarmor.continuum.model import run as run_model
 from bedarmor.continuum.paper import estimates, paper_runs, run_name
-from bedarmor.continuum.settings import load_config
 from bedarmor.dem.batch import run_many
 from bedarmor.dem.run import read_frames
 from bedarmor.dem.settings import dem_config
 from bedarmor.dem.sheets import sheet_field
 from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
-from bedarmor.measure.armor import armor_metrics, depletion_below, two_stage_fit
+from bedarmor.measure.armor import armor_metrics, depletion_below, stage_bic
+from bedarmor.measure.top import bed_grains
 from bedarmor.report import verdicts
 from bedarmor.report.kinematics import figure_msd, figure_profiles, write_kinematics
 from bedarmor.report.verdicts import claim_row
@@ -78,67 +78,85 @@ def run_dem_stage(out_dir, scale, progress=True, parallel=True):
 
 
 def bedload_depth(kinematics):
-    """Depth of the bed-load/creep boundary below the surface [m] (None without a velocity fit)."""
-    return kinematics.z_s - kinematics.fit.z_c if kinematics.fit else None
+    """Depth of the bed-load/creep boundary below the top [m] (None without an accepted fit)."""
+    fit = kinematics.accepted_fit
+    return kinematics.z_s - fit.z_c if fit else None
 
 
-def two_stage_numbers(metrics):
-    """The two-stage fit of the armor thickness [m, m/s] as flat numbers (NaN without enough samples)."""
+STAGE_KEYS = (
+    "t_break",
+    "rapid_rate",
+    "rapid_se",
+    "slow_rate",
+    "slow_se",
+    "stage_ratio",
+    "stage_ratio_se",
+    "bic_margin",
+)
+
+
+def two_stage_numbers(metrics, column="thickness", prefix=""):
+    """The two-stage fit of an armor thickness series [m, m/s] against the one-stage forms
+    (`armor.stage_bic`), as flat numbers (NaN without enough samples); bic_margin = the least
+    one-stage BIC minus the two lines'."""
     try:
-        fit = two_stage_fit(metrics.index.to_numpy(), metrics["thickness"].to_numpy())
+        fit, bic = stage_bic(metrics.index.to_numpy(), metrics[column].to_numpy())
     except InputError:
-        return dict.fromkeys(("t_break", "rapid_rate", "slow_rate", "stage_ratio", "stage_ratio_se"), np.nan)
+        return {prefix + k: np.nan for k in STAGE_KEYS}
+    margin = min(v for k, v in bic.items() if k != "two stages") - bic["two stages"]
+    values = (fit.t_break, fit.rapid, fit.rapid_se, fit.slow, fit.slow_se, fit.ratio, fit.ratio_se, margin)
+    return {prefix + k: float(v) for k, v in zip(STAGE_KEYS, values)}
+
+
+def end_mean(series, share=0.05):
+    """Mean of a time-indexed series over the last `share` of its span (at least its last sample)."""
+    t = series.index.to_numpy(float)
+    late = t >= t[-1] - share * (t[-1] - t[0])
+    return float(series.to_numpy(float)[late].mean())
+
+
+def armor_numbers(field, metrics, config):
+    """The armor numbers of one source: end thicknesses (phi_l and solid-equivalent, mean of the last
+    5 % of the span), the depletion below the armor and the two-stage fit of the phi_l thickness."""
     return {
-        "t_break": fit.t_break,
-        "rapid_rate": fit.rapid,
-        "slow_rate": fit.slow,
-        "stage_ratio": fit.ratio,
-        "stage_ratio_se": fit.ratio_se,
+        "thickness_end": end_mean(metrics["thickness"]),
+        "thickness_solid_end": end_mean(metrics["thickness_solid"]),
+        **depletion_below(field, metrics, 2 * config.d_small),
+        **two_stage_numbers(metrics),
     }
 
 
 def analyze_run(folder, config):
     """All measurements of one DEM run, written beside it; returns (numbers, field, metrics, kinematics,
-    frames)."""
+    frames). Everything is measured below one top, the driving layer's base (`measure.top`)."""
     folder = Path(folder)
     frames = read_frames(folder)
-    bed = frames[~frames["driven"]]
     field, metrics = dem_armor(frames, config)
     field.to_netcdf(folder / "phi_l.nc")
-    z_s = field.attrs["z_s"]
-    z_top = moving_bed_top(frames, z_s, config)
+    top = field.attrs["z_s"]
     metrics.to_csv(folder / "armor.csv")
+    bed = bed_grains(frames)
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
-    result = dem_kinematics(bed, z_top, config, profile_start=late_start)
+    result = dem_kinematics(bed, top, config, profile_start=late_start)
     write_kinematics(result, folder / "kinematics")
-    dense = write_dense_msd(folder, z_top, config)
+    dense = write_dense_msd(folder, top, config)
     numbers = {
         **result.summary(),
         **msd_record_numbers(result.msd, dense, config),
-        "thickness_end": float(metrics["thickness"].iloc[-3:].mean()),
-        **depletion_below(field, metrics, 2 * config.d_small),
-        **two_stage_numbers(metrics),
-        **calibrated_model_numbers(folder, metrics),
+        **armor_numbers(field, metrics, config),
+        **calibrated_model_numbers(result, field, metrics, folder, config),
     }
     (folder / "measurements.json").write_text(json.dumps(numbers, indent=2))
-    figure_profiles(result.profiles, result.fit, z_top, folder / "profiles.png")
+    figure_profiles(result.profiles, result.fit, top, folder / "profiles.png")
     figure_msd(result.msd, folder / "msd.png", bedload_depth(result))
     return numbers, field, metrics, result, frames
 
 
 def dem_armor(frames, config):
-    """(phi_l field of the virtual laser sheets, its armor metrics) of a run's frames: the surface
-    z_s from the packing with the driven layer, z_sa and z_i smoothed over ARMOR_SMOOTH [s]."""
+    """(phi_l field of the virtual laser sheets, its armor metrics) of a run's frames, below the bed's
+    top (the driving layer's base); z_sa and z_i smoothed over ARMOR_SMOOTH [s]."""
     field = sheet_field(frames, config)
     return field, armor_metrics(field, z_s=field.attrs["z_s"], smooth=ARMOR_SMOOTH)
-
-
-def moving_bed_top(frames, z_s, config):
-    """The top [m] of the bed whose kinematics are measured: the surface z_s, or the base of the driven
-    layer (its grains' mean centre over the record less d_l/2) where that is lower. Above it grains
-    ride with the driving boundary at u_top, the DEM's stand-in for the fluid above the bed."""
-    driven = frames.loc[frames["driven"], "z"]
-    return min(z_s, float(driven.mean()) - config.d_large / 2) if len(driven) else z_s
 
 
 def dense_msd(dense, z_s, config, max_lag=100):
@@ -161,20 +179,32 @@ def write_dense_msd(folder, z_s, config):
 
 
 def msd_record_numbers(msd, dense, config):
-    """The MSD exponents claim 5 is judged on, from all of a run's records: at the shortest lag from
-    the densest record (the dense one where the run has one, made for short lags; else the frames),
-    at the longest lag from the frames (the longer record). With the rate [Hz] and depths [m] of each
-    and the frames' own shortest-lag exponents beside (frames_alpha_shallow_short and _deep_short)."""
+    """The MSD exponents claim 5 is judged on (round 3): the short lags from the densest record (the
+    dense one where the run has one; else the frames), the long lags from the frames, read at the
+    short record's deepest populated bin (`long_exponent_at`). With the rate [Hz] and depths [m] of
+    each, and the frames' own shortest-lag exponents beside (frames_alpha_shallow_short and
+    _deep_short)."""
     frames = msd_exponents_or_nan(msd)
     short = frames if dense is None else msd_exponents_or_nan(dense)
     return {
         **short,
-        "alpha_deep_long": frames["alpha_deep_long"],
-        "depth_deep_long": frames["depth_deep"],
+        "alpha_deep_long": long_exponent_at(msd, short["depth_deep"]),
+        "depth_deep_long": short["depth_deep"],
         "frames_alpha_shallow_short": frames["alpha_shallow_short"],
         "frames_alpha_deep_short": frames["alpha_deep_short"],
         "msd_hz": 1 / (config.output_interval if dense is None else config.dense_interval),
     }
+
+
+def long_exponent_at(msd, depth, min_tracks=5):
+    """Mean local exponent of the last three lags in the depth bin nearest `depth` [m] (NaN where
+    that bin holds fewer than min_tracks tracks, or depth is NaN)."""
+    if not np.isfinite(depth):
+        return np.nan
+    k = int(np.argmin(np.abs(msd["depth"].values - depth)))
+    if msd["n_tracks"].values[k] < min_tracks:
+        return np.nan
+    return float(np.nanmean(msd["local_exponent"].values[k, -3:]))
 
 
 def msd_exponents_or_nan(msd):
@@ -201,35 +231,41 @@ def dem_kinematics(bed, z_s, config, profile_start=None):
     )
 
 
-def calibrated_model_numbers(folder, metrics):
-    """The model calibrated from this run's own kinematics and first profile, run over its span from
-    its first frame (model_calibrated.toml, model_calibrated_armor.csv): thickness RMS against the
-    run's [d_s] and the model's own two-stage fit. NaN without a velocity fit."""
-    missing = {
-        "calibrated_rms": np.nan,
-        "calibrated_stage_ratio": np.nan,
-        "calibrated_stage_ratio_se": np.nan,
-    }
+CALIBRATED_KEYS = ("calibrated_rms", "calibrated_end_gap")
+
+
+def calibrated_model_numbers(kinematics, field, metrics, folder, config):
+    """The model calibrated from this source's own kinematics and first profile (never a thickness),
+    run over its span from its first time (model_calibrated.toml, model_calibrated_armor.csv), and
+    compared on the solid-equivalent thickness (rule 4b): RMS and end gap [d_s], and the two-stage
+    numbers of the source's (source_solid_*) and the model's (calibrated_*) series. NaN without
+    an accepted velocity fit (calibration_why says why)."""
+    missing = {k: np.nan for k in CALIBRATED_KEYS}
+    missing.update({f"source_solid_{k}": np.nan for k in STAGE_KEYS})
+    missing.update({f"calibrated_{k}": np.nan for k in STAGE_KEYS})
     try:
-        values = calibrate(
-            folder / "kinematics", field=folder / "phi_l.nc", phi0_path=folder / "model_calibrated.phi0.csv"
-        )
-    except InputError:
-        return missing
-    write_calibrated(values, folder / "model_calibrated.toml")
-    model = run_model(load_config(folder / "model_calibrated.toml"))
+        model_config = calibrate(kinematics, field=field)
+    except InputError as err:
+        return {**missing, "calibration_why": str(err)}
+    write_calibrated(model_config, Path(folder) / "model_calibrated.toml")
+    model = run_model(model_config)
     start = float(metrics.index[0])
     model_metrics = armor_metrics(model, z_s=model.attrs.get("z_s", float(model["z"].max())))
     model_metrics.index = model_metrics.index + start
-    model_metrics.to_csv(folder / "model_calibrated_armor.csv")
+    model_metrics.to_csv(Path(folder) / "model_calibrated_armor.csv")
     t = metrics.index.to_numpy()
-    predicted = np.interp(t, model_metrics.index.to_numpy(), model_metrics["thickness"].to_numpy())
-    stages = two_stage_numbers(pd.DataFrame({"thickness": predicted}, index=pd.Index(t, name="t")))
-    rms = np.sqrt(np.mean((predicted - metrics["thickness"].to_numpy()) ** 2)) / physics.D_SMALL
+    predicted = pd.Series(
+        np.interp(t, model_metrics.index.to_numpy(), model_metrics["thickness_solid"].to_numpy()),
+        index=pd.Index(t, name="t"),
+    )
+    source = metrics["thickness_solid"]
+    d_s = config.d_small
     return {
-        "calibrated_rms": float(rms),
-        "calibrated_stage_ratio": stages["stage_ratio"],
-        "calibrated_stage_ratio_se": stages["stage_ratio_se"],
+        "calibrated_rms": float(np.sqrt(np.mean((predicted.to_numpy() - source.to_numpy()) ** 2)) / d_s),
+        "calibrated_end_gap": (end_mean(predicted) - end_mean(source)) / d_s,
+        **two_stage_numbers(pd.DataFrame({"h": source}), "h", "source_solid_"),
+        **two_stage_numbers(pd.DataFrame({"h": predicted}), "h", "calibrated_"),
+        "calibration_why": "",
     }
 
 
@@ -330,8 +366,35 @@ def model_at_dem_times(case, dem_times, t_end=60.0):
     return armor_metrics(run_model(paper.config, t_hat=times / paper.config.scales.T), t_adv=paper.t_adv)
 
 
+def stages_of(numbers, prefix, scale):
+    """The stage numbers of one series (prefix "" for the phi_l thickness, "source_solid_" or
+    "calibrated_") with its 3d verdict, as `verdicts.same_stages` takes them."""
+    n = lambda key: numbers.get(prefix + key, np.nan)
+    verdict = verdicts.two_stage(
+        scale, n("rapid_rate"), n("slow_rate"), n("stage_ratio"), n("stage_ratio_se"), n("bic_margin")
+    )
+    return {
+        "rapid": n("rapid_rate"),
+        "rapid_se": n("rapid_se"),
+        "slow": n("slow_rate"),
+        "slow_se": n("slow_se"),
+        "verdict": verdict,
+    }
+
+
+def stage_text(numbers, prefix=""):
+    """The rates of a two-stage fit as one phrase [mm/s]."""
+    n = lambda key: numbers.get(prefix + key, np.nan)
+    return (
+        f"rapid {n('rapid_rate') * 1e3:.3f} +- {n('rapid_se') * 1e3:.3f} mm/s until {n('t_break'):.1f} s, "
+        f"slow {n('slow_rate') * 1e3:.4f} +- {n('slow_se') * 1e3:.4f} mm/s (ratio {n('stage_ratio'):.2f} +- "
+        f"{n('stage_ratio_se'):.2f}), BIC margin over one stage {n('bic_margin'):.1f}"
+    )
+
+
 def claims(numbers, model_metrics, results, scale, config):
-    """Claims 3-6 of the reproduction, each judged by its rule in `verdicts` (docs/parameters.md)."""
+    """Claims 3-6 of the reproduction, each judged at both speeds by its rule in `verdicts`
+    (docs/parameters.md, round 3)."""
     fast, slow = numbers[FAST.name], numbers[SLOW.name]
     t_end = float(results[FAST.name].index.max())
     model_at = {
@@ -343,7 +406,8 @@ def claims(numbers, model_metrics, results, scale, config):
     msd_hz = fast.get("msd_hz", frame_hz)
     source = source_of(scale, config)
     mm = 1e3
-    each = lambda text: ", ".join(f"u_top {c.u_top}: " + text(numbers[c.name]) for c in CASES)
+    each = lambda text: "; ".join(f"u_top {c.u_top}: " + text(numbers[c.name]) for c in CASES)
+    per_speed = lambda rule: verdicts.each_speed({f"u_top {c.u_top}": rule(numbers[c.name]) for c in CASES})
     rows = [
         claim_row(
             "3a",
@@ -355,11 +419,7 @@ def claims(numbers, model_metrics, results, scale, config):
                 )
             ),
             "large grains rise",
-            verdicts.rise(
-                [numbers[c.name]["q"] for c in CASES],
-                [numbers[c.name]["q_stderr"] for c in CASES],
-                [numbers[c.name]["separation_end"] for c in CASES],
-            ),
+            per_speed(lambda n: verdicts.rise(n["q"], n["q_stderr"], n["separation_end"])),
             scale,
             source,
         ),
@@ -368,48 +428,50 @@ def claims(numbers, model_metrics, results, scale, config):
             "DEM: streamwise velocity decays exponentially with depth, then more slowly in creep",
             each(
                 lambda n: (
-                    f"beta H = {n['beta_hat']:.1f}, gamma/beta = {n['gamma'] / n['beta']:.2f}, "
-                    f"z_c = {n['z_c'] * mm:.1f} of z_s {n['z_s'] * mm:.1f} mm, rms log residual "
-                    f"{n['rms_log_residual']:.2f}, creep u_x {n['u_creep'] * mm:.4f} +- "
-                    f"{n['u_creep_se'] * mm:.4f} mm/s"
+                    f"{n.get('form', 'two-part')} fit, beta H = {n['beta_hat']:.1f}, gamma/beta = "
+                    f"{n['gamma'] / n['beta']:.2f}, z_c = {n['z_c'] * mm:.1f} +- {n.get('z_c_stderr', np.nan) * mm:.1f} "
+                    f"of the top {n['z_s'] * mm:.1f} mm, rms log residual {n['rms_log_residual']:.2f}, creep u_x "
+                    f"{n['u_creep'] * mm:.4f} +- {n['u_creep_se'] * mm:.4f} mm/s"
+                    + ("" if n.get("fit_accepted", True) else f" (fit failed: {n.get('fit_why', '')})")
                 )
             ),
             "exponential bed-load decay, then a much slower creep decay",
-            verdicts.exponential_then_creep(
-                [numbers[c.name] for c in CASES], [numbers[c.name]["z_s"] for c in CASES]
-            ),
+            per_speed(lambda n: verdicts.exponential_then_creep([n], [n["z_s"]])),
             scale,
             source,
         ),
         claim_row(
             "3c",
             "DEM: the zone beneath the armor is depleted of large grains",
-            f"phi_l in the 2 d_s below z_i: {fast['phi_below_start']:.2f} at the start, "
-            f"{fast['phi_below_end']:.2f} at the end (u_top 0.08)",
-            "almost entirely depleted (Fig. 4C)",
-            verdicts.depletion(fast["phi_below_start"], fast["phi_below_end"]),
+            each(
+                lambda n: (
+                    f"phi_l in the 2 d_s below z_i {n['phi_below_start']:.2f} at the start, "
+                    f"{n['phi_below_end']:.2f} at the end"
+                )
+            ),
+            "almost entirely depleted (Fig. 4C): to <= 0.2 of the start",
+            per_speed(lambda n: verdicts.depletion(n["phi_below_start"], n["phi_below_end"])),
             scale,
             source,
         ),
         claim_row(
             "3d",
             "DEM: two-stage armoring, a rapid then a slow growth of the armor (Fig. 4D)",
-            f"thickness rates {fast['rapid_rate'] * 1e3:.3f} mm/s until t = {fast['t_break']:.2f} s, then "
-            f"{fast['slow_rate'] * 1e3:.4f} mm/s: ratio {fast['stage_ratio']:.2f} "
-            f"+- {fast['stage_ratio_se']:.2f} (u_top 0.08)",
-            "fast segregation, then a slow stage driven by creep",
-            verdicts.two_stage(
-                scale, fast["rapid_rate"], fast["slow_rate"], fast["stage_ratio"], fast["stage_ratio_se"]
-            ),
+            each(lambda n: "phi_l thickness from the one top: " + stage_text(n)),
+            "fast segregation, then a slow stage driven by creep; two stages beat one (BIC >= 6)",
+            per_speed(lambda n: stages_of(n, "", scale)["verdict"]),
             scale,
             source,
         ),
         claim_row(
             "4",
-            "DEM armor thickness at u_top 0.05 / 0.08 m/s vs the model at 2.7 / 4.1 tau*_cs (Fig. 4D)",
-            f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at t = {t_end:.2f} "
-            "s; "
-            "model at the same time " + " / ".join(f"{model_at[c.name] * mm:.2f}" for c in CASES) + " mm",
+            "DEM armor thickness at u_top 0.05 / 0.08 m/s vs the model at 2.7 / 4.1 tau*_cs (Fig. 4D). "
+            "Fig. 4D compares the DEM with the experiments, whose thickness series are not published; "
+            "the model run from Table S1 stands in for them",
+            f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at t = {t_end:.2f} s "
+            "(from the one top); model at the same time "
+            + " / ".join(f"{model_at[c.name] * mm:.2f}" for c in CASES)
+            + " mm",
             "reasonable agreement; thicker at the higher drive",
             verdicts.thickness_vs_model(
                 scale, slow["thickness_end"], fast["thickness_end"], model_at[SLOW.name], model_at[FAST.name]
@@ -419,37 +481,48 @@ def claims(numbers, model_metrics, results, scale, config):
         ),
         claim_row(
             "4b",
-            "DEM: the model calibrated from the run's own kinematics predicts its armor (u_top 0.08)",
-            f"thickness RMS {fast['calibrated_rms']:.2f} d_s over the run; the model's rapid/slow "
-            f"{fast['calibrated_stage_ratio']:.2f} +- {fast['calibrated_stage_ratio_se']:.2f}",
-            "the kinematics of a source, fed to the model, predict its armor (SI 6)",
-            verdicts.calibrated_model(
-                scale,
-                fast["calibrated_rms"],
-                fast["calibrated_stage_ratio"],
-                fast["calibrated_stage_ratio_se"],
+            "DEM: the model calibrated from the run's own kinematics predicts its armor "
+            "(solid-equivalent thickness, from the one top)",
+            each(
+                lambda n: (
+                    f"RMS {n['calibrated_rms']:.2f} d_s, end gap {n['calibrated_end_gap']:+.2f} d_s "
+                    f"(source {n['thickness_solid_end'] * mm:.2f} mm); source {stage_text(n, 'source_solid_')}; "
+                    f"model {stage_text(n, 'calibrated_')}"
+                    + (f" (not calibrated: {n['calibration_why']})" if n.get("calibration_why") else "")
+                )
+            ),
+            "the kinematics of a source, fed to the model, predict its armor (Fig. 3A: good agreement, "
+            "fast and slow stages)",
+            per_speed(
+                lambda n: verdicts.calibrated_prediction(
+                    scale,
+                    n["calibrated_rms"],
+                    n["calibrated_end_gap"],
+                    stages_of(n, "source_solid_", scale),
+                    stages_of(n, "calibrated_", scale),
+                )
             ),
             scale,
-            source + "; model: continuum.calibrate of this run (D_r from S_rn/D_rn = 318)",
+            source
+            + "; model: continuum.calibrate of each run (D_r from S_rn/D_rn = 318, D_creep(z) from its MSD)",
         ),
         claim_row(
             "5",
             "MSD: near-surface grains advective at short times, deep grains caged then diffusive (Fig. 2B)",
-            f"shortest lag ({msd_hz:g}-Hz frames; "
-            f"{'the paper' if abs(msd_hz - 24) < 1e-9 else 'not the paper'}'s 24 Hz): local exponent "
-            f"{fast['alpha_shallow_short']:.2f} at depth {fast['depth_shallow'] * mm:.1f} mm, "
-            f"{fast['alpha_deep_short']:.2f} at depth {fast['depth_deep'] * mm:.1f} mm; longest lags "
-            f"({frame_hz:g}-Hz frames): {fast['alpha_deep_long']:.2f} at depth "
-            f"{fast.get('depth_deep_long', fast['depth_deep']) * mm:.1f} mm"
-            + (
-                f"; the {frame_hz:g}-Hz frames' shortest lag: {fast['frames_alpha_shallow_short']:.2f} "
-                f"and {fast['frames_alpha_deep_short']:.2f}"
-                if abs(msd_hz - frame_hz) > 1e-9
-                else ""
-            ),
-            "advective near the surface; caged then diffusive in creep",
-            verdicts.msd_regimes(
-                fast["alpha_shallow_short"], fast["alpha_deep_short"], fast["alpha_deep_long"]
+            each(
+                lambda n: (
+                    f"shortest lag ({n.get('msd_hz', frame_hz):g}-Hz record): {n['alpha_shallow_short']:.2f} at "
+                    f"depth {n['depth_shallow'] * mm:.1f} mm, {n['alpha_deep_short']:.2f} at "
+                    f"{n['depth_deep'] * mm:.1f} mm; longest lags ({frame_hz:g}-Hz frames) at that depth: "
+                    f"{n['alpha_deep_long']:.2f}"
+                )
+            )
+            + f" (the paper's rate is 24 Hz; these records are {msd_hz:g} and {frame_hz:g} Hz)",
+            "advective near the surface; caged then diffusive in creep (a rise >= 0.3)",
+            per_speed(
+                lambda n: verdicts.msd_regimes(
+                    n["alpha_shallow_short"], n["alpha_deep_short"], n["alpha_deep_long"]
+                )
             ),
             scale,
             source,
@@ -457,11 +530,15 @@ def claims(numbers, model_metrics, results, scale, config):
         claim_row(
             "6",
             "S_rn/D_rn = Pe (H/d) beta from the measured u_z, D_z and beta",
-            f"u_z = {fast['u_z_bedload'] * mm:.3f} mm/s, D_z = {fast['D_z_bedload'] * 1e6:.3f} mm^2/s, "
-            f"Pe = {fast['Pe']:.2f}, beta H = {fast['beta_hat']:.1f}: S_rn/D_rn = {fast['ratio']:.0f} "
-            f"(tested against the model's {model_ratio:.0f}; the experiment's 140)",
+            each(
+                lambda n: (
+                    f"u_z = {n['u_z_bedload'] * mm:.3f} mm/s, D_z = {n['D_z_bedload'] * 1e6:.3f} mm^2/s, "
+                    f"Pe = {n['Pe']:.2f}, beta H = {n['beta_hat']:.1f}: S_rn/D_rn = {n['ratio']:.0f}"
+                )
+            )
+            + f" (tested against the model's {model_ratio:.0f}; the experiment's 140)",
             "318 in the model, 140 from the experiment's Pe",
-            verdicts.ratio_vs_model(fast["u_z_bedload"], fast["ratio"], model_ratio),
+            per_speed(lambda n: verdicts.ratio_vs_model(n["u_z_bedload"], n["ratio"], model_ratio)),
             scale,
             source,
         ),

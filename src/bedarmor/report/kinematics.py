@@ -8,6 +8,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
+import xarray as xr
+
+from bedarmor.errors import InputError
+from bedarmor.measure import kinematics as kin
 
 
 def figure_msd(msd, path, z_c_depth=None):
@@ -61,9 +66,14 @@ def figure_profiles(profiles, fit, z_s, path):
     positive = profiles["u_x"] > 0
     right.semilogx(profiles["u_x"][positive] * 1e3, z_mm[positive], "ko", ms=3, label=r"$u_x$ (all grains)")
     if fit is not None:
-        z = np.linspace(z_mm.min(), z_s * 1e3, 200) / 1e3
-        u = fit.U_c * np.exp(np.where(z >= fit.z_c, fit.beta, fit.gamma) * (z - fit.z_c))
-        right.semilogx(u * 1e3, z * 1e3, "r-", label=rf"fit: $\beta$ = {fit.beta_hat:.3g} (x H)")
+        z = np.linspace(fit.z_c if not np.isfinite(fit.gamma) else z_mm.min() / 1e3, z_s, 200)
+        state = "" if fit.accepted else " (failed: two zones not found)"
+        right.semilogx(
+            fit.velocity(z) * 1e3,
+            z * 1e3,
+            "r-" if fit.accepted else "r:",
+            label=rf"{fit.form}: $\beta H$ = {fit.beta_hat:.3g}{state}",
+        )
         for ax in (left, right):
             ax.axhline(fit.z_c * 1e3, color="grey", ls=":", lw=1)
     for ax in (left, right):
@@ -73,6 +83,59 @@ def figure_profiles(profiles, fit, z_s, path):
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def read_kinematics(folder):
+    """The KinematicsResult of a folder `write_kinematics` wrote (`bedarmor analyze kinematics`).
+
+    A velocity fit written before bedarmor 0.9 (no `accepted`) is accepted only where it found
+    the two zones (`kinematics.zones_found`).
+    """
+    folder = Path(folder)
+    needed = ["summary.json", "velocity_fit.json", "profiles.csv", "msd_fit.csv", "com.csv", "msd.nc"]
+    missing = [name for name in needed if not (folder / name).exists()]
+    if missing:
+        raise InputError(
+            f"{str(folder)!r} lacks {', '.join(missing)}; give the output folder of `bedarmor analyze "
+            "kinematics`."
+        )
+    summary = json.loads((folder / "summary.json").read_text())
+    fitted = json.loads((folder / "velocity_fit.json").read_text())
+    fit = None
+    if fitted is not None:
+        fit = kin.VelocityFit(
+            **{k: v for k, v in fitted.items() if k in kin.VelocityFit.__dataclass_fields__}
+        )
+        if "accepted" not in fitted:
+            fit.why = kin.zones_found(fit.beta, fit.gamma, fit.z_c, -np.inf, fit.H, kin.MIN_BEDLOAD_BINS)
+            fit.accepted = not fit.why
+    q = kin.Rate(summary["q"], summary["q_stderr"], summary.get("q_t0", np.nan), summary.get("q_t1", np.nan))
+    bedload = (
+        kin.BedloadKinematics(summary["u_z_bedload"], summary["D_z_bedload"], summary["Pe"], summary["ratio"])
+        if np.isfinite(summary.get("u_z_bedload", np.nan))
+        else None
+    )
+    exponents = (
+        {k: summary[k] for k in kin.EXPONENT_KEYS} if all(k in summary for k in kin.EXPONENT_KEYS) else None
+    )
+    windows = {
+        part: (summary[f"{part}_t0"], summary[f"{part}_t1"])
+        for part in ("q", "profile", "msd")
+        if f"{part}_t0" in summary
+    }
+    return kin.KinematicsResult(
+        float(summary["z_s"]),
+        pd.read_csv(folder / "profiles.csv", index_col="z"),
+        pd.read_csv(folder / "com.csv", index_col="t"),
+        q,
+        fit,
+        xr.load_dataset(folder / "msd.nc"),
+        pd.read_csv(folder / "msd_fit.csv"),
+        exponents,
+        bedload,
+        windows,
+        summary.get("top_method", ""),
+    )
 
 
 def write_kinematics(result, out_dir):
@@ -87,6 +150,6 @@ def write_kinematics(result, out_dir):
     (out / "velocity_fit.json").write_text(json.dumps(result.fit.as_dict() if result.fit else None, indent=2))
     (out / "summary.json").write_text(json.dumps(result.summary(), indent=2))
     fit = result.fit
-    figure_msd(result.msd, out / "msd.png", result.z_s - fit.z_c if fit else None)
+    figure_msd(result.msd, out / "msd.png", result.z_s - fit.z_c if result.accepted_fit else None)
     figure_profiles(result.profiles, fit, result.z_s, out / "profiles.png")
     return out

@@ -49,7 +49,8 @@ def field_scale_claim(scale):
     low, high = (t / 3600 for t in physics.field_advection_times())
     row = claim_row(
         "8",
-        "Field-scale armoring time t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 cm/s, a = 1e-3",
+        "Arithmetic on the paper's numbers (not a finding of a run): field-scale armoring time "
+        "t_adv = h_bl/(a U_sf), h_bl = 3-5 d, d = 1 cm, U_sf = 1 cm/s, a = 1e-3",
         f"{low:.2f}-{high:.2f} h (paper 1-2 h)",
         "1-2 h",
         verdicts.field_scale(low, high),

@@ -16,11 +16,18 @@ RAPID_OVER_SLOW = 10.0  # each rapid rate this many times its slow rate
 COLLAPSE_RANGE = (0.1, 10.0)  # "O(1)" for t/t_adv at J/J(0) = 1/e
 COLLAPSE_SPREAD = 3.0  # "reasonable collapse": max/min of the five crossings
 RISE_SE = 3.0  # q above this many standard errors
-DEPLETED = 0.5  # "almost entirely depleted": phi_l below the armor falls to at most this share
+DEPLETED = 0.2  # "almost entirely depleted": phi_l below the armor falls to at most this share (round 3)
+DEPLETION_START = 0.05  # below this start value there is nothing to deplete: not judged
+STRONG_SHIELDS = 3.0  # 1a: rapid(4.7) / rapid(2.7) at least this ("strong"; Table S1: U_sf 12.9x, <v_x> 5.6x)
+SHIELDS_ENDS = (2.7, 4.7)  # tau*_s / tau*_cs of the two ends 1a compares
 THICKNESS_FACTOR = 2.0  # "reasonably good" DEM vs model thickness, at the judging scales
 JUDGING_SCALES = ("column", "paper")  # beds deep and long enough to judge armor magnitudes
 ADVECTIVE_EXPONENT = 1.3  # near-surface local MSD exponent at the shortest lag: "approaches ballistic"
 CAGED_EXPONENT = 0.8  # deepest bin, shortest lag: caged; and at the longest lag: towards diffusive
+EXPONENT_RISE = 0.3  # the deep exponent rises at least this from the short to the long lags (round 3)
+BIC_MARGIN = 6.0  # 3d: two joined lines beat every one-stage form by this much BIC ("strong")
+RATE_FACTOR = 2.0  # 4b: model and source stage rates agree within this factor (or 2 combined SE)
+END_GAP = 1.0  # 4b: end thickness within this many d_s
 RATIO_FACTOR = 3.0  # S_rn/D_rn within this factor of the model's
 FIELD_HOURS = (1.0, 2.0)  # the paper's field-scale t_adv
 FIELD_FACTOR = 1.5  # each end-point within this factor
@@ -60,15 +67,30 @@ def judged(condition, why_not):
     return Verdict(True) if bool(condition) else Verdict(False, why_not)
 
 
-def rapid_stage(rapid_rates):
-    """1a: rapid-stage rates [any unit] of the runs in Shields order strictly increase."""
-    rates = np.asarray(rapid_rates, float)
-    return judged(np.all(np.diff(rates) > 0), "the rapid-stage rate does not rise with Shields number")
+def rapid_stage(rapid_rates, shields):
+    """1a: at least two runs including the SHIELDS_ENDS, rapid rates strictly increasing in Shields
+    order, and rapid(4.7) / rapid(2.7) >= STRONG_SHIELDS (round 3)."""
+    rates, shields = np.asarray(rapid_rates, float), np.asarray(shields, float)
+    if rates.size < 2 or not np.all(np.isfinite(rates)):
+        return Verdict(None, "fewer than two runs with a finite rapid-stage rate")
+    ends = [np.flatnonzero(np.isclose(shields, s)) for s in SHIELDS_ENDS]
+    if any(e.size == 0 for e in ends):
+        return Verdict(None, "the 2.7 and 4.7 tau*_cs runs are not both there")
+    order = np.argsort(shields)
+    if not np.all(np.diff(rates[order]) > 0):
+        return Verdict(False, "the rapid-stage rate does not rise with Shields number")
+    low, high = rates[ends[0][0]], rates[ends[1][0]]
+    return judged(
+        low > 0 and high / low >= STRONG_SHIELDS,
+        f"the rapid rate rises only {high / low:.2f}x from 2.7 to 4.7 tau*_cs (< {STRONG_SHIELDS:g})",
+    )
 
 
 def slow_stage(rapid_rates, slow_rates):
     """1b: slow rates all > 0, max/min < SLOW_SPREAD, each rapid rate > RAPID_OVER_SLOW x its slow rate."""
     rapid, slow = np.asarray(rapid_rates, float), np.asarray(slow_rates, float)
+    if slow.size == 0 or rapid.size != slow.size or not np.all(np.isfinite(np.concatenate([rapid, slow]))):
+        return Verdict(None, "no runs with finite stage rates")
     if not np.all(slow > 0):
         return Verdict(False, "a slow-stage rate is not positive")
     if not slow.max() / slow.min() < SLOW_SPREAD:
@@ -81,6 +103,8 @@ def slow_stage(rapid_rates, slow_rates):
 def collapse(crossings):
     """2: every 1/e crossing of J/J(0) in COLLAPSE_RANGE (t/t_adv) and max/min <= COLLAPSE_SPREAD."""
     c = np.asarray(crossings, float)
+    if c.size == 0:
+        return Verdict(None, "no runs")
     if not np.all(np.isfinite(c)):
         return Verdict(False, "J/J(0) never falls to 1/e in some run")
     if not np.all((c > COLLAPSE_RANGE[0]) & (c < COLLAPSE_RANGE[1])):
@@ -94,22 +118,29 @@ def rise(q, q_stderr, separation_end):
     """3a: q > RISE_SE standard errors and a positive Z_CM separation at the end (per speed, all must
     hold)."""
     q, se, sep = (np.atleast_1d(np.asarray(v, float)) for v in (q, q_stderr, separation_end))
+    if q.size == 0 or not np.all(np.isfinite(np.concatenate([q, se, sep]))):
+        return Verdict(None, "no run with a measured q")
     if not np.all(q > RISE_SE * se):
         return Verdict(False, "q is within 3 standard errors of 0 (or negative)")
     return judged(np.all(sep > 0), "the Z_CM separation is not positive at the end")
 
 
 def exponential_then_creep(fits, z_s):
-    """3b: per speed, beta H > 1, rms log residual < 0.5, 0 < z_c < z_s, and, where creep is
-    resolved (mean creep u_x > 2 standard errors), beta > gamma; unresolved creep is not judged.
+    """3b: per speed, the fit found the two zones (fit_accepted, where given), beta H > 1, rms log
+    residual < 0.5, 0 < z_c < z_s, and, where creep is resolved (mean creep u_x > 2 standard
+    errors), beta > gamma; unresolved creep is not judged.
 
     fits: sequence of dicts with beta_hat, rms_log_residual, beta, gamma, z_c [m], u_creep and
-    u_creep_se [m/s]; z_s: their surfaces [m].
+    u_creep_se [m/s] (and fit_accepted, fit_why); z_s: their surfaces [m].
     """
     unresolved = False
+    if len(fits) == 0:
+        return Verdict(None, "no run")
     for fit, surface in zip(fits, np.atleast_1d(z_s)):
         if fit is None or not np.isfinite(fit["beta_hat"]):
             return Verdict(None, "no velocity fit (too few moving samples)")
+        if not fit.get("fit_accepted", True):
+            return Verdict(False, f"the velocity fit did not find the two zones: {fit.get('fit_why', '')}")
         if not fit["beta_hat"] > 1 or not fit["rms_log_residual"] < 0.5:
             return Verdict(False, "the bed-load profile is not exponential (beta H <= 1 or residual >= 0.5)")
         if not 0 < fit["z_c"] < surface:
@@ -125,25 +156,38 @@ def exponential_then_creep(fits, z_s):
 
 
 def depletion(phi_start, phi_end):
-    """3c: phi_l below the armor falls to at most DEPLETED of its initial value."""
+    """3c: phi_l below the armor falls to at most DEPLETED of its initial value (round 3); a start
+    below DEPLETION_START has nothing to deplete: not judged."""
     if not (np.isfinite(phi_start) and np.isfinite(phi_end)):
         return Verdict(None, "no armor interface formed")
+    if not phi_start >= DEPLETION_START:
+        return Verdict(
+            None, f"phi_l below the armor starts at {phi_start:.2f}: no large grains there to deplete"
+        )
     return judged(
-        phi_end <= DEPLETED * phi_start, f"phi_l below the armor fell only {phi_start:.2f} -> {phi_end:.2f}"
+        phi_end <= DEPLETED * phi_start,
+        f"phi_l below the armor fell only {phi_start:.2f} -> {phi_end:.2f} (not to {DEPLETED:g} of it)",
     )
 
 
 TWO_STAGE_RATIO = 3.0  # "well above 1": rapid/slow at least this, and 2 errors above 1
 
 
-def two_stage(scale, rapid, slow, ratio, ratio_se):
-    """3d: rapid > 0 and rapid/slow >= TWO_STAGE_RATIO with ratio - 2 SE > 1 (JUDGING_SCALES only)."""
+def two_stage(scale, rapid, slow, ratio, ratio_se, bic_margin):
+    """3d (round 3): the two joined lines beat every one-stage form by >= BIC_MARGIN (bic_margin =
+    the least BIC of a one-stage form minus the two lines'), rapid > 0 and rapid/slow >=
+    TWO_STAGE_RATIO with ratio - 2 SE > 1 (JUDGING_SCALES only)."""
     if scale not in JUDGING_SCALES:
         return Verdict(None, f"a slow stage cannot show in the {scale} scale's few seconds")
-    if not np.all(np.isfinite([rapid, slow])):
+    if not np.all(np.isfinite([rapid, slow, bic_margin])):
         return Verdict(None, "no armor thickness series to fit")
     if not rapid > 0:
         return Verdict(False, "the armor does not grow in the first stage")
+    if not bic_margin >= BIC_MARGIN:
+        return Verdict(
+            False,
+            f"one stage describes the series about as well (BIC margin {bic_margin:.1f} < {BIC_MARGIN:g})",
+        )
     return judged(
         ratio >= TWO_STAGE_RATIO and ratio - 2 * ratio_se > 1,
         f"rapid/slow = {ratio:.2f} +- {ratio_se:.2f} is not well above 1",
@@ -152,6 +196,8 @@ def two_stage(scale, rapid, slow, ratio, ratio_se):
 
 def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
     """4: DEM thicknesses > 0 and ordered; at JUDGING_SCALES also DEM/model within THICKNESS_FACTOR."""
+    if not np.all(np.isfinite([dem_slow, dem_fast])):
+        return Verdict(None, "no DEM thickness")
     if not (dem_slow > 0 and dem_fast > 0):
         return Verdict(False, "no armor in a DEM run")
     if not dem_fast > dem_slow:
@@ -165,30 +211,58 @@ def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
     return judged(ok, "DEM and model thickness differ by more than a factor 2")
 
 
-CALIBRATED_RMS = 1.0  # d_s: the calibrated model's armor thickness within one small grain of the DEM's
+CALIBRATED_RMS = 1.0  # d_s: the calibrated model's armor thickness within one small grain of the source's
 
 
-def calibrated_model(scale, rms, ratio, ratio_se):
-    """4b: the model calibrated from the DEM's own kinematics predicts its armor: thickness RMS
-    difference <= CALIBRATED_RMS d_s over the run and two stages (rapid/slow >= TWO_STAGE_RATIO, 2 SE
-    above 1) in the model too (JUDGING_SCALES only)."""
-    if scale not in JUDGING_SCALES:
-        return Verdict(
-            None, f"the {scale} scale's few seconds hold neither armor nor a slow stage to predict"
-        )
-    if not np.all(np.isfinite([rms, ratio])):
-        return Verdict(None, "no calibrated model (no velocity fit of the DEM run)")
+def rates_agree(model, model_se, source, source_se, factor=RATE_FACTOR):
+    """Two rates agree: within `factor` of each other (same sign) or within 2 combined SE."""
+    within_se = abs(model - source) <= 2 * np.hypot(model_se, source_se)
+    within_factor = model * source > 0 and 1 / factor <= model / source <= factor
+    return bool(within_se or within_factor)
+
+
+def calibrated_prediction(scale, rms, end_gap, source_stages=None, model_stages=None):
+    """4b (round 3): the model calibrated from a source's kinematics predicts its solid-equivalent
+    armor: RMS <= CALIBRATED_RMS d_s and |end gap| <= END_GAP d_s (rms, end_gap in d_s); at
+    JUDGING_SCALES also the same stages (`same_stages`). tiny: not judged; small: thickness only.
+
+    source_stages, model_stages: dicts with rapid, rapid_se, slow, slow_se and verdict (the 3d
+    Verdict of that series)."""
+    if scale not in ("small", *JUDGING_SCALES):
+        return Verdict(None, f"the {scale} scale's few seconds hold no armor to predict")
+    if not np.all(np.isfinite([rms, end_gap])):
+        return Verdict(None, "no calibrated model (no accepted velocity fit, or no armor series)")
     if not rms <= CALIBRATED_RMS:
-        return Verdict(False, f"the model misses the DEM's armor by {rms:.2f} d_s (RMS)")
-    return judged(
-        ratio >= TWO_STAGE_RATIO and ratio - 2 * ratio_se > 1,
-        f"the calibrated model's rapid/slow = {ratio:.2f} +- {ratio_se:.2f} is not well above 1",
-    )
+        return Verdict(False, f"the model misses the source's armor by {rms:.2f} d_s (RMS)")
+    if not abs(end_gap) <= END_GAP:
+        return Verdict(False, f"the end thickness differs by {end_gap:+.2f} d_s")
+    if scale not in JUDGING_SCALES:
+        return Verdict(True, "thickness only: the stages are not judged at this scale")
+    return same_stages(source_stages, model_stages)
+
+
+def same_stages(source, model):
+    """4b (iii): the 3d verdict is the same for the model and the source, and where both have two
+    stages their rapid and slow rates agree (`rates_agree`)."""
+    if source is None or model is None or source["verdict"].holds is None or model["verdict"].holds is None:
+        return Verdict(None, "the stages of the source or the model cannot be judged")
+    if source["verdict"].holds != model["verdict"].holds:
+        have = lambda s: "two stages" if s["verdict"].holds else "not two stages"
+        return Verdict(False, f"the source shows {have(source)}, the model {have(model)}")
+    if not source["verdict"].holds:
+        return Verdict(True, "neither the source nor the model shows two stages")
+    for stage in ("rapid", "slow"):
+        if not rates_agree(model[stage], model[f"{stage}_se"], source[stage], source[f"{stage}_se"]):
+            return Verdict(
+                False,
+                f"the {stage} rates differ: model {model[stage]:.3g}, source {source[stage]:.3g}",
+            )
+    return Verdict(True)
 
 
 def msd_regimes(alpha_shallow_short, alpha_deep_short, alpha_deep_long):
-    """5: advective near the surface (>= 1.3), caged deep at short lags (<= 0.8), towards diffusive (>=
-    0.8)."""
+    """5 (round 3): advective near the surface (>= 1.3), caged deep at short lags (<= 0.8), and at
+    the long lags the deep exponent rises by >= EXPONENT_RISE to >= 0.8 (towards diffusive)."""
     values = np.array([alpha_shallow_short, alpha_deep_short, alpha_deep_long], float)
     if not np.all(np.isfinite(values)):
         return Verdict(None, "no MSD depth bin holds enough tracks")
@@ -196,7 +270,28 @@ def msd_regimes(alpha_shallow_short, alpha_deep_short, alpha_deep_long):
         return Verdict(False, "near-surface grains are not advective at short lags")
     if not alpha_deep_short <= CAGED_EXPONENT:
         return Verdict(False, "deep grains are not caged at short lags")
+    if not alpha_deep_long - alpha_deep_short >= EXPONENT_RISE:
+        return Verdict(
+            False,
+            f"the deep exponent does not rise from the short to the long lags ({alpha_deep_short:.2f} -> "
+            f"{alpha_deep_long:.2f}, < +{EXPONENT_RISE:g})",
+        )
     return judged(alpha_deep_long >= CAGED_EXPONENT, "deep grains do not become diffusive by the longest lag")
+
+
+def each_speed(verdicts):
+    """One verdict for a claim judged at every speed ({label: Verdict}): NO where any is NO, yes
+    only where all are yes, else not judged; the reason names the speeds."""
+    if not verdicts:
+        return Verdict(None, "no speed was judged")
+    failed = {k: v for k, v in verdicts.items() if v.holds is False}
+    if failed:
+        return Verdict(False, "; ".join(f"{k}: {v.why}" for k, v in failed.items()))
+    open_ = {k: v for k, v in verdicts.items() if v.holds is None}
+    if open_:
+        return Verdict(None, "; ".join(f"{k}: {v.why}" for k, v in open_.items()))
+    notes = "; ".join(f"{k}: {v.why}" for k, v in verdicts.items() if v.why)
+    return Verdict(True, notes)
 
 
 def ratio_vs_model(u_z, ratio, model_ratio):
