@@ -51,7 +51,8 @@ from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics, depletion_below
 from bedarmor.report import dem as report_dem
 from bedarmor.report.dem import CASES, FAST, stage_config
-from bedarmor.report.kinematics import figure_msd, figure_profiles, write_kinematics
+from bedarmor.measure.top import DRIVING_BASE
+from bedarmor.report.kinematics import figure_msd, figure_profiles, read_kinematics, write_kinematics
 
 HERE = Path(__file__).resolve().parent
 DOCS = HERE.parent / "docs" / "dem_column"
@@ -132,7 +133,7 @@ def measure_leg(folder, case_dir, config):
         raise SystemExit(f"{folder}: a grain rose above the fixed z range ({ceiling} m); widen it")
     field = sheet_field(frames, config, z_range=(0.0, ceiling))
     z_s = first["z_s"] if first else float(field.attrs["z_s"])
-    z_top = first["z_top"] if first else report_dem.moving_bed_top(frames, z_s, config)
+    z_top = first["z_top"] if first else float(field.attrs["z_s"])  # the driving layer's base
     leg_dir = case_dir / f"leg-{len(legs) + 1:02d}"
     leg_dir.mkdir(parents=True, exist_ok=True)
     field.attrs["z_s"] = z_s
@@ -226,56 +227,80 @@ def pooled_profile(blocks, t_start):
     return pd.DataFrame(out)
 
 
+DRIFT_WINDOW = 10.0  # s: the span over which the drift of z_c and q is shown
+
+
+def drift(blocks, com, top, window=DRIFT_WINDOW):
+    """How z_c, beta and q drift over the run: per `window`-s span, the velocity fit of the pooled
+    u_x blocks and the Z_CM rate (one row per span)."""
+    rows = []
+    for start in np.arange(0.0, float(com.index.max()), window):
+        part = blocks[(blocks["block"] >= start) & (blocks["block"] < start + window)]
+        inside = com[(com.index >= start) & (com.index <= start + window)]
+        if part.empty or len(inside) < 3:
+            continue
+        profile = pooled_profile(part, start)
+        fit = kin.fit_velocity_profile(
+            profile.index.to_numpy(), profile["u_x"].to_numpy(), top, profile["u_x_se"].to_numpy()
+        )
+        q = kin.segregation_velocity(inside, (start, start + window))
+        rows.append(
+            dict(t0=start, t1=start + window, form=fit.form, accepted=fit.accepted, z_c=fit.z_c,
+                 z_c_stderr=fit.z_c_stderr, beta=fit.beta, gamma=fit.gamma, q=q.value, q_stderr=q.stderr)
+        )
+    return pd.DataFrame(rows)
+
+
+def joined_kinematics(case_dir, com, profile, top, config):
+    """The run's KinematicsResult from its legs: MSD and its fits from the first leg (which holds the
+    dense record), the centre of mass of all legs with q over the first quarter, the u_x profile of
+    the second half (as `analyze_run` takes it) with its velocity fit, each window recorded."""
+    first = read_kinematics(case_dir / "leg-01" / "kinematics")
+    q = kin.segregation_velocity(com)
+    fit = kin.fit_velocity_profile(profile.index.to_numpy(), profile["u_x"].to_numpy(), top, profile["u_x_se"].to_numpy())
+    msd_window = first.windows.get("msd", (0.0, float(legs_of(case_dir)[0]["t1"])))
+    msd_fits = kin.msd_fits_by_depth(first.msd, profile, top, d_large=config.d_large)
+    accepted = fit if fit.accepted else None
+    bedload = first.bedload
+    if accepted is not None and first.bedload is not None:
+        pe = first.bedload.Pe
+        bedload = kin.BedloadKinematics(first.bedload.u_z, first.bedload.D_z, pe,
+                                        kin.bedload_ratio(pe, fit.beta_hat, top, config.d_large))
+    t_end = float(com.index.max())
+    windows = {"q": (q.t_start, q.t_end), "profile": (0.5 * t_end, t_end), "msd": msd_window}
+    return kin.KinematicsResult(
+        top, profile, com, q, fit, first.msd, msd_fits, first.exponents, bedload, windows, DRIVING_BASE
+    )
+
+
 def case_numbers(case_dir, config):
-    """The numbers `report.dem.analyze_run` gives a run, from its legs; writes case_dir/joined/."""
+    """The numbers `report.dem.analyze_run` gives a run, from its legs, all below one top (the driving
+    layer's base, legs.json z_top); writes case_dir/joined/."""
     field, com, blocks = joined(case_dir)
-    first = legs_of(case_dir)[0]
-    z_s, z_top = float(first["z_s"]), float(first["z_top"])  # armor below z_s; kinematics below z_top
+    top = float(legs_of(case_dir)[0]["z_top"])
+    field.attrs.update(z_s=top, top_method=DRIVING_BASE)
     out = case_dir / "joined"
     if out.exists():
         shutil.rmtree(out)
-    shutil.copytree(case_dir / "leg-01" / "kinematics", out / "kinematics")
+    out.mkdir(parents=True)
     field.to_netcdf(out / "phi_l.nc")
-    metrics = armor_metrics(field, z_s=z_s, smooth=report_dem.ARMOR_SMOOTH)
+    metrics = armor_metrics(field, z_s=top, smooth=report_dem.ARMOR_SMOOTH)
     metrics.to_csv(out / "armor.csv")
-    com.to_csv(out / "kinematics" / "com.csv")
     t_end = float(com.index.max())
     profile = pooled_profile(blocks, 0.5 * t_end)
-    profile.to_csv(out / "kinematics" / "profiles.csv")
-    numbers = json.loads((case_dir / "leg-01" / "kinematics" / "summary.json").read_text())
+    result = joined_kinematics(case_dir, com, profile, top, config)
+    write_kinematics(result, out / "kinematics")
+    drift(blocks, com, top).to_csv(out / "drift.csv", index=False)
     dense = case_dir / "leg-01" / "msd_dense.nc"
-    msd = xr.load_dataset(case_dir / "leg-01" / "kinematics" / "msd.nc")
-    numbers.update(
-        report_dem.msd_record_numbers(msd, xr.load_dataset(dense) if dense.exists() else None, config)
-    )
-    q = kin.segregation_velocity(com)
-    numbers.update(q=q.value, q_stderr=q.stderr, separation_end=float(com["separation"].iloc[-1]))
-    try:
-        fit = kin.fit_velocity_profile(
-            profile.index.to_numpy(), profile["u_x"].to_numpy(), z_top, profile["u_x_se"].to_numpy()
-        )
-    except InputError:
-        fit = None
-    fitted = fit.as_dict() if fit else {}
-    numbers.update(
-        {k: fitted.get(k, np.nan) for k in ("beta", "beta_hat", "gamma", "z_c", "rms_log_residual")}
-    )
-    numbers["u_creep"], numbers["u_creep_se"] = (
-        kin.creep_velocity(profile, fit.z_c) if fit else (np.nan, np.nan)
-    )
-    # S_rn/D_rn with the joined beta H
-    numbers["ratio"] = kin.bedload_ratio(numbers["Pe"], numbers["beta_hat"], z_top, config.d_large)
-    (out / "kinematics" / "velocity_fit.json").write_text(json.dumps(fitted or None, indent=2))
+    numbers = {
+        **result.summary(),
+        **report_dem.msd_record_numbers(result.msd, xr.load_dataset(dense) if dense.exists() else None, config),
+        **report_dem.armor_numbers(field, metrics, config),
+        **report_dem.calibrated_model_numbers(result, field, metrics, out, config),
+        "t_end": t_end,
+    }
     (out / "kinematics" / "summary.json").write_text(json.dumps(numbers, indent=2))
-    numbers.update(
-        thickness_end=float(metrics["thickness"].iloc[-3:].mean()),
-        **depletion_below(field, metrics, 2 * config.d_small),
-        **report_dem.two_stage_numbers(metrics),
-        **report_dem.calibrated_model_numbers(out, metrics),
-        t_end=t_end,
-    )
-    figure_profiles(profile, fit, z_top, out / "profiles.png")
-    return numbers, field, metrics, profile, fit
+    return numbers, field, metrics, profile, result.fit
 
 
 def report(out, scale="column"):
@@ -286,16 +311,20 @@ def report(out, scale="column"):
         n, field, metrics, profile, fit = case_numbers(out / case.name, config)
         numbers[case.name], results[case.name] = n, metrics
         model[case.name] = report_dem.model_at_dem_times(case, metrics.index.to_numpy())
+        figure_profiles(profile, fit, n["z_s"], out / case.name / "joined" / "profiles.png")
         if case is FAST:
             report_dem.figure_map(field, metrics, out / "phi_l_map.png", "DEM column, u_top = 0.08 m/s")
             dense = out / case.name / "leg-01" / "msd_dense.nc"
             if dense.exists():
-                figure_msd(xr.load_dataset(dense), out / "msd_dense.png", n["z_s"] - n["z_c"])
+                figure_msd(xr.load_dataset(dense), out / "msd_dense.png", report_dem.bedload_depth_of(n))
     report_dem.figure_thickness(results, model, out / "thickness.png")
+    report_dem.figure_calibrated(
+        {c.name: out / c.name / "joined" for c in CASES}, out / "thickness_calibrated.png"
+    )
     claims = report_dem.claims(numbers, model, results, scale, stage_config(scale, FAST))
     claims.to_csv(out / "claims.csv", index=False)
     (out / "numbers.json").write_text(json.dumps(numbers, indent=2, default=float))
-    print(claims.to_string(index=False))
+    print(claims[["id", "verdict", "why"]].to_string(index=False))
     return claims
 
 

@@ -5,6 +5,9 @@ import math
 
 import pytest
 
+import numpy as np
+
+from bedarmor.measure.armor import stage_bic
 from bedarmor.report import verdicts as v
 
 FIT = {
@@ -18,9 +21,27 @@ FIT = {
 }
 
 
-def test_rapid_stage_must_rise_with_shields():
-    assert v.rapid_stage([1, 2, 3, 4, 5]).holds is True
-    assert v.rapid_stage([1, 2, 3, 3, 5]).holds is False
+SHIELDS = [2.7, 3.8, 4.1, 4.4, 4.7]
+
+
+@pytest.mark.parametrize(
+    "rates, holds",
+    [
+        ([1, 2, 3, 4, 5], True),
+        ([1, 2, 3, 3, 5], False),  # not strictly rising
+        ([1, 1.5, 2, 2.5, 3.0], True),  # 3x from 2.7 to 4.7: strong, just
+        ([1, 1.5, 2, 2.5, 2.99], False),  # the look-alike: any rise passed before round 3
+    ],
+)
+def test_rapid_stage_must_rise_strongly_with_shields(rates, holds):
+    assert v.rapid_stage(rates, SHIELDS).holds is holds
+
+
+def test_rapid_stage_needs_both_ends_and_two_runs():
+    assert v.rapid_stage([], []).holds is None
+    assert v.rapid_stage([5.0], [4.7]).holds is None  # a list of one run passed before round 3
+    assert v.rapid_stage([1.0, 5.0], [2.7, 4.4]).holds is None  # no 4.7 run
+    assert v.rapid_stage([1.0, 5.0], [2.7, 4.7]).holds is True
 
 
 @pytest.mark.parametrize("spread, holds", [(1.49, True), (1.51, False)])
@@ -88,13 +109,16 @@ def test_no_fit_is_not_judged():
     assert v.exponential_then_creep([None], [0.012]).holds is None
 
 
-@pytest.mark.parametrize("end, holds", [(0.165, True), (0.1651, False), (0.3, False)])
-def test_depletion_by_at_least_half(end, holds):
-    assert v.depletion(0.33, end).holds is holds
+@pytest.mark.parametrize("end, holds", [(0.066, True), (0.0661, False), (0.165, False), (0.3, False)])
+def test_depletion_almost_entire_to_a_fifth(end, holds):
+    assert v.depletion(0.33, end).holds is holds  # 0.165, half, passed before round 3
 
 
-def test_depletion_without_interface_is_not_judged():
+def test_depletion_without_interface_or_large_grains_is_not_judged():
     assert v.depletion(math.nan, math.nan).holds is None
+    assert v.depletion(0.0, 0.0).holds is None  # 0 -> 0 passed before round 3
+    assert v.depletion(0.049, 0.0).holds is None
+    assert v.depletion(0.05, 0.0).holds is True
 
 
 def test_thickness_is_never_yes_at_a_scale_that_cannot_judge_it():
@@ -117,10 +141,13 @@ def test_thickness_within_a_factor_two_at_the_column_scale(dem_fast, holds):
 @pytest.mark.parametrize(
     "alphas, holds",
     [
-        ((1.31, 0.79, 0.81), True),
+        ((1.31, 0.79, 0.81), False),  # caged, then a rise of only 0.02
         ((1.29, 0.79, 0.81), False),
         ((1.31, 0.81, 0.9), False),
-        ((1.31, 0.5, 0.79), False),
+        ((1.31, 0.5, 0.79), False),  # rises 0.29 and not to 0.8
+        ((1.31, 0.51, 0.81), True),  # a rise of 0.30
+        ((1.31, 0.52, 0.81), False),  # 0.29
+        ((1.3, 0.8, 0.8), False),  # the look-alike: a flat exponent passed before round 3
     ],
 )
 def test_msd_regimes(alphas, holds):
@@ -149,33 +176,85 @@ def test_field_scale_end_points_within_a_factor_one_and_a_half(low, high, holds)
 
 
 def test_two_stage_is_not_judged_where_a_slow_stage_cannot_show():
-    assert v.two_stage("small", 0.4, 0.02, 20.0, 2.0).holds is None
+    assert v.two_stage("small", 0.4, 0.02, 20.0, 2.0, 30.0).holds is None
+    assert v.two_stage("column", math.nan, math.nan, math.nan, math.nan, math.nan).holds is None
 
 
 @pytest.mark.parametrize(
-    "ratio, se, holds", [(3.0, 0.99, True), (2.99, 0.1, False), (3.5, 1.26, False), (20.0, 2.0, True)]
+    "ratio, se, margin, holds",
+    [(3.0, 0.99, 6.0, True), (2.99, 0.1, 30.0, False), (3.5, 1.26, 30.0, False), (20.0, 2.0, 5.99, False)],
 )
-def test_two_stage_ratio_well_above_one(ratio, se, holds):
-    assert v.two_stage("column", 0.4, 0.4 / ratio, ratio, se).holds is holds
+def test_two_stage_ratio_well_above_one_and_beating_one_stage(ratio, se, margin, holds):
+    assert v.two_stage("column", 0.4, 0.4 / ratio, ratio, se, margin).holds is holds
 
 
 def test_two_stage_without_growth_is_no():
-    assert v.two_stage("column", -0.1, 0.02, -5.0, 1.0).holds is False
+    assert v.two_stage("column", -0.1, 0.02, -5.0, 1.0, 30.0).holds is False
+
+
+def stage_verdict(t, h):
+    fit, bic = stage_bic(t, h)
+    margin = min(value for form, value in bic.items() if form != "two stages") - bic["two stages"]
+    return v.two_stage("column", fit.rapid, fit.slow, fit.ratio, fit.ratio_se, margin), margin
+
+
+def test_a_single_relaxation_is_not_two_stages():
+    """The look-alike of issue 23: h_inf (1 - exp(-t / 20 s)) passed 3d before round 3 (ratio 4.2)."""
+    t = np.arange(0, 60, 0.05)
+    h = 3e-3 * -np.expm1(-t / 20.0) + np.random.default_rng(0).normal(0, 2e-5, t.size)
+    verdict, margin = stage_verdict(t, h)
+    assert verdict.holds is False and margin < v.BIC_MARGIN
+
+
+def test_a_rapid_then_slow_growth_is_two_stages():
+    t = np.arange(0, 60, 0.05)
+    rng = np.random.default_rng(1)
+    h = np.where(t < 10, 2e-4 * t, 2e-3 + 1e-5 * (t - 10)) + rng.normal(0, 2e-5, t.size)
+    verdict, margin = stage_verdict(t, h)
+    assert verdict.holds is True and margin >= v.BIC_MARGIN
+
+
+STAGES = {"rapid": 1e-4, "rapid_se": 1e-5, "slow": 1e-5, "slow_se": 1e-6, "verdict": v.Verdict(True)}
 
 
 @pytest.mark.parametrize(
-    "rms, ratio, se, holds",
-    [
-        (1.0, 3.0, 0.99, True),  # at both limits
-        (1.01, 20.0, 1.0, False),  # misses the armor by more than one small grain
-        (0.5, 2.99, 0.1, False),  # one stage only
-        (0.5, 3.5, 1.26, False),  # two stages within 2 SE of 1
-    ],
+    "rms, gap, holds",
+    [(1.0, 1.0, True), (1.01, 0.0, False), (0.5, -1.01, False), (0.5, 1.01, False)],
 )
-def test_calibrated_model_predicts_the_dem_armor(rms, ratio, se, holds):
-    assert v.calibrated_model("column", rms, ratio, se).holds is holds
+def test_calibrated_prediction_thickness(rms, gap, holds):
+    assert v.calibrated_prediction("column", rms, gap, STAGES, STAGES).holds is holds
 
 
-def test_calibrated_model_is_not_judged_on_short_beds_or_without_a_model():
-    assert v.calibrated_model("small", 0.1, 20.0, 1.0).holds is None
-    assert v.calibrated_model("paper", float("nan"), float("nan"), float("nan")).holds is None
+def test_calibrated_prediction_needs_the_same_stages():
+    one_stage = {**STAGES, "verdict": v.Verdict(False, "one stage")}
+    assert v.calibrated_prediction("column", 0.2, 0.1, STAGES, one_stage).holds is False
+    assert v.calibrated_prediction("column", 0.2, 0.1, one_stage, one_stage).holds is True
+    fast = {**STAGES, "rapid": 2.01e-4, "rapid_se": 1e-6}  # 2.01x, 20 combined SE apart
+    assert v.calibrated_prediction("column", 0.2, 0.1, STAGES, fast).holds is False
+    near = {**STAGES, "rapid": 1.99e-4, "rapid_se": 1e-6}
+    assert v.calibrated_prediction("column", 0.2, 0.1, STAGES, near).holds is True
+
+
+def test_calibrated_prediction_by_scale():
+    assert v.calibrated_prediction("tiny", 0.1, 0.0).holds is None
+    small = v.calibrated_prediction("small", 0.1, 0.0)
+    assert small.holds is True and "stages are not judged" in small.why
+    assert v.calibrated_prediction("column", math.nan, math.nan).holds is None
+    unjudged = {**STAGES, "verdict": v.Verdict(None, "short")}
+    assert v.calibrated_prediction("column", 0.1, 0.0, unjudged, STAGES).holds is None
+
+
+def test_every_speed_must_hold():
+    yes, no, open_ = v.Verdict(True), v.Verdict(False, "x"), v.Verdict(None, "y")
+    assert v.each_speed({"0.05": yes, "0.08": yes}).holds is True
+    assert v.each_speed({"0.05": no, "0.08": yes}).holds is False
+    assert v.each_speed({"0.05": open_, "0.08": yes}).holds is None
+    assert v.each_speed({"0.05": open_, "0.08": no}).holds is False
+    assert v.each_speed({}).holds is None
+
+
+def test_empty_inputs_are_not_judged():
+    assert v.rise([], [], []).holds is None
+    assert v.exponential_then_creep([], []).holds is None
+    assert v.slow_stage([], []).holds is None
+    assert v.collapse([]).holds is None

@@ -4,11 +4,9 @@ Any wrong input is reported as one sentence on stderr with exit status 2, never 
 """
 
 import argparse
+import math
 import sys
 from pathlib import Path
-
-import numpy as np
-import pandas as pd
 
 from bedarmor.dem.settings import PRESETS
 from bedarmor.errors import InputError
@@ -18,7 +16,7 @@ from bedarmor.physics import D_LARGE, D_SMALL
 def _keys_help(sections=None):
     """The config keys of `model run` (or of `sections`: {name: keys}), for --help."""
     if sections is None:
-        from bedarmor.continuum.settings import SECTIONS as sections
+        from bedarmor.continuum.keys import SECTIONS as sections
     lines = ["config keys (TOML):"]
     for section, keys in sections.items():
         lines.append(
@@ -59,6 +57,8 @@ def cmd_model_fit(args):
         f"(rms residual {result.rms_residual:.3g}, {result.n_points} points)"
     )
     if args.output:
+        import pandas as pd
+
         pd.DataFrame([result.as_dict()]).to_csv(args.output, index=False)
 
 
@@ -272,7 +272,7 @@ def cmd_images_velocity(args):
     profile.to_csv(args.output)
     print(
         f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max "
-        f"{np.nanmax(profile['u_x']):.3g} m/s"
+        f"{profile['u_x'].max():.3g} m/s"
     )
 
 
@@ -395,14 +395,14 @@ def positive_int(text):
 def non_negative(text):
     """A finite number >= 0 (argparse type)."""
     value = float(text)
-    if not np.isfinite(value) or value < 0:
+    if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be a number at least 0")
     return value
 
 
 def positive(text):
     value = float(text)
-    if not np.isfinite(value) or value <= 0:
+    if not math.isfinite(value) or value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return value
 

@@ -1,14 +1,24 @@
-"""Continuum model: the modified Gray–Thornton advection–diffusion equation (paper Eqs. 1–4)."""
+"""Continuum model: the modified Gray–Thornton advection–diffusion equation (paper Eqs. 1–4).
 
-from bedarmor.continuum.exact import exact_cell_averages, exact_profile
-from bedarmor.continuum.profiles import diffusivity_profile, normalized_velocity, segregation_profile
-from bedarmor.continuum.solver import solve
+Its names load on first use (PEP 562), so that importing a light submodule (`continuum.keys`) does
+not load the solver.
+"""
 
-__all__ = [
-    "diffusivity_profile",
-    "normalized_velocity",
-    "segregation_profile",
-    "solve",
-    "exact_cell_averages",
-    "exact_profile",
-]
+from importlib import import_module
+
+_NAMES = {
+    "diffusivity_profile": "bedarmor.continuum.profiles",
+    "normalized_velocity": "bedarmor.continuum.profiles",
+    "segregation_profile": "bedarmor.continuum.profiles",
+    "solve": "bedarmor.continuum.solver",
+    "exact_cell_averages": "bedarmor.continuum.exact",
+    "exact_profile": "bedarmor.continuum.exact",
+}
+
+__all__ = list(_NAMES)
+
+
+def __getattr__(name):
+    if name in _NAMES:
+        return getattr(import_module(_NAMES[name]), name)
+    raise AttributeError(f"module 'bedarmor.continuum' has no attribute {name!r}")

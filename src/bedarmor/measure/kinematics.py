@@ -543,13 +543,13 @@ UNRESOLVED = "creep unresolved"  # the fallback's form suffix: z_c at the lowest
 
 def _fit_resolved(z, u, sigma, z_s, form):
     """The bed load alone (form "two-part" or "linear top" above it) over the bins that move (u > 2
-    sigma), z_c fixed at the lowest of them and no creep branch: (params, covariance, residuals,
-    z_c's half bin) or None. For a creep zone whose velocities are within noise of zero."""
+    sigma), z_c fixed at the lowest of them (`lowest_moving_bin`) and no creep branch: (params,
+    covariance with z_c's half bin as its error, residuals), or None without >= 2 bins below z_c.
+    For a creep zone whose velocities are within noise of zero."""
     below = (z <= z_s) & np.isfinite(u) & np.isfinite(sigma) & (sigma > 0)
-    moving = below & (u > 2 * sigma)
-    if moving.sum() < FORM_PARAMETERS[form]:
+    z_c = lowest_moving_bin(z[below], u[below], sigma[below])
+    if z_c is None or np.sum(below & (z >= z_c)) < FORM_PARAMETERS[form] or np.sum(below & (z < z_c)) < 2:
         return None
-    z_c = float(z[moving].min())
     used = below & (z >= z_c)
     zu, uu, su = z[used], u[used], sigma[used]
     order = np.argsort(zu)
@@ -580,6 +580,17 @@ def _fit_resolved(z, u, sigma, z_s, form):
     spacing = np.diff(np.unique(z[below]))
     covariance[3, 3] = (0.5 * np.median(spacing)) ** 2 if spacing.size else np.nan
     return full(solution.x), covariance, solution.fun
+
+
+def lowest_moving_bin(z, u, sigma):
+    """The lowest z [m] of the unbroken run of moving bins (u > 2 sigma) that reaches the top bin
+    (None where the top bin does not move): isolated noisy bins deeper down do not count."""
+    order = np.argsort(z)[::-1]
+    moving = (u > 2 * sigma)[order]
+    if moving.size == 0 or not moving[0]:
+        return None
+    run = np.argmin(moving) if not moving.all() else moving.size
+    return float(z[order][run - 1])
 
 
 def _resolved_fit(form, fitted, z, u, sigma, z_s, H):

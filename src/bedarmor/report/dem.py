@@ -339,6 +339,33 @@ def figure_thickness(results, model_metrics, path):
     plt.close(fig)
 
 
+def bedload_depth_of(numbers):
+    """Depth of the bed-load/creep boundary below the top [m] from a run's numbers (None without an
+    accepted fit)."""
+    return numbers["z_s"] - numbers["z_c"] if numbers.get("fit_accepted") else None
+
+
+def figure_calibrated(folders, path, d_small=physics.D_SMALL):
+    """The source's armor thickness (phi_l and solid-equivalent, from the one top) and the model
+    calibrated from its kinematics (solid-equivalent), one panel per run; folders: {name: folder
+    holding armor.csv and model_calibrated_armor.csv}."""
+    fig, axes = plt.subplots(1, len(folders), figsize=(5 * len(folders), 3.6), sharey=True, constrained_layout=True)
+    for ax, (name, folder) in zip(np.atleast_1d(axes), folders.items()):
+        source = pd.read_csv(Path(folder) / "armor.csv", index_col="t")
+        ax.plot(source.index, source["thickness"] / d_small, color="0.6", lw=1, label="source, phi_l")
+        ax.plot(source.index, source["thickness_solid"] / d_small, color="k", lw=1.3, label="source, solid-equivalent")
+        model_file = Path(folder) / "model_calibrated_armor.csv"
+        if model_file.exists():
+            model = pd.read_csv(model_file, index_col="t")
+            early = model[model.index <= source.index.max()]
+            ax.plot(early.index, early["thickness_solid"] / d_small, "r--", lw=1.3, label="calibrated model")
+        ax.set(title=name, xlabel="t [s]")
+    np.atleast_1d(axes)[0].set_ylabel("armor thickness / d_s")
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 TIMESTEP_STATUS = {  # docs/dem.md, "Time step" and "Time step, with the corrected law"
     2e-6: "the paper's",
     5e-6: "validated: profiles by the 5-copy ensemble study, q over 5 seeds (docs/dem.md)",

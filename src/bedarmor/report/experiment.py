@@ -38,6 +38,7 @@ OUTPUTS = (
     "kinematics",
     "model.toml",
     "model.phi0.csv",
+    "model.creep.csv",
     "model.nc",
     "model_armor.csv",
     "figures",
@@ -177,7 +178,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
     from bedarmor.measure.field import read_field
     from bedarmor.measure.particles import read_particles
     from bedarmor.measure.stereology import applicable_cut_threshold
-    from bedarmor.report.kinematics import write_kinematics
+    from bedarmor.report.kinematics import read_kinematics, write_kinematics
 
     interval = float(np.median(np.diff(times)))
     window = settings.time_bin or 10 * interval
@@ -234,14 +235,13 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         write_kinematics(result, out / "kinematics")
 
     def model_calibrate():
-        values = calibrate(
-            out / "kinematics",
+        config = calibrate(
+            read_kinematics(out / "kinematics"),
             field=out / "phi_l.nc",
             diffusivity=settings.diffusivity,
             ratio=settings.ratio,
-            phi0_path=out / "model.phi0.csv",
         )
-        write_calibrated(values, out / "model.toml")
+        write_calibrated(config, out / "model.toml")
 
     def model_run():
         field = run_model(load_config(out / "model.toml"))
