@@ -48,10 +48,10 @@ from bedarmor.dem.run import Outputs, read_frames
 from bedarmor.dem.sheets import sheet_field
 from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
-from bedarmor.measure.armor import armor_metrics, depletion_below
+from bedarmor.measure.armor import armor_metrics
+from bedarmor.measure.top import DRIVING_BASE
 from bedarmor.report import dem as report_dem
 from bedarmor.report.dem import CASES, FAST, stage_config
-from bedarmor.measure.top import DRIVING_BASE
 from bedarmor.report.kinematics import figure_msd, figure_profiles, read_kinematics, write_kinematics
 
 HERE = Path(__file__).resolve().parent
@@ -245,8 +245,18 @@ def drift(blocks, com, top, window=DRIFT_WINDOW):
         )
         q = kin.segregation_velocity(inside, (start, start + window))
         rows.append(
-            dict(t0=start, t1=start + window, form=fit.form, accepted=fit.accepted, z_c=fit.z_c,
-                 z_c_stderr=fit.z_c_stderr, beta=fit.beta, gamma=fit.gamma, q=q.value, q_stderr=q.stderr)
+            dict(
+                t0=start,
+                t1=start + window,
+                form=fit.form,
+                accepted=fit.accepted,
+                z_c=fit.z_c,
+                z_c_stderr=fit.z_c_stderr,
+                beta=fit.beta,
+                gamma=fit.gamma,
+                q=q.value,
+                q_stderr=q.stderr,
+            )
         )
     return pd.DataFrame(rows)
 
@@ -257,15 +267,18 @@ def joined_kinematics(case_dir, com, profile, top, config):
     the second half (as `analyze_run` takes it) with its velocity fit, each window recorded."""
     first = read_kinematics(case_dir / "leg-01" / "kinematics")
     q = kin.segregation_velocity(com)
-    fit = kin.fit_velocity_profile(profile.index.to_numpy(), profile["u_x"].to_numpy(), top, profile["u_x_se"].to_numpy())
+    fit = kin.fit_velocity_profile(
+        profile.index.to_numpy(), profile["u_x"].to_numpy(), top, profile["u_x_se"].to_numpy()
+    )
     msd_window = first.windows.get("msd", (0.0, float(legs_of(case_dir)[0]["t1"])))
     msd_fits = kin.msd_fits_by_depth(first.msd, profile, top, d_large=config.d_large)
     accepted = fit if fit.accepted else None
     bedload = first.bedload
     if accepted is not None and first.bedload is not None:
         pe = first.bedload.Pe
-        bedload = kin.BedloadKinematics(first.bedload.u_z, first.bedload.D_z, pe,
-                                        kin.bedload_ratio(pe, fit.beta_hat, top, config.d_large))
+        bedload = kin.BedloadKinematics(
+            first.bedload.u_z, first.bedload.D_z, pe, kin.bedload_ratio(pe, fit.beta_hat, top, config.d_large)
+        )
     t_end = float(com.index.max())
     windows = {"q": (q.t_start, q.t_end), "profile": (0.5 * t_end, t_end), "msd": msd_window}
     return kin.KinematicsResult(
@@ -294,7 +307,9 @@ def case_numbers(case_dir, config):
     dense = case_dir / "leg-01" / "msd_dense.nc"
     numbers = {
         **result.summary(),
-        **report_dem.msd_record_numbers(result.msd, xr.load_dataset(dense) if dense.exists() else None, config),
+        **report_dem.msd_record_numbers(
+            result.msd, xr.load_dataset(dense) if dense.exists() else None, config
+        ),
         **report_dem.armor_numbers(field, metrics, config),
         **report_dem.calibrated_model_numbers(result, field, metrics, out, config),
         "t_end": t_end,

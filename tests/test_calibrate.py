@@ -116,7 +116,9 @@ def test_calibrate_without_a_fit_is_one_sentence(measured, tmp_path, capsys):
     (tmp_path / "k" / "velocity_fit.json").write_text("null")
     assert main(["model", "calibrate", str(tmp_path / "k"), "-o", str(tmp_path / "m.toml")]) == 2
     assert "no velocity fit" in capsys.readouterr().err
-    assert main(["model", "calibrate", str(tmp_path), "-o", str(tmp_path / "m.toml")]) == 2  # not a folder of it
+    assert (
+        main(["model", "calibrate", str(tmp_path), "-o", str(tmp_path / "m.toml")]) == 2
+    )  # not a folder of it
 
 
 def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
@@ -125,7 +127,20 @@ def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
     config, out, frames = tiny_dem
     frames.to_parquet(tmp_path / "grains.parquet")
     top = driving_layer_base(frames)
-    assert main(["analyze", "kinematics", str(tmp_path / "grains.parquet"), "-o", str(tmp_path / "kin"), "--max-lag", "10"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                "kinematics",
+                str(tmp_path / "grains.parquet"),
+                "-o",
+                str(tmp_path / "kin"),
+                "--max-lag",
+                "10",
+            ]
+        )
+        == 0
+    )
     assert read_kinematics(tmp_path / "kin").z_s == pytest.approx(top, rel=1e-12)
     assert (
         main(

@@ -111,6 +111,16 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
     process.wait()
     killed_frames = len(list((out / "particles").glob("frame-*.parquet")))
     assert 0 < killed_frames < 31
+    with open(out / "thermo.csv", "a") as torn:  # a row torn by the kill, mid-write
+        torn.write("9999")
+    resumed_from = json.loads((out / "state.json").read_text())["step"]
+    assert (
+        main(["dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--resume", "--quiet"])
+        == 0
+    )
+    resumes = json.loads((out / "provenance.json").read_text())["resumes"]
+    assert [r["step"] for r in resumes] == [resumed_from]  # where the run resumed, in its provenance
+    assert not list(out.glob(".*.partial"))
     assert (
         main(["dem", "run", str(config_file), "--preset", "tiny", "--out", str(out), "--resume", "--quiet"])
         == 0
@@ -121,6 +131,37 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
     thermo = pd.read_csv(out / "thermo.csv")
     assert thermo["step"].is_unique and thermo["step"].is_monotonic_increasing
     assert list(thermo["step"]) == list(range(0, 60001, 1000))
+
+
+def test_ctrl_c_ends_a_run_in_one_sentence_and_leaves_it_resumable(tmp_path):
+    out = tmp_path / "run"
+    command = [
+        sys.executable,
+        "-m",
+        "bedarmor.cli",
+        "dem",
+        "run",
+        "--preset",
+        "tiny",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (out / "state.json").exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert "Traceback" not in err and "interrupted" in err and "--resume" in err
+    assert (out / "state.json").exists()
+
+
+def test_a_handful_of_grains_is_refused_in_one_sentence():
+    with pytest.raises(InputError, match="too shallow for a bed under the driven layer"):
+        dem_config({"n_grains": 20}, preset_name="tiny")
 
 
 def test_a_second_run_into_a_used_folder_is_refused(tiny):

@@ -213,6 +213,45 @@ def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):
     assert "chunk-000002.parquet" in again
 
 
+def test_detect_record_never_reuses_chunks_of_other_frames_or_settings(tmp_path, bed):
+    """Issue 23: a rerun with another threshold, or other frames, into the same output redoes the
+    chunks instead of returning the old ones under the new settings."""
+    frames, truth = rendered(bed, Look.clean())
+    paths = []
+    for k, image in enumerate(frames[:4]):
+        path = tmp_path / f"frame-{k:03d}.tif"
+        tifffile.imwrite(path, (image * 30000).astype(np.uint16))
+        paths.append(path)
+    bad = tmp_path / "frame-009.tif"
+    bad.write_bytes(b"not a tiff")  # keeps the chunks on disk after the run, as a kill would
+    output, parts = tmp_path / "det.parquet", tmp_path / "det.parts"
+    with pytest.raises(FrameErrors):
+        detect_record(
+            [*paths, bad], CAL, frame_times(5, fps=50.0), output, workers=1, chunk=2, progress=False
+        )
+    first = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    with pytest.raises(FrameErrors):
+        detect_record(
+            [*paths, bad],
+            CAL,
+            frame_times(5, fps=50.0),
+            output,
+            threshold=2.2e-3,
+            workers=1,
+            chunk=2,
+            progress=False,
+        )
+    redone = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    assert all(redone[name] != first[name] for name in first)
+    table = pd.read_parquet(output)
+    assert (table.loc[table["species"] == "large", "d"] > 2.2e-3).all()
+    # other frames (the first two only, no bad one): their detections, not the previous run's
+    table = detect_record(
+        paths[:2], CAL, frame_times(2, fps=50.0), output, workers=1, chunk=2, progress=False
+    )
+    assert sorted(table["frame"].unique()) == [0, 1] and not parts.exists()
+
+
 def test_frame_sources_read_stacks_and_times(tmp_path):
     stack = np.random.default_rng(0).integers(0, 60000, (4, 30, 40)).astype(np.uint16)
     tifffile.imwrite(tmp_path / "stack.tif", stack, photometric="minisblack")

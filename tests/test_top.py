@@ -20,9 +20,7 @@ BED_TOP = ARMOR_BASE + 2 * D_L  # m: where the driving layer rests
 
 
 def rows(x, z, d, species, driven=False):
-    return pd.DataFrame(
-        {"x": x, "z": z, "d": d, "species": species, "driven": driven}
-    )
+    return pd.DataFrame({"x": x, "z": z, "d": d, "species": species, "driven": driven})
 
 
 def layered_bed(armor_spacing=3.2e-3, width=0.064, frames=2):
@@ -105,7 +103,10 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     if result.accepted_fit is not None:
         assert calibrate(result, field=field).scales.H == pytest.approx(top, rel=1e-12)
     frames.to_parquet(tmp_path / "grains.parquet")
-    assert main(["analyze", "concentration", str(tmp_path / "grains.parquet"), "-o", str(tmp_path / "c.nc")]) == 0
+    assert (
+        main(["analyze", "concentration", str(tmp_path / "grains.parquet"), "-o", str(tmp_path / "c.nc")])
+        == 0
+    )
     assert main(["analyze", "armor", str(tmp_path / "c.nc"), "-o", str(tmp_path / "a.csv")]) == 0
     cli = pd.read_csv(tmp_path / "a.csv", index_col="t")
     assert cli["thickness"].iloc[0] == 0.0

@@ -3,9 +3,8 @@
 
 import math
 
-import pytest
-
 import numpy as np
+import pytest
 
 from bedarmor.measure.armor import stage_bic
 from bedarmor.report import verdicts as v

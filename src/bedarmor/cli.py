@@ -122,7 +122,8 @@ def cmd_analyze_concentration(args):
     z_s = field.attrs.get("z_s", float("nan"))
     print(
         f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} bins "
-        f"({field.attrs['mode']}); the bed's top z_s = {z_s:.4g} m ({field.attrs.get('top_method', 'not found')})"
+        f"({field.attrs['mode']}); the bed's top z_s = {z_s:.4g} m "
+        f"({field.attrs.get('top_method', 'not found')})"
     )
 
 
@@ -152,7 +153,8 @@ def cmd_analyze_kinematics(args):
         else f"no accepted velocity fit ({summary['fit_why']})"
     )
     print(
-        f"wrote {args.output}: top z_s = {summary['z_s']:.4g} m ({result.top_method}), q = {summary['q']:.3g} +- "
+        f"wrote {args.output}: top z_s = {summary['z_s']:.4g} m ({result.top_method}), "
+        f"q = {summary['q']:.3g} +- "
         f"{summary['q_stderr']:.2g} m/s, {fit}, MSD at {summary['n_depths']} depths"
     )
 
@@ -271,8 +273,7 @@ def cmd_images_velocity(args):
     )
     profile.to_csv(args.output)
     print(
-        f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max "
-        f"{profile['u_x'].max():.3g} m/s"
+        f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max {profile['u_x'].max():.3g} m/s"
     )
 
 
@@ -667,6 +668,13 @@ def main(argv=None):
     except InputError as err:
         print(f"bedarmor: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(
+            "bedarmor: interrupted; what was finished is kept: run the same command again (with --resume for "
+            "`dem run`) to continue.",
+            file=sys.stderr,
+        )
+        return 130
     return 0
 
 

@@ -222,7 +222,8 @@ def provenance(kinematics, fit, bins, how, q, u_mean, T, H):
     )
     return {
         "top": f"H = {H:.6g} m ({kinematics.top_method or 'given'})",
-        "velocity fit": f"{fit.form}: beta = {fit.beta:.4g} +- {fit.beta_stderr:.2g} /m, z_c = {fit.z_c:.5g} +- "
+        "velocity fit": f"{fit.form}: beta = {fit.beta:.4g} +- {fit.beta_stderr:.2g} /m, "
+        f"z_c = {fit.z_c:.5g} +- "
         f"{fit.z_c_stderr:.2g} m, profile window {span('profile')}",
         "q": f"{q:.4g} +- {kinematics.q.stderr:.2g} m/s over {span('q')}",
         "u_mean": f"{u_mean:.4g} m/s; T = L / <u_x> = {T:.4g} s",

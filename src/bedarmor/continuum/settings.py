@@ -15,8 +15,6 @@ from bedarmor.errors import InputError
 from bedarmor.settings import Key, check_section, check_value, read_toml
 
 
-
-
 @dataclass(frozen=True)
 class ModelParams:
     """Dimensionless coefficients of Eqs. 1–3 (see docs/parameters.md for the paper's values).

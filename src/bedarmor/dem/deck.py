@@ -8,7 +8,6 @@ Contact: `contact.contact_model` (LIGGGHTS's Hertz-Mindlin written for LAMMPS, d
 """
 
 import hashlib
-import math
 from pathlib import Path
 
 import numba
@@ -21,17 +20,12 @@ SMALL, LARGE, DRIVEN = 1, 2, 3
 
 
 def grain_counts(config):
-    """(n_small, n_large) with total small:large volume as close to config.volume_ratio as whole grains
-    allow."""
-    per_large = config.volume_ratio * (config.d_large / config.d_small) ** 3  # small grains per large grain
-    n_large = max(int(round(config.n_grains / (1 + per_large))), 1)
-    return config.n_grains - n_large, n_large
+    """(n_small, n_large) of the bed (`DemConfig.grain_counts`)."""
+    return config.grain_counts()
 
 
 def _height_at(config, fraction):
-    n_small, n_large = grain_counts(config)
-    solid = math.pi / 6 * (n_small * config.d_small**3 + n_large * config.d_large**3)
-    return solid / (fraction * config.length_x * config.width_y) + config.d_large
+    return config.bed_height(fraction) + config.d_large
 
 
 def insertion_height(config):

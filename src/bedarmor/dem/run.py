@@ -15,6 +15,7 @@ rows written after it are dropped and written again, so none is lost or duplicat
 """
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from bedarmor.dem.contact import contact_model
 from bedarmor.dem.engine import new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
+from bedarmor.fileio import write_text_atomic
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
 
@@ -138,7 +140,7 @@ class Outputs:
 
     def mark_restart(self, step, name):
         if self.rank == 0:
-            (self.root / "state.json").write_text(json.dumps({"step": step, "file": name}))
+            write_text_atomic(self.root / "state.json", json.dumps({"step": step, "file": name}))
             for old in self.restarts.glob("*.restart"):
                 if old.name != name:
                     old.unlink()
@@ -152,8 +154,10 @@ class Outputs:
                 if int(path.stem.split("-")[1]) * per > step:
                     path.unlink()
         if self.thermo.exists():
-            thermo = pd.read_csv(self.thermo)
-            thermo[thermo["step"] <= step].to_csv(self.thermo, index=False)
+            thermo = pd.read_csv(self.thermo, on_bad_lines="skip").dropna()  # a row torn by a kill goes
+            partial = self.thermo.with_name(".thermo.csv.partial")
+            thermo[thermo["step"] <= step].to_csv(partial, index=False)
+            os.replace(partial, self.thermo)
 
 
 def thermo_row(lmp, config):
@@ -201,7 +205,7 @@ def settle(lmp, config, outputs, progress):
         "wall_seconds": time.perf_counter() - started,
     }
     if outputs.rank == 0:
-        (outputs.root / "settle.json").write_text(json.dumps(summary, indent=2))
+        write_text_atomic(outputs.root / "settle.json", json.dumps(summary, indent=2))
     return summary
 
 
@@ -286,6 +290,25 @@ def shear(lmp, config, outputs, start_step, progress):
     return (step - start_step) / max(time.perf_counter() - started, 1e-9)
 
 
+def provenance_of(lmp, config, out, saved):
+    """The run's provenance: versions, contact law, the deck's fingerprint, and every resume so far
+    (the step it resumed from, when, by which bedarmor): a resumed run is not bit-identical to an
+    uninterrupted one, since the granular contact history does not restart exactly (docs/dem.md)."""
+    previous = Path(out) / "provenance.json"
+    resumes = json.loads(previous.read_text()).get("resumes", []) if saved and previous.exists() else []
+    if saved:
+        resumes.append(
+            {"step": int(saved[0]), "at": time.strftime("%Y-%m-%d %H:%M:%S"), "bedarmor": __version__}
+        )
+    return {
+        "bedarmor": __version__,
+        "lammps": lmp.version(),
+        "contact": contact_model(config),
+        "deck": deck.deck_fingerprint(config),
+        "resumes": resumes,
+    }
+
+
 def check_same_config(out_dir, config):
     """Refuse to continue or reuse a run in out_dir that was started with other settings, or with
     other LAMMPS commands (another contact law, deposition or drive: provenance.json records the
@@ -349,14 +372,10 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
     if resume:
         check_same_config(out, config)
     if rank == 0:
-        (out / "config.toml").write_text(config.to_toml())
-        provenance = {
-            "bedarmor": __version__,
-            "lammps": lmp.version(),
-            "contact": contact_model(config),
-            "deck": deck.deck_fingerprint(config),
-        }
-        (out / "provenance.json").write_text(json.dumps(provenance, indent=2))
+        write_text_atomic(out / "config.toml", config.to_toml())
+        write_text_atomic(
+            out / "provenance.json", json.dumps(provenance_of(lmp, config, out, saved), indent=2)
+        )
     if saved is None:
         prepare(lmp, config, outputs, progress)
         start = 0
@@ -367,7 +386,8 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         restore(lmp, config, restart_file)
     rate = shear(lmp, config, outputs, start, progress)
     if rank == 0:
-        (out / "performance.json").write_text(
+        write_text_atomic(
+            out / "performance.json",
             json.dumps(
                 {
                     "ranks": lmp.extract_setting("world_size"),
@@ -375,7 +395,7 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
                     "atoms": lmp.get_natoms(),
                     "particle_steps_per_second": rate * lmp.get_natoms(),
                 }
-            )
+            ),
         )
     lmp.close()
     return out

@@ -4,6 +4,7 @@ Material and geometry defaults are the paper's (Methods "Implementation of DEM",
 rest are documented choices (docs/dem.md, docs/parameters.md).
 """
 
+import math
 import tomllib
 from dataclasses import asdict, dataclass
 from importlib import resources
@@ -11,6 +12,9 @@ from importlib import resources
 from bedarmor import physics
 from bedarmor.errors import InputError
 from bedarmor.settings import Key, check_section, read_toml, to_toml
+
+SETTLED_PACKING = 0.6  # solid fraction of a settled random bed (estimate; the column settles at 0.59-0.61)
+MIN_BED_DEPTH = 3  # large-grain diameters: the least bed under the driven layer (bed load over creep)
 
 DEM_KEYS = {
     "n_grains": Key(
@@ -144,6 +148,19 @@ class DemConfig:
             return self.dt
         return self.dt_fraction * self.rayleigh_time if self.dt_fraction is not None else 2e-6
 
+    def grain_counts(self):
+        """(n_small, n_large) with total small:large volume as close to volume_ratio as whole grains
+        allow."""
+        per_large = self.volume_ratio * (self.d_large / self.d_small) ** 3  # small grains per large grain
+        n_large = max(int(round(self.n_grains / (1 + per_large))), 1)
+        return self.n_grains - n_large, n_large
+
+    def bed_height(self, fraction=SETTLED_PACKING):
+        """Height [m] the bed's grains fill at solid fraction `fraction` (default: a settled bed's)."""
+        n_small, n_large = self.grain_counts()
+        solid = math.pi / 6 * (n_small * self.d_small**3 + n_large * self.d_large**3)
+        return solid / (fraction * self.length_x * self.width_y)
+
     def steps(self, seconds):
         """A duration [s] in whole time steps (at least 1)."""
         return max(int(round(seconds / self.timestep)), 1)
@@ -199,6 +216,13 @@ def dem_config(values: dict | None = None, preset_name: str | None = None) -> De
         raise InputError("[dem] insert_fraction must be below grow_fraction: the grains grow into the box.")
     if config.width_y < 2 * config.d_large or config.length_x < 2 * config.d_large:
         raise InputError("[dem] the cell must be at least two large grains long and wide.")
+    if config.bed_height() < MIN_BED_DEPTH * config.d_large:
+        raise InputError(
+            f"[dem] {config.n_grains} grains make a bed {config.bed_height() * 1e3:.2g} mm deep on this "
+            "cell, "
+            f"under {MIN_BED_DEPTH} large grains: too shallow for a bed under the driven layer; give more "
+            "n_grains or a smaller cell."
+        )
     return config
 
 

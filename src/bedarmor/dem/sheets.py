@@ -1,7 +1,8 @@
 """What a camera would see of a DEM bed: virtual laser sheets through it, and their ConcentrationField.
 
 The DEM is measured the way the experiment is (Methods; SI 2): phi_l(z, t) and the packing from
-plane cuts through the bed grains; the bed's top is the driving layer's base (`measure.top`). N_SHEETS evenly spaced sheets are laid side by side in x
+plane cuts through the bed grains; the bed's top is the driving layer's base (`measure.top`).
+N_SHEETS evenly spaced sheets are laid side by side in x
 (shifted by one cell length each), so they average like a longer image.
 """
 

@@ -6,7 +6,10 @@ dask.distributed cluster when a scheduler address is given. Frames that cannot b
 at the end and the run fails (FrameErrors), after everything readable is written.
 """
 
+import hashlib
 import json
+import shutil
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 from pathlib import Path
@@ -15,7 +18,9 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from bedarmor._version import __version__
 from bedarmor.errors import InputError, check_grain_diameters
+from bedarmor.fileio import write_text_atomic
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.classify import classify, default_threshold
 from bedarmor.imaging.detect import DetectorSettings, detect_in_record
@@ -96,11 +101,49 @@ def _finished_chunks(work):
 
 
 def _write_chunk(work, number, table, errors):
+    """A chunk's files, its Parquet last: the chunk counts as finished only once that is in place."""
     partial = work / f".chunk-{number:06d}.parquet"
     table.to_parquet(partial, index=False)
-    (work / f"chunk-{number:06d}.errors.json").write_text(json.dumps(errors))
-    (work / f"chunk-{number:06d}.edge.json").write_text(json.dumps(table.attrs.get("edge")))
+    write_text_atomic(work / f"chunk-{number:06d}.errors.json", json.dumps(errors))
+    write_text_atomic(work / f"chunk-{number:06d}.edge.json", json.dumps(table.attrs.get("edge")))
     partial.rename(work / f"chunk-{number:06d}.parquet")
+
+
+def chunk_key(source, times, calibration, settings, threshold, chunk, grain_diameters):
+    """What a batch's chunks are computed from, as one digest: every frame file (path, size, mtime),
+    the frame times, the calibration, detector settings, threshold, chunk size, grain diameters
+    and bedarmor's version."""
+    files = [
+        (str(Path(p).resolve()), Path(p).stat().st_size, Path(p).stat().st_mtime_ns) for p in source.paths
+    ]
+    inputs = {
+        "files": files,
+        "frames": len(source),
+        "times": np.round(np.asarray(times, float), 9).tolist(),
+        "calibration": repr(calibration),
+        "settings": repr(settings),
+        "threshold": float(threshold),
+        "chunk": int(chunk),
+        "grain_diameters": list(map(float, grain_diameters)),
+        "bedarmor": __version__,
+    }
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
+
+
+def keep_matching_chunks(work, key):
+    """Reuse the chunks in `work` only if they were computed from the same inputs (key.json); else
+    remove them, with a note, and record the new key (atomically)."""
+    record = work / "key.json"
+    if work.exists() and any(work.iterdir()):
+        old = json.loads(record.read_text()).get("key") if record.exists() else None
+        if old != key:
+            print(
+                f"note: {work} held chunks of other frames or settings; they are discarded and redone.",
+                file=sys.stderr,
+            )
+            shutil.rmtree(work)
+    work.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(record, json.dumps({"key": key}))
 
 
 def detect_record(
@@ -154,7 +197,8 @@ def detect_record(
         threshold = default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m, d_small)
     output = Path(output)
     work = output.with_suffix(".parts")
-    work.mkdir(parents=True, exist_ok=True)
+    key = chunk_key(source, times, calibration, settings, threshold, chunk, (d_small, d_large))
+    keep_matching_chunks(work, key)
     chunks = [np.arange(start, min(start + chunk, len(source))) for start in range(0, len(source), chunk)]
     todo = [k for k in range(len(chunks)) if k not in _finished_chunks(work)]
     arguments = [
@@ -213,7 +257,9 @@ def _assemble(work, output, calibration, threshold, n_chunks, grain_diameters):
         "calibration": json.dumps(asdict(calibration)),
         "edge_models": json.dumps(edges),  # per chunk: the measured blur, halo and edge offset [px]
     }
-    table.to_parquet(output, index=False)
+    partial = output.with_name(f".{output.name}.partial")
+    table.to_parquet(partial, index=False)
+    partial.replace(output)  # whole or not at all
     if errors:
         lines = "\n".join(f"  {name}: {message}" for _, name, message in errors)
         raise FrameErrors(

@@ -6,7 +6,8 @@
   (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values).
 - thickness = z_sa - z_i (0 while no armor exists); thickness_solid = the integral of phi_l C / C_sat
   from z_i to z_sa, the armor's large grains at the bed's saturated packing C_sat (a dilated armor
-  cannot hide in it; for the model, one packing, C / C_sat = 1). With smoothing, z_sa and z_i are found in each
+  cannot hide in it; for the model, one packing, C / C_sat = 1). With smoothing, z_sa and z_i are
+  found in each
   frame and then each is smoothed by a running mean (SI 5), frames without armor skipped: a frame
   with no armor has no interface, even where its neighbours' armor smooths into its z_sa.
 - J/A = d/dt of the large-grain content between z_i and z_s (units of z per unit of t).

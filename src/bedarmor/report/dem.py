@@ -349,11 +349,19 @@ def figure_calibrated(folders, path, d_small=physics.D_SMALL):
     """The source's armor thickness (phi_l and solid-equivalent, from the one top) and the model
     calibrated from its kinematics (solid-equivalent), one panel per run; folders: {name: folder
     holding armor.csv and model_calibrated_armor.csv}."""
-    fig, axes = plt.subplots(1, len(folders), figsize=(5 * len(folders), 3.6), sharey=True, constrained_layout=True)
+    fig, axes = plt.subplots(
+        1, len(folders), figsize=(5 * len(folders), 3.6), sharey=True, constrained_layout=True
+    )
     for ax, (name, folder) in zip(np.atleast_1d(axes), folders.items()):
         source = pd.read_csv(Path(folder) / "armor.csv", index_col="t")
         ax.plot(source.index, source["thickness"] / d_small, color="0.6", lw=1, label="source, phi_l")
-        ax.plot(source.index, source["thickness_solid"] / d_small, color="k", lw=1.3, label="source, solid-equivalent")
+        ax.plot(
+            source.index,
+            source["thickness_solid"] / d_small,
+            color="k",
+            lw=1.3,
+            label="source, solid-equivalent",
+        )
         model_file = Path(folder) / "model_calibrated_armor.csv"
         if model_file.exists():
             model = pd.read_csv(model_file, index_col="t")
@@ -456,8 +464,9 @@ def claims(numbers, model_metrics, results, scale, config):
             each(
                 lambda n: (
                     f"{n.get('form', 'two-part')} fit, beta H = {n['beta_hat']:.1f}, gamma/beta = "
-                    f"{n['gamma'] / n['beta']:.2f}, z_c = {n['z_c'] * mm:.1f} +- {n.get('z_c_stderr', np.nan) * mm:.1f} "
-                    f"of the top {n['z_s'] * mm:.1f} mm, rms log residual {n['rms_log_residual']:.2f}, creep u_x "
+                    f"{n['gamma'] / n['beta']:.2f}, z_c = {n['z_c'] * mm:.1f} +- "
+                    f"{n.get('z_c_stderr', np.nan) * mm:.1f} of the top {n['z_s'] * mm:.1f} mm, rms log "
+                    f"residual {n['rms_log_residual']:.2f}, creep u_x "
                     f"{n['u_creep'] * mm:.4f} +- {n['u_creep_se'] * mm:.4f} mm/s"
                     + ("" if n.get("fit_accepted", True) else f" (fit failed: {n.get('fit_why', '')})")
                 )
@@ -495,7 +504,8 @@ def claims(numbers, model_metrics, results, scale, config):
             "DEM armor thickness at u_top 0.05 / 0.08 m/s vs the model at 2.7 / 4.1 tau*_cs (Fig. 4D). "
             "Fig. 4D compares the DEM with the experiments, whose thickness series are not published; "
             "the model run from Table S1 stands in for them",
-            f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at t = {t_end:.2f} s "
+            f"DEM {slow['thickness_end'] * mm:.2f} / {fast['thickness_end'] * mm:.2f} mm at "
+            f"t = {t_end:.2f} s "
             "(from the one top); model at the same time "
             + " / ".join(f"{model_at[c.name] * mm:.2f}" for c in CASES)
             + " mm",
@@ -513,7 +523,8 @@ def claims(numbers, model_metrics, results, scale, config):
             each(
                 lambda n: (
                     f"RMS {n['calibrated_rms']:.2f} d_s, end gap {n['calibrated_end_gap']:+.2f} d_s "
-                    f"(source {n['thickness_solid_end'] * mm:.2f} mm); source {stage_text(n, 'source_solid_')}; "
+                    f"(source {n['thickness_solid_end'] * mm:.2f} mm); "
+                    f"source {stage_text(n, 'source_solid_')}; "
                     f"model {stage_text(n, 'calibrated_')}"
                     + (f" (not calibrated: {n['calibration_why']})" if n.get("calibration_why") else "")
                 )
@@ -538,7 +549,8 @@ def claims(numbers, model_metrics, results, scale, config):
             "MSD: near-surface grains advective at short times, deep grains caged then diffusive (Fig. 2B)",
             each(
                 lambda n: (
-                    f"shortest lag ({n.get('msd_hz', frame_hz):g}-Hz record): {n['alpha_shallow_short']:.2f} at "
+                    f"shortest lag ({n.get('msd_hz', frame_hz):g}-Hz record): "
+                    f"{n['alpha_shallow_short']:.2f} at "
                     f"depth {n['depth_shallow'] * mm:.1f} mm, {n['alpha_deep_short']:.2f} at "
                     f"{n['depth_deep'] * mm:.1f} mm; longest lags ({frame_hz:g}-Hz frames) at that depth: "
                     f"{n['alpha_deep_long']:.2f}"

@@ -25,6 +25,7 @@ import pandas as pd
 from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.errors import InputError
+from bedarmor.fileio import write_text_atomic
 from bedarmor.report.reproduce import digest, first_difference, remove_outputs
 
 OUTPUTS = (
@@ -96,7 +97,7 @@ class ExperimentStages:
                 self.hashes[name] = key
                 return key
         compute()
-        record.write_text(json.dumps({"inputs": inputs, "hash": key}, indent=2, default=str))
+        write_text_atomic(record, json.dumps({"inputs": inputs, "hash": key}, indent=2, default=str))
         self.hashes[name] = key
         return key
 

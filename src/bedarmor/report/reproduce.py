@@ -24,6 +24,7 @@ from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.continuum.paper import estimates, table_s1
 from bedarmor.errors import InputError
+from bedarmor.fileio import write_text_atomic
 from bedarmor.report import verdicts
 from bedarmor.report.continuum import reproduce_continuum
 from bedarmor.report.verdicts import claim_row
@@ -167,9 +168,10 @@ class Stages:
         )
 
     def save(self, name, table, inputs):
-        table.to_csv(self.folder / f"{name}.csv", index=False)
-        (self.folder / f"{name}.json").write_text(
-            json.dumps({"inputs": inputs, "hash": digest(inputs)}, indent=2, default=str)
+        write_text_atomic(self.folder / f"{name}.csv", table.to_csv(index=False))
+        write_text_atomic(
+            self.folder / f"{name}.json",
+            json.dumps({"inputs": inputs, "hash": digest(inputs)}, indent=2, default=str),
         )
         return table
 
