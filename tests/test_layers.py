@@ -1,6 +1,6 @@
 """The package's layers (docs/architecture.md): imports run one way, sources never import each other.
 
-  base      errors, physics, settings, _version, data      imports nothing of bedarmor above it
+  base      errors, fileio, physics, settings, _version, data  imports nothing of bedarmor above it
   measure   ParticleTable, ConcentrationField, stereology, surface, armor, kinematics
   sources   continuum/, dem/, imaging/                       base + measure, never each other
   report    report/                                          anything below
@@ -42,7 +42,7 @@ def layer_of(module):
         return top, None
     if top == "cli":
         return "cli", None
-    if top in ("_version", "errors", "physics", "settings", "data"):
+    if top in ("_version", "errors", "fileio", "physics", "settings", "data"):
         return "base", None
     raise AssertionError(
         f"{module} belongs to no layer; add it to tests/test_layers.py and docs/architecture.md"

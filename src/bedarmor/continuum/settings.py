@@ -7,7 +7,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from bedarmor.continuum.keys import ALIASES, MODEL_KEYS, SCALES_KEYS, SECTIONS, SOLVER_KEYS  # noqa: F401
 from bedarmor.continuum.profiles import bedload_ratio, check_beta, diffusivity_from_ratio
@@ -218,6 +217,8 @@ def depth_profile(z_hat, value, name, bounds, what):
 
 def read_profile(path, name, bounds, what):
     """A DepthProfile from a CSV file with header z_hat,<name>."""
+    import pandas as pd  # only where a profile file is given: `model run` starts faster without it
+
     what = f"{what} {str(path)!r}"
     try:
         table = pd.read_csv(path)
