@@ -353,3 +353,94 @@ def test_a_new_threshold_replaces_the_recorded_one_in_the_cut_correction(tmp_pat
     assert "cut-corrected for threshold 0.00156" in modes[None][0]
     assert "cut-corrected for threshold 0.0016" in modes[1.6e-3][0]
     assert "cut-corrected" not in modes[1.4e-3][0] and "below d_s" in modes[1.4e-3][1]
+
+
+# Issue 23, part 3: every subcommand's file inputs and output paths, malformed at random.
+MALFORMED = ("missing", "empty", "garbage", "text", "folder", "png", "csv-words")
+
+
+def malformed_file(tmp_path, kind, suffix):
+    """A path of the given malformed kind, named with the suffix the command expects."""
+    path = tmp_path / f"in-{kind}{suffix}"
+    if kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "garbage":
+        path.write_bytes(bytes(range(256)) * 3)
+    elif kind == "text":
+        path.write_text("this is not the file you are looking for\n")
+    elif kind == "folder":
+        path.mkdir(exist_ok=True)
+    elif kind == "png":
+        tifffile.imwrite(path.with_suffix(".tif"), np.zeros((4, 4), np.uint16))
+        path.write_bytes(path.with_suffix(".tif").read_bytes()[:40])  # a truncated image
+    elif kind == "csv-words":
+        path.write_text("a,b,c\nx,y,z\n")
+    return path
+
+
+def commands(inp, out):
+    """Every subcommand that reads a file, its input slot filled with `inp`, its output with `out`."""
+    return {
+        "model run": ["model", "run", inp, "-o", out],
+        "model fit": ["model", "fit", inp, inp, "--quantity", "z_i"],
+        "model calibrate": ["model", "calibrate", inp, "-o", out],
+        "analyze armor": ["analyze", "armor", inp, "-o", out],
+        "analyze concentration": ["analyze", "concentration", inp, "-o", out],
+        "analyze kinematics": ["analyze", "kinematics", inp, "-o", out],
+        "images detect": ["images", "detect", inp, "--px-per-mm", "20", "-o", out],
+        "images track": ["images", "track", inp, "-o", out],
+        "images render": [
+            "images",
+            "render",
+            inp,
+            "-o",
+            out,
+            "--y0",
+            "0.01",
+            "--px-per-mm",
+            "20",
+            "--bottom-row",
+            "5",
+        ],
+        "images overlay": ["images", "overlay", inp, "--detections", inp, "-o", out],
+        "dem read-dumps": ["dem", "read-dumps", inp, "-o", out],
+        "dem deck": ["dem", "deck", inp, "-o", out],
+        "dem run": ["dem", "run", inp, "--out", out],
+        "experiment": ["experiment", inp, "--px-per-mm", "20", "-o", out],
+    }
+
+
+SUFFIX = {"model run": ".toml", "model fit": ".toml", "dem deck": ".toml", "dem run": ".toml"}
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    command=st.sampled_from(sorted(commands("i", "o"))),
+    kind=st.sampled_from(MALFORMED),
+    suffix=st.sampled_from([".csv", ".parquet", ".nc", ".png", ".tif", ".toml", ""]),
+)
+def test_every_subcommand_answers_malformed_files_in_one_sentence(tmp_path, command, kind, suffix):
+    inp = malformed_file(tmp_path, kind, SUFFIX.get(command, suffix))
+    code, err = run(commands(inp, tmp_path / "out-result")[command])
+    assert code == 2 and "Traceback" not in err, (command, kind, suffix, err)
+    assert err.strip().splitlines()[-1].startswith(("bedarmor", "usage:")), err
+
+
+@pytest.mark.parametrize("where", ["folder", "under-a-file", "existing-file-for-a-folder"])
+def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
+    config = tmp_path / "run.toml"
+    config.write_text(GOOD_MODEL)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    target = {
+        "folder": tmp_path,  # an existing folder where a file is to go
+        "under-a-file": blocker / "phi.nc",  # a parent that is a file
+        "existing-file-for-a-folder": blocker,
+    }[where]
+    argv = (
+        ["model", "run", config, "-o", target]
+        if where != "existing-file-for-a-folder"
+        else ["analyze", "kinematics", particles(tmp_path), "-o", target]
+    )
+    code, err = run(argv)
+    assert_one_sentence(code, err)

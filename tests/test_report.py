@@ -39,7 +39,10 @@ def test_every_claim_has_a_computed_verdict_and_the_continuum_claims_hold(report
     )
     assert (claims.set_index("id").loc[["1b", "2", "8"], "verdict"] == "yes").all()  # independent of size
     # 1a by round 3's rule: the Table S1 runs' rapid rate rises 2.5x from 2.7 to 4.7 tau*_cs, under the 3x
-    assert claims.set_index("id").loc["1a", "verdict"] == "NO" and "2.50x" in claims.set_index("id").loc["1a", "why"]
+    assert (
+        claims.set_index("id").loc["1a", "verdict"] == "NO"
+        and "2.50x" in claims.set_index("id").loc["1a", "why"]
+    )
     assert "Arithmetic on the paper's numbers" in claims.set_index("id").loc["8", "claim"]
     assert (claims["scale"] == "tiny").all() and claims["source"].str.len().min() > 10
     assert claims.set_index("id").loc["4", "verdict"] in ("not judged", "NO")  # magnitudes not judged at tiny

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from bedarmor.dem.settings import PRESETS
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.physics import D_LARGE, D_SMALL
 
 
@@ -230,7 +230,7 @@ def cmd_images_detect(args):
     times = frame_times(len(source), args.fps, args.times)
     table = detect_record(
         source,
-        calibration_of(args, source[0].shape[0]),
+        calibration_of(args, source.first().shape[0]),
         times,
         args.output,
         threshold=args.threshold,
@@ -265,7 +265,7 @@ def cmd_images_velocity(args):
     profile = record_velocity_profile(
         source,
         times,
-        calibration_of(args, source[0].shape[0]),
+        calibration_of(args, source.first().shape[0]),
         detections=args.detections,
         max_shift=args.max_shift,
         d_large=args.d_large,
@@ -667,6 +667,12 @@ def main(argv=None):
         args.func(args)
     except InputError as err:
         print(f"bedarmor: error: {err}", file=sys.stderr)
+        return 2
+    except (
+        OSError
+    ) as err:  # a path the system refuses: a folder for a file, a file for a folder, no permission
+        where = f" {str(err.filename)!r}" if err.filename else ""
+        print(f"bedarmor: error: cannot use{where}: {err.strerror or brief(err)}.", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(

@@ -13,3 +13,10 @@ def check_grain_diameters(d_small, d_large):
     """Raise InputError unless 0 < d_small < d_large [m]."""
     if not 0 < d_small < d_large:
         raise InputError(f"grain diameters need 0 < d_small < d_large (got {d_small:g} and {d_large:g} m).")
+
+
+def brief(err, limit=160):
+    """A library's error as one short clause for an InputError: its first line, at most `limit`
+    characters (some libraries explain themselves over many lines)."""
+    text = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -10,7 +10,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 
 
 @dataclass(frozen=True)
@@ -79,9 +79,9 @@ def read_toml(path):
     except FileNotFoundError:
         raise InputError(f"config file {str(path)!r} does not exist.") from None
     except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"config file {str(path)!r} could not be read ({err}).") from None
+        raise InputError(f"config file {str(path)!r} could not be read ({brief(err)}).") from None
     except tomllib.TOMLDecodeError as err:
-        raise InputError(f"config file {str(path)!r} is not valid TOML ({err}).") from None
+        raise InputError(f"config file {str(path)!r} is not valid TOML ({brief(err)}).") from None
 
 
 def to_toml(values, prefix=""):

@@ -13,7 +13,7 @@ from scipy.optimize import least_squares
 
 from bedarmor.continuum.model import run
 from bedarmor.continuum.profiles import bedload_ratio
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.measure.armor import armor_metrics
 
 QUANTITIES = ("z_i", "thickness")
@@ -109,7 +109,7 @@ def read_series(path, quantity):
     try:
         table = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"series file {str(path)!r} could not be read ({err}).") from None
+        raise InputError(f"series file {str(path)!r} could not be read ({brief(err)}).") from None
     if "t" not in table or quantity not in table:
         raise InputError(f"series file {str(path)!r} needs columns 't' and {quantity!r}.")
     return table["t"].to_numpy(float), table[quantity].to_numpy(float)

@@ -10,7 +10,7 @@ import numpy as np
 
 from bedarmor.continuum.keys import ALIASES, MODEL_KEYS, SCALES_KEYS, SECTIONS, SOLVER_KEYS  # noqa: F401
 from bedarmor.continuum.profiles import bedload_ratio, check_beta, diffusivity_from_ratio
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.settings import Key, check_section, check_value, read_toml
 
 
@@ -223,7 +223,7 @@ def read_profile(path, name, bounds, what):
     try:
         table = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise InputError(f"{what} could not be read ({err}).") from None
+        raise InputError(f"{what} could not be read ({brief(err)}).") from None
     if list(table.columns) != ["z_hat", name]:
         raise InputError(f"{what} must have the header line 'z_hat,{name}'.")
     z_hat = pd.to_numeric(table["z_hat"], errors="coerce").to_numpy()

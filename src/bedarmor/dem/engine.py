@@ -8,7 +8,7 @@ import ctypes
 import sys
 from pathlib import Path
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 
 INSTALL_HINT = "LAMMPS is not installed; install it with: pip install 'lammps[mpi]'"
 
@@ -44,7 +44,7 @@ def new_lammps(log_file=None):
         )
     except OSError as err:
         raise InputError(
-            f"LAMMPS could not be loaded ({err}); reinstall it with: pip install 'lammps[mpi]'"
+            f"LAMMPS could not be loaded ({brief(err)}); reinstall it with: pip install 'lammps[mpi]'"
         ) from None
     if not instance.has_package("GRANULAR"):
         raise InputError(

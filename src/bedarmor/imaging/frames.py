@@ -8,10 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 
 VIDEO = {".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm"}
 STACK = {".tif", ".tiff"}
+IMAGE = {".png", ".jpg", ".jpeg", ".bmp", ".gif", *STACK}
 
 
 class FrameSource:
@@ -24,6 +25,15 @@ class FrameSource:
         missing = [str(p) for p in self.paths if not p.exists()]
         if missing:
             raise InputError(f"frame file {missing[0]!r} does not exist.")
+        folders = [str(p) for p in self.paths if p.is_dir()]
+        if folders:
+            raise InputError(f"frame file {folders[0]!r} is a folder; give the image files in it.")
+        other = [str(p) for p in self.paths if p.suffix.lower() not in IMAGE | VIDEO]
+        if other:
+            raise InputError(
+                f"frame file {other[0]!r} is not an image or a video (expected PNG, JPEG, TIFF, or a video "
+                "such as MP4)."
+            )
         if len(self.paths) == 1 and self.paths[0].suffix.lower() in VIDEO | STACK:
             self.kind = "video" if self.paths[0].suffix.lower() in VIDEO else "stack"
             self._count = self._count_single()
@@ -46,7 +56,7 @@ class FrameSource:
         except ImportError:
             raise InputError("reading video needs PyAV: pip install av") from None
         except Exception as err:  # the readers raise many kinds for a damaged file
-            raise InputError(f"frame file {str(path)!r} could not be opened ({err}).") from None
+            raise InputError(f"frame file {str(path)!r} could not be opened ({brief(err)}).") from None
 
     def __len__(self):
         return self._count
@@ -54,6 +64,15 @@ class FrameSource:
     def name(self, index):
         """A readable name of frame `index` for messages."""
         return str(self.paths[index]) if self.kind == "sequence" else f"{self.paths[0]} frame {index}"
+
+    def first(self):
+        """Frame 0, or one sentence saying why it cannot be read (for what needs the frame size)."""
+        try:
+            return self[0]
+        except Exception as err:  # the readers raise many kinds for a damaged file
+            raise InputError(
+                f"frame {self.name(0)!r} could not be read as an image ({brief(err)})."
+            ) from None
 
     def __getitem__(self, index):
         """Frame `index` as a 2-D float32 array (raises on an unreadable or truncated frame)."""
@@ -87,7 +106,7 @@ def frame_times(n_frames, fps=None, times_file=None):
         try:
             table = pd.read_csv(times_file, header=None, comment="#")
         except (OSError, ValueError) as err:
-            raise InputError(f"time file {str(times_file)!r} could not be read ({err}).") from None
+            raise InputError(f"time file {str(times_file)!r} could not be read ({brief(err)}).") from None
         if isinstance(table.iloc[0, 0], str):
             table = pd.read_csv(times_file, comment="#")
             if "t" not in table:

@@ -17,7 +17,7 @@ import trackpy
 from scipy import fft
 from skimage.draw import disk
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.physics import D_LARGE
 
@@ -144,7 +144,7 @@ def record_velocity_profile(
     interval = float(np.median(np.diff(times)))
     if detections is not None:
         table = read_particles(detections)
-        shape = source[0].shape
+        shape = source.first().shape
         frames = (binary_image(table[table["frame"] == k], shape) for k in range(len(source)))
     else:
         frames = (grain_map(source[k], d_large * calibration.px_per_m) for k in range(len(source)))
@@ -190,7 +190,7 @@ def read_profile(path):
     try:
         profile = pd.read_csv(path, index_col="z")
     except (OSError, ValueError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"velocity profile {str(path)!r} could not be read ({err}).") from None
+        raise InputError(f"velocity profile {str(path)!r} could not be read ({brief(err)}).") from None
     if "u_x" not in profile:
         raise InputError(
             f"velocity profile {str(path)!r} needs columns 'z' and 'u_x' (the output of `images velocity`)."

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 
 
 def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
@@ -90,5 +90,7 @@ def read_field(path) -> xr.Dataset:
     try:
         field = xr.load_dataset(path)
     except (OSError, ValueError) as err:
-        raise InputError(f"concentration field {str(path)!r} could not be read ({err}).") from None
+        raise InputError(
+            f"concentration field {str(path)!r} could not be read as NetCDF ({brief(err)})."
+        ) from None
     return check_field(field, f"concentration field {str(path)!r}")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 
 REQUIRED = ("frame", "t", "x", "z", "d", "species")
 OPTIONAL = ("y", "particle", "vx", "vz")
@@ -149,5 +149,5 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
     try:
         data = pd.read_csv(path) if path.suffix.lower() == ".csv" else pd.read_parquet(path)
     except (OSError, ValueError) as err:
-        raise InputError(f"particle file {str(path)!r} could not be read ({err}).") from None
+        raise InputError(f"particle file {str(path)!r} could not be read ({brief(err)}).") from None
     return particle_table(data, threshold=threshold, name=f"particle file {str(path)!r}")

@@ -145,7 +145,7 @@ def run_experiment(
     if len(source) < 3:
         raise InputError(f"an experiment needs at least 3 frames to track grains; got {len(source)}.")
     times = frame_times(len(source), settings.fps, None)
-    calibration = calibration_for(settings, source[0].shape[0])
+    calibration = calibration_for(settings, source.first().shape[0])
     stages = ExperimentStages(out, source.paths, settings)
     steps = experiment_steps(source, times, calibration, settings, out, quiet)
     for number, (name, outputs, compute, after) in enumerate(steps, start=1):
@@ -211,7 +211,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         detections = read_particles(out / "detections.parquet")
         cut, _ = applicable_cut_threshold(detections.attrs, settings.threshold)
         top = calibration.bottom_row / calibration.px_per_m
-        width = source[0].shape[1] / calibration.px_per_m
+        width = source.first().shape[1] / calibration.px_per_m
         field = concentration_field(detections, dz, z_range=(0.0, top), width=width, cut_threshold=cut)
         if field.sizes["t"] >= 2 * max(int(round(window / interval)), 1):
             field = bin_time(field, window).assign_attrs(field.attrs)
