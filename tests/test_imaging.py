@@ -488,3 +488,21 @@ def test_detect_follows_the_grain_sizes_it_is_given(tmp_path, bed):
     assert rms < 0.05
     _, scores, rms = detect()  # the paper's 1.5 and 3 mm
     assert rms > 0.15
+
+
+def test_shot_noise_does_not_restart_the_background_but_a_change_of_lighting_does(bed):
+    """Issue 24: at ~20 photons a count and read noise, steady lighting keeps the block background
+    from frame to frame (one detection pass per frame); a 10 % change of the lighting's shape does
+    not."""
+    from bedarmor.imaging.background import grain_map_and_background
+
+    look = Look(
+        gradient=0.3, stripes=0.15, blur=1.6, photons=20.0, read_noise=0.016, contrast=0.45, halo=0.25
+    )
+    frames, _ = rendered(bed, look)
+    grain_px = 2 * settings_for(CAL).r_max
+    _, previous, _ = grain_map_and_background(np.round(frames[0] * 255), grain_px)
+    kept = [grain_map_and_background(np.round(f * 255), grain_px, previous)[2] for f in frames[1:6]]
+    assert all(kept)
+    columns = np.linspace(0.9, 1.1, frames[1].shape[1])[None, :]  # the lighting tilts by 20 % across
+    assert not grain_map_and_background(np.round(frames[1] * 255 * columns), grain_px, previous)[2]

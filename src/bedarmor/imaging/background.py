@@ -79,8 +79,9 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     grain when the grains are far from black (`plane_fill` each time); `detect.detect_in_record`
     then reads B again around its detections (`grain_map_around`). `previous`: the block B of an
     earlier frame of the same record: it is kept (times the frame's overall gain) unless the fluid
-    blocks moved against it by more than LIGHTING_CHANGE (median relative change), when the
-    estimate starts afresh; the third value says whether it was kept.
+    blocks moved against it by more than LIGHTING_CHANGE (median relative change) beyond what the
+    frame's own noise explains (`noise_allowance`), when the estimate starts afresh; the third
+    value says whether it was kept.
     """
     small = block_mean(image, factor).astype(float)
     coarse = grain_px / factor
@@ -90,12 +91,36 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
         fluid = fluid_blocks(ratio)
         if fluid.any():
             gain = np.median(ratio[fluid])
-            if np.median(np.abs(ratio[fluid] / gain - 1)) <= LIGHTING_CHANGE:
+            change = np.median(np.abs(smoothed_over(ratio, fluid)[fluid] / gain - 1))
+            if change <= LIGHTING_CHANGE + noise_allowance(image, small, fluid, factor) / CHANGE_SMOOTHING:
                 brightness = gain * previous  # the same lighting, its overall level followed
     carried = brightness is not None
     if brightness is None:
         brightness = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
     return upsampled(brightness, image.shape, factor), brightness, carried
+
+
+NOISE_MAD = 0.6745  # the median of |x| for x ~ N(0, 1)
+CHANGE_SMOOTHING = 5  # blocks: a change of lighting is read on the ratio smoothed over 5 x 5 fluid blocks
+
+
+def smoothed_over(values, mask, size=CHANGE_SMOOTHING):
+    """values averaged over size x size blocks where mask holds (normalised convolution): a change of
+    lighting is smooth, block noise is not (it falls by about `size`)."""
+    total = ndimage.uniform_filter(np.where(mask, values, 0.0), size, mode="nearest")
+    weight = ndimage.uniform_filter(mask.astype(float), size, mode="nearest")
+    return np.where(weight > 0, total / np.maximum(weight, 1e-12), values)
+
+
+def noise_allowance(image, small, fluid, factor):
+    """What shot and read noise alone add to the median relative change of one fluid block between
+    two frames: 0.6745 sqrt(2) x the median relative standard error of a fluid block's mean (from the
+    scatter of its pixels; divided by CHANGE_SMOOTHING for the smoothed ratio). Without it, noisy
+    records never keep their background and every frame is read twice (issue 24)."""
+    squares = block_mean(np.square(image, dtype=np.float32), factor).astype(float)
+    variance = np.maximum(squares - small**2, 0.0)
+    relative = np.sqrt(variance[fluid] / factor**2) / np.maximum(small[fluid], 1e-12)
+    return float(NOISE_MAD * np.sqrt(2.0) * np.median(relative))
 
 
 def upsampled(blocks, shape, factor=4):
