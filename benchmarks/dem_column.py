@@ -261,17 +261,48 @@ def drift(blocks, com, top, window=DRIFT_WINDOW):
     return pd.DataFrame(rows)
 
 
+def pooled_msd(datasets):
+    """One MSD by depth from the legs' own (each leg's pairs within the leg): msd weighted by pair
+    counts per depth and lag, pairs and track counts summed (a grain seen in two legs counts twice),
+    the local exponent recomputed. A run measured in one leg gives that leg's MSD unchanged."""
+    if len(datasets) == 1:
+        return datasets[0]
+    aligned = xr.align(*datasets, join="outer")
+    pairs = sum(d["pairs"].fillna(0) for d in aligned)
+    weighted = sum((d["msd"] * d["pairs"]).fillna(0) for d in aligned)
+    msd = (weighted / pairs.where(pairs > 0)).transpose("depth", "lag")
+    out = xr.Dataset(
+        {"msd": msd, "pairs": pairs, "n_tracks": sum(d["n_tracks"].fillna(0) for d in aligned)},
+        attrs=datasets[0].attrs,
+    )
+    out["local_exponent"] = (("depth", "lag"), kin.local_exponent(out["lag"].values, out["msd"].values))
+    return out
+
+
+MSD_SPAN = 12.0  # s: the MSD pools the legs that start within the first 12 s (the first run's leg 1)
+
+
+def leg_msds(case_dir, name):
+    """The MSD datasets (name: kinematics/msd.nc or msd_dense.nc) of the legs that start within
+    MSD_SPAN, so that a run measured in short legs is read over the same span as one long first leg."""
+    early = [f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir) if leg["t0"] < MSD_SPAN]
+    return [xr.load_dataset(case_dir / leg / name) for leg in early if (case_dir / leg / name).exists()]
+
+
 def joined_kinematics(case_dir, com, profile, top, config):
     """The run's KinematicsResult from its legs: MSD and its fits from the first leg (which holds the
     dense record), the centre of mass of all legs with q over the first quarter, the u_x profile of
     the second half (as `analyze_run` takes it) with its velocity fit, each window recorded."""
     first = read_kinematics(case_dir / "leg-01" / "kinematics")
+    msds = leg_msds(case_dir, "kinematics/msd.nc")
+    msd = pooled_msd(msds)
     q = kin.segregation_velocity(com)
     fit = kin.fit_velocity_profile(
         profile.index.to_numpy(), profile["u_x"].to_numpy(), top, profile["u_x_se"].to_numpy()
     )
-    msd_window = first.windows.get("msd", (0.0, float(legs_of(case_dir)[0]["t1"])))
-    msd_fits = kin.msd_fits_by_depth(first.msd, profile, top, d_large=config.d_large)
+    legs = legs_of(case_dir)[: len(msds)]
+    msd_window = (float(legs[0]["t0"]), float(legs[-1]["t1"]))
+    msd_fits = kin.msd_fits_by_depth(msd, profile, top, d_large=config.d_large)
     accepted = fit if fit.accepted else None
     bedload = first.bedload
     if accepted is not None and first.bedload is not None:
@@ -281,8 +312,9 @@ def joined_kinematics(case_dir, com, profile, top, config):
         )
     t_end = float(com.index.max())
     windows = {"q": (q.t_start, q.t_end), "profile": (0.5 * t_end, t_end), "msd": msd_window}
+    exponents = report_dem.msd_exponents_or_nan(msd)
     return kin.KinematicsResult(
-        top, profile, com, q, fit, first.msd, msd_fits, first.exponents, bedload, windows, DRIVING_BASE
+        top, profile, com, q, fit, msd, msd_fits, exponents, bedload, windows, DRIVING_BASE
     )
 
 
@@ -304,12 +336,10 @@ def case_numbers(case_dir, config):
     result = joined_kinematics(case_dir, com, profile, top, config)
     write_kinematics(result, out / "kinematics")
     drift(blocks, com, top).to_csv(out / "drift.csv", index=False)
-    dense = case_dir / "leg-01" / "msd_dense.nc"
+    dense = leg_msds(case_dir, "msd_dense.nc")
     numbers = {
         **result.summary(),
-        **report_dem.msd_record_numbers(
-            result.msd, xr.load_dataset(dense) if dense.exists() else None, config
-        ),
+        **report_dem.msd_record_numbers(result.msd, pooled_msd(dense) if dense else None, config),
         **report_dem.armor_numbers(field, metrics, config),
         **report_dem.calibrated_model_numbers(result, field, metrics, out, config),
         "t_end": t_end,

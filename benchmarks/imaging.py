@@ -236,22 +236,23 @@ def sweep(config, particles, workers):
         )
 
 
+PRESET_LOOKS = {"clean": Look.clean, "realistic": Look.realistic, "hard": Look.hard, "noisy": Look.noisy}
+
+
 def speed(config, particles, workers, steady):
-    """Steady frames/s of `images detect` on 8-bit PNG and 16-bit TIFF frames of the realistic look."""
-    folder = render_set("speed", Look.realistic(), config, particles)
-    interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
-    print(
-        f"\nspeed ({SHAPE[1]} x {SHAPE[0]}, realistic look, {workers} processes, {steady} frames after a "
-        "24-frame start):"
-    )
-    for label, paths in write_formats(folder).items():
-        rate, cpu_rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
-        print(
-            f"  {label}: {rate:.1f} frames/s of wall time ({cpu_rate:.1f} frames/s by the workers' CPU "
-            f"time on {workers} cores; reading included, start-up excluded)",
-            flush=True,
-        )
-    shutil.rmtree(folder)
+    """Steady frames/s of `images detect` on 8-bit PNG and 16-bit TIFF frames of every preset look."""
+    print(f"\nspeed ({SHAPE[1]} x {SHAPE[0]}, {workers} processes, {steady} frames after a 24-frame start):")
+    for name, make in PRESET_LOOKS.items():
+        folder = render_set(f"speed-{name}", make(), config, particles)
+        interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
+        for label, paths in write_formats(folder).items():
+            rate, cpu_rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
+            print(
+                f"  {name:10s} {label}: {rate:.1f} frames/s of wall time ({cpu_rate:.1f} frames/s by the "
+                f"workers' CPU time on {workers} cores; reading included, start-up excluded)",
+                flush=True,
+            )
+        shutil.rmtree(folder)
 
 
 def main():
@@ -267,8 +268,8 @@ def main():
     args = parser.parse_args()
     config, particles = bed(args.frames)
     if not args.only_speed:
-        for name, look in (("clean", Look.clean()), ("realistic", Look.realistic()), ("hard", Look.hard())):
-            evaluate(name, look, config, particles, args.workers)
+        for name, make in PRESET_LOOKS.items():
+            evaluate(name, make(), config, particles, args.workers)
         if not args.skip_sweep:
             sweep(config, particles, args.workers)
     if not args.skip_speed:

@@ -56,6 +56,14 @@ class Look:
             gradient=0.3, stripes=0.15, blur=1.6, photons=400.0, contrast=0.45, halo=0.25, read_noise=0.01
         )
 
+    @classmethod
+    def noisy(cls):
+        """The hard look at the issue-24 camera's noise: about one photon per count of an 8-bit frame
+        (255 photons at full brightness) and read noise of 4 counts."""
+        return cls(
+            gradient=0.3, stripes=0.15, blur=1.6, photons=255.0, contrast=0.45, halo=0.25, read_noise=4 / 255
+        )
+
 
 def look_grid():
     """The looks the detector is held to, by name: the clean, realistic and hard presets, and PSF sigma
