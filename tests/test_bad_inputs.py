@@ -406,11 +406,18 @@ def commands(inp, out):
         "dem read-dumps": ["dem", "read-dumps", inp, "-o", out],
         "dem deck": ["dem", "deck", inp, "-o", out],
         "dem run": ["dem", "run", inp, "--out", out],
+        "dem study": ["dem", "study", inp, "--out", out],
         "experiment": ["experiment", inp, "--px-per-mm", "20", "-o", out],
     }
 
 
-SUFFIX = {"model run": ".toml", "model fit": ".toml", "dem deck": ".toml", "dem run": ".toml"}
+SUFFIX = {
+    "model run": ".toml",
+    "model fit": ".toml",
+    "dem deck": ".toml",
+    "dem run": ".toml",
+    "dem study": ".toml",
+}
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -31,6 +31,8 @@ _API = {
     "run_dem": ("bedarmor.dem.run", "run_dem"),
     "read_frames": ("bedarmor.dem.run", "read_frames"),
     "write_deck": ("bedarmor.dem.deck", "write_deck"),
+    "dem_study": ("bedarmor.report.study", "run_study"),
+    "load_study": ("bedarmor.report.study", "load_study"),
     # images
     "Calibration": ("bedarmor.imaging.calibration", "Calibration"),
     "render": ("bedarmor.imaging.render", "render"),

@@ -178,6 +178,26 @@ def cmd_dem_run(args):
     print(f"wrote {out}: particles/, thermo.csv, settle.json, restart/")
 
 
+def cmd_dem_study(args):
+    from bedarmor.report.study import load_study, parse_budget, run_study, study_status
+
+    spec = load_study(args.spec)
+    if args.list:
+        print("\n".join(spec.runs()))
+        return
+    from bedarmor.report.study import check_spec_file, join_study
+
+    check_spec_file(args.spec, args.out)
+    if args.join:
+        join_study(spec, args.out)
+    else:
+        budget = parse_budget(args.budget) if args.budget else None
+        run_study(
+            spec, args.out, budget=budget, only=args.only, progress=not args.quiet, parallel=not args.serial
+        )
+    print("\n".join(study_status(spec, args.out)))
+
+
 def cmd_dem_deck(args):
     from bedarmor.dem.deck import write_deck
 
@@ -534,6 +554,25 @@ def build_parser():
     p.add_argument("--preset", choices=PRESETS)
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.set_defaults(func=cmd_dem_deck)
+    p = dem.add_parser(
+        "study",
+        help="a set of runs (speeds x seeds) in legs under a wall-time budget, measured, carried, joined",
+        description=(
+            "Shear a study's unfinished runs for one leg, measure each leg with the package's "
+            "functions, keep what --resume needs in OUT/runs/NAME/carry (commit OUT/runs to move the "
+            "study to another machine), and join and judge when all have ended. SPEC.toml: [study] "
+            "preset, speeds = [...], seeds = [...]; [dem] overrides."
+        ),
+    )
+    p.add_argument("spec", type=Path, help="the study spec (TOML)")
+    p.add_argument("--out", type=Path, required=True, help="the study folder")
+    p.add_argument("--budget", help="wall time for this call, e.g. 90m or 2h (default: run to the end)")
+    p.add_argument("--only", help="one run of the study (a cluster job array: one run per task)")
+    p.add_argument("--list", action="store_true", help="print the study's run names and stop")
+    p.add_argument("--join", action="store_true", help="join and judge the measured legs now")
+    p.add_argument("--serial", action="store_true", help="one run after another (default: side by side)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_dem_study)
     p = dem.add_parser("read-dumps", help="a deck's text dumps as a ParticleTable (Parquet)")
     p.add_argument("deck_dir", type=Path)
     p.add_argument("-o", "--output", type=Path, required=True)

@@ -10,8 +10,8 @@ from bedarmor.dem.run import check_same_config, run_dem
 
 
 def _run_one(job):
-    config, out, progress = job
-    run_dem(config, out, resume=(Path(out) / "state.json").exists(), progress=progress)
+    config, out, progress, deadline = job
+    run_dem(config, out, resume=(Path(out) / "state.json").exists(), progress=progress, deadline=deadline)
     return str(out)
 
 
@@ -20,11 +20,14 @@ def finished(out):
     return (Path(out) / "performance.json").exists()
 
 
-def run_many(runs, progress=True, parallel=True):
-    """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to."""
+def run_many(runs, progress=True, parallel=True, deadline=None):
+    """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to;
+    each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given."""
     for config, out in runs:
         check_same_config(out, config)
-    todo = [(config, Path(out), progress and not parallel) for config, out in runs if not finished(out)]
+    todo = [
+        (config, Path(out), progress and not parallel, deadline) for config, out in runs if not finished(out)
+    ]
     if parallel and len(todo) > 1:
         with ProcessPoolExecutor(len(todo)) as pool:
             running = [pool.submit(_run_one, job) for job in todo]
@@ -36,12 +39,12 @@ def run_many(runs, progress=True, parallel=True):
 
 def watch_frames(jobs, running, progress):
     """A progress bar over the frames the parallel runs have written, until they finish (errors re-raised)."""
-    total = sum(int(round(config.shear_time / config.output_interval)) + 1 for config, _, _ in jobs)
+    total = sum(int(round(config.shear_time / config.output_interval)) + 1 for config, *_ in jobs)
     with tqdm(total=total, unit="frame", desc="DEM runs", disable=not progress, mininterval=2.0) as bar:
         while not all(future.done() for future in running):
             written = sum(
                 len(list((out / "particles").glob("frame-*.parquet")))
-                for _, out, _ in jobs
+                for _, out, *_ in jobs
                 if (out / "particles").exists()
             )
             bar.update(written - bar.n)

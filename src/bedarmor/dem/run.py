@@ -246,7 +246,7 @@ def write_restart(lmp, outputs, step):
     outputs.mark_restart(step, name)
 
 
-def shear(lmp, config, outputs, start_step, progress):
+def shear(lmp, config, outputs, start_step, progress, deadline=None):
     """Shear from start_step to the end, writing frames, thermo rows and restart files."""
     per_frame = config.steps(config.output_interval)
     per_thermo = max(min(config.steps(config.thermo_interval), per_frame), 1)
@@ -284,6 +284,8 @@ def shear(lmp, config, outputs, start_step, progress):
             outputs.append_thermo(rows)
             if step % per_restart == 0 or step == end:
                 write_restart(lmp, outputs, step)
+                if deadline is not None and time.time() >= deadline and step < end:
+                    break  # a leg ends at a restart file, so the next leg resumes with nothing lost
             rate = (step - start_step) / max(time.perf_counter() - started, 1e-9)
             bar.update(step * config.timestep - bar.n)
             bar.set_postfix_str(f"{rate:.0f} steps/s, {rate * n_atoms:.3g} particle-steps/s")
@@ -335,7 +337,9 @@ def check_same_config(out_dir, config):
         )
 
 
-def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Path:
+def run_dem(
+    config, out_dir, resume: bool = False, progress: bool = True, deadline: float | None = None
+) -> Path:
     """Run (or resume) one DEM simulation on LAMMPS, on one rank or all ranks of mpirun.
 
     Parameters
@@ -348,6 +352,10 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         Continue a killed run from its last restart file.
     progress : bool
         Show a progress bar (rank 0).
+    deadline : float, optional
+        A wall-clock time (`time.time()`, s) after which the run stops at its next restart file
+        (a leg of a long study); `--resume` continues it. performance.json is written only when
+        the run has ended.
 
     Returns
     -------
@@ -384,8 +392,8 @@ def run_dem(config, out_dir, resume: bool = False, progress: bool = True) -> Pat
         per_dense = config.steps(config.dense_interval) if config.dense_interval else None
         outputs.drop_after(start, config.steps(config.output_interval), per_dense)
         restore(lmp, config, restart_file)
-    rate = shear(lmp, config, outputs, start, progress)
-    if rank == 0:
+    rate = shear(lmp, config, outputs, start, progress, deadline)
+    if rank == 0 and outputs.latest_restart()[0] >= config.steps(config.shear_time):
         write_text_atomic(
             out / "performance.json",
             json.dumps(

@@ -435,6 +435,8 @@ def _grid_guess(z, log_u, log_sigma, form):
             head[1] = _slope(z[k : m + 1], log_u[k : m + 1])
             tail = [z[m], _slope(z[m:], log_u[m:])] if form == "log-linear top" else [z[m]]
             candidates.append(head + tail)
+    if not candidates:
+        return None  # too few samples for this form's breakpoints
     costs = [np.sum(((log_profile(c, z, form) - log_u) / log_sigma) ** 2) for c in candidates]
     return np.array(candidates[int(np.argmin(costs))], float)
 
@@ -454,6 +456,8 @@ def _fit_form(z, u, sigma, z_s, form):
     has_error = np.isfinite(sigma) & (sigma > 0)
     log_sigma = np.where(has_error[positive], sigma[positive] / u[positive], 1.0)[order]
     start = _grid_guess(zp, log_u, log_sigma, form)
+    if start is None:
+        return None
     weighted = below & has_error
     if weighted.sum() >= 5:
         zw, uw, sw = z[weighted], u[weighted], sigma[weighted]
@@ -556,6 +560,8 @@ def _fit_resolved(z, u, sigma, z_s, form):
     start_full = _grid_guess(
         zu[order], np.log(np.maximum(uu[order], 1e-300)), su[order] / np.abs(uu[order]), form
     )
+    if start_full is None:
+        return None
 
     def full(p):
         return np.concatenate([[p[0], p[1], 0.0, z_c], p[2:]])

@@ -215,7 +215,7 @@ def msd_exponents_or_nan(msd):
         return dict.fromkeys(kin.EXPONENT_KEYS, np.nan)
 
 
-def dem_kinematics(bed, z_s, config, profile_start=None):
+def dem_kinematics(bed, z_s, config, profile_start=None, q_window=None):
     """`kinematics.analyze` of DEM bed grains: profiles in d_s/2 bins from the floor, MSD in d_s depth
     bins up to a third of the record's frames, the profile from profile_start [s] on, Pe with the
     run's d_l."""
@@ -227,6 +227,7 @@ def dem_kinematics(bed, z_s, config, profile_start=None):
         max_lag=max(bed["frame"].nunique() // 3, 2),
         z_bottom=0.0,
         profile_start=profile_start,
+        q_window=q_window,
         d_large=config.d_large,
     )
 

@@ -1,0 +1,211 @@
+"""Long DEM studies in legs (issue 22, part 2): `bedarmor dem study SPEC.toml --out DIR`.
+
+A study is a set of runs (one preset; speeds x seeds; [dem] overrides), sheared in legs under a
+wall-time budget. Each call: every unfinished run is restored from what DIR keeps (if its scratch
+folder is gone, e.g. on another machine), the runs are sheared side by side (one process each; or
+one after another on all ranks of mpirun) until they end or the budget's deadline passes (a run
+stops at its first restart file after it), the new frames of each run are measured as its next
+leg (`report.legs.measure_leg`), and what `--resume` needs is carried. When every run has ended the
+legs are joined and measured (`report.legs.case_numbers`) and the ensemble over seeds is written
+(mean and standard error per speed).
+
+DIR/spec.toml             the spec as given (a rerun with another spec is refused)
+DIR/runs/NAME/            the legs (leg-NN/, legs.json) and carry/: keep and commit this
+DIR/scratch/NAME/         the live run: frames, restart files (large; not needed to resume)
+DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv per speed
+
+For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
+(the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
+"""
+
+import itertools
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bedarmor.dem.batch import finished, run_many
+from bedarmor.dem.settings import PRESETS, dem_config
+from bedarmor.errors import InputError
+from bedarmor.fileio import write_text_atomic
+from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
+from bedarmor.settings import read_toml
+
+ENSEMBLE_KEYS = (
+    "q",
+    "thickness_end",
+    "thickness_solid_end",
+    "calibrated_rms",
+    "calibrated_end_gap",
+    "z_c",
+    "beta_hat",
+    "stage_ratio",
+    "bic_margin",
+)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """preset: a DEM preset; speeds [m/s] and seeds: the runs are their product; overrides: [dem]
+    keys for every run."""
+
+    preset: str
+    speeds: tuple
+    seeds: tuple
+    overrides: dict
+
+    def runs(self):
+        """{name: DemConfig} of every run, speeds first."""
+        out = {}
+        for speed, seed in itertools.product(self.speeds, self.seeds):
+            values = {**self.overrides, "u_top": speed, "seed": seed}
+            out[f"u_top_{speed:g}-seed_{seed}"] = dem_config(values, preset_name=self.preset)
+        return out
+
+
+def _numbers(values, name, kind, where):
+    if not isinstance(values, list) or not values:
+        raise InputError(f"{where} [study] {name} must be a non-empty list of numbers.")
+    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
+        raise InputError(f"{where} [study] {name} must be a list of numbers (got {values!r}).")
+    if len(set(values)) != len(values):
+        raise InputError(f"{where} [study] {name} lists a value twice.")
+    return tuple(kind(v) for v in values)
+
+
+def load_study(path) -> StudySpec:
+    """A StudySpec from TOML: [study] preset, speeds, seeds; [dem] overrides (validated now)."""
+    document = read_toml(path)
+    where = f"study spec {str(path)!r}:"
+    unknown = sorted(set(document) - {"study", "dem"})
+    if unknown or "study" not in document:
+        raise InputError(f"{where} it needs a [study] table (and may have [dem]); found {sorted(document)}.")
+    study, overrides = document["study"], document.get("dem", {})
+    extra = sorted(set(study) - {"preset", "speeds", "seeds"})
+    if extra:
+        raise InputError(f"{where} unknown [study] key {extra[0]!r}; the keys are preset, speeds, seeds.")
+    preset = study.get("preset", "column")
+    if preset not in PRESETS:
+        raise InputError(f"{where} [study] preset {preset!r} must be one of {', '.join(PRESETS)}.")
+    if not isinstance(overrides, dict) or {"u_top", "seed"} & set(overrides):
+        raise InputError(f"{where} [dem] may not set u_top or seed: [study] speeds and seeds do.")
+    speeds = _numbers(study.get("speeds"), "speeds", float, where)
+    seeds = _numbers(study.get("seeds", [12345]), "seeds", int, where)
+    spec = StudySpec(preset, speeds, seeds, dict(overrides))
+    spec.runs()  # every run's settings are checked now, not hours later
+    return spec
+
+
+def parse_budget(text):
+    """A wall-time budget [s] from '90m', '2h', '3600s' or '3600'."""
+    units = {"s": 1.0, "m": 60.0, "h": 3600.0}
+    value = str(text).strip().lower()
+    factor = units.get(value[-1:], None)
+    try:
+        seconds = float(value[:-1] if factor else value) * (factor or 1.0)
+    except ValueError:
+        seconds = float("nan")
+    if not seconds > 0:
+        raise InputError(f"budget {text!r} must be a positive time such as 90m, 2h or 3600s.")
+    return seconds
+
+
+def check_spec_file(spec_path, out):
+    """Keep the spec beside the study; refuse another spec in the same folder."""
+    kept = Path(out) / "spec.toml"
+    text = Path(spec_path).read_text()
+    if kept.exists() and kept.read_text() != text:
+        raise InputError(f"{str(out)!r} holds a study made from another spec; choose another --out.")
+    Path(out).mkdir(parents=True, exist_ok=True)
+    write_text_atomic(kept, text)
+
+
+def prepare(name, out):
+    """(kept folder, scratch folder) of a run; the scratch is rebuilt from the carry where missing."""
+    kept, scratch = Path(out) / "runs" / name, Path(out) / "scratch" / name
+    kept.mkdir(parents=True, exist_ok=True)
+    if not (scratch / "state.json").exists() and (kept / "carry" / "state.json").exists():
+        restore(kept / "carry", scratch)
+    return kept, scratch
+
+
+def ended(kept, config):
+    """Whether a run's measured legs reach its end of shear."""
+    legs = legs_of(kept)
+    return bool(legs) and legs[-1]["step"] >= config.steps(config.shear_time)
+
+
+def run_study(spec, out, budget=None, only=None, progress=True, parallel=True):
+    """Shear the study's unfinished runs for one leg (until they end or `budget` s of wall time
+    pass), measure and carry each; join when all have ended. Returns {name: legs so far}."""
+    runs = spec.runs()
+    if only is not None:
+        if only not in runs:
+            raise InputError(f"run {only!r} is not in the study; its runs are {', '.join(runs)}.")
+        runs = {only: runs[only]}
+    deadline = time.time() + budget if budget else None
+    todo = {}
+    for name, config in runs.items():
+        kept, scratch = prepare(name, out)
+        if not ended(kept, config):
+            todo[name] = (config, kept, scratch)
+    if todo:
+        print(f"study {out}: {len(todo)} of {len(runs)} runs to shear ({', '.join(todo)})", flush=True)
+        run_many([(config, scratch) for config, _, scratch in todo.values()], progress, parallel, deadline)
+        for name, (config, kept, scratch) in todo.items():
+            record = measure_leg(scratch, kept, config)
+            done = ended(kept, config)
+            if done and finished(scratch):
+                shutil.rmtree(scratch / "particles_dense", ignore_errors=True)
+            if record:
+                print(
+                    f"  {name}: leg {record['leg']} to t = {record['t1']:.2f} of {config.shear_time:g} s"
+                    + (" (ended)" if done else ""),
+                    flush=True,
+                )
+    status = {name: legs_of(Path(out) / "runs" / name) for name in spec.runs()}
+    if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
+        join_study(spec, out)
+    return status
+
+
+def join_study(spec, out):
+    """numbers.csv (one row per run, `case_numbers` of its legs) and ensemble.csv (per speed: mean,
+    standard error over seeds and count of each ENSEMBLE_KEYS number)."""
+    rows = []
+    for name, config in spec.runs().items():
+        numbers = case_numbers(Path(out) / "runs" / name, config)[0]
+        rows.append({"run": name, "u_top": config.u_top, "seed": config.seed, **numbers})
+    table = pd.DataFrame(rows)
+    table.to_csv(Path(out) / "numbers.csv", index=False)
+    ensemble = ensemble_table(table)
+    ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
+    return table, ensemble
+
+
+def ensemble_table(numbers):
+    """Per speed: mean, standard error (SD / sqrt(n), NaN for one seed) and n of each ENSEMBLE_KEYS."""
+    rows = []
+    for speed, group in numbers.groupby("u_top"):
+        row = {"u_top": speed, "seeds": len(group)}
+        for key in ENSEMBLE_KEYS:
+            values = (
+                pd.to_numeric(group.get(key), errors="coerce").dropna() if key in group else pd.Series([])
+            )
+            row[key] = float(values.mean()) if len(values) else np.nan
+            row[f"{key}_se"] = float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def study_status(spec, out):
+    """One line per run: legs measured, simulated time reached, ended or not."""
+    lines = []
+    for name, config in spec.runs().items():
+        legs = legs_of(Path(out) / "runs" / name)
+        reached = legs[-1]["t1"] if legs else 0.0
+        lines.append(f"{name}: {len(legs)} legs, t = {reached:.2f} of {config.shear_time:g} s")
+    return lines

@@ -1,0 +1,74 @@
+"""`bedarmor dem study`: runs in legs under a budget, resumed on "another machine" from what the study
+folder keeps, joined when all end (issue 22, part 2)."""
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+
+from bedarmor.cli import main
+from bedarmor.errors import InputError
+from bedarmor.report.study import load_study, parse_budget
+
+SPEC = '[study]\npreset = "tiny"\nspeeds = [0.08]\nseeds = [3]\n[dem]\nrestart_interval = 0.1\n'
+
+
+def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "study"
+    assert main(["dem", "study", str(spec), "--out", str(out), "--budget", "1s", "--quiet"]) == 0
+    kept = out / "runs" / "u_top_0.08-seed_3"
+    first = json.loads((kept / "legs.json").read_text())
+    assert len(first) == 1 and first[0]["t1"] < 0.6  # stopped at a restart after the budget
+    assert (kept / "carry" / "state.json").exists() and not (out / "numbers.csv").exists()
+    shutil.rmtree(out / "scratch")  # what another machine would not have
+    assert main(["dem", "study", str(spec), "--out", str(out), "--quiet"]) == 0
+    legs = json.loads((kept / "legs.json").read_text())
+    assert len(legs) == 2 and legs[1]["first_frame"] == first[0]["last_frame"] + 1
+    assert legs[-1]["t1"] == pytest.approx(0.6)
+    numbers = pd.read_csv(out / "numbers.csv")
+    assert list(numbers["run"]) == ["u_top_0.08-seed_3"] and numbers["z_s"].iloc[0] > 0
+    ensemble = pd.read_csv(out / "ensemble.csv")
+    assert ensemble["seeds"].tolist() == [1] and ensemble["q_se"].isna().all()  # one seed: no spread
+    assert "2 legs, t = 0.60 of 0.6 s" in capsys.readouterr().out
+
+
+def test_a_study_folder_refuses_another_spec(tmp_path):
+    spec, other = tmp_path / "a.toml", tmp_path / "b.toml"
+    spec.write_text(SPEC)
+    other.write_text(SPEC.replace("seeds = [3]", "seeds = [4]"))
+    assert main(["dem", "study", str(spec), "--out", str(tmp_path / "s"), "--list"]) == 0
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "spec.toml").write_text(SPEC)
+    assert main(["dem", "study", str(other), "--out", str(tmp_path / "s"), "--join"]) == 2
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('[study]\npreset = "tiny"\nseeds = [1]\n', "speeds must be a non-empty list"),
+        ('[study]\npreset = "huge"\nspeeds = [0.05]\n', "preset 'huge'"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05, 0.05]\n', "twice"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[dem]\nu_top = 0.1\n', "may not set u_top"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[dem]\nn_grains = 10\n', "too shallow"),
+        ("[dem]\nu_top = 0.05\n", r"needs a \[study\] table"),
+    ],
+)
+def test_a_bad_spec_is_one_sentence(tmp_path, text, message):
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        load_study(path)
+
+
+@pytest.mark.parametrize("text, seconds", [("90m", 5400.0), ("2h", 7200.0), ("30s", 30.0), ("12", 12.0)])
+def test_budgets(text, seconds):
+    assert parse_budget(text) == seconds
+
+
+@pytest.mark.parametrize("text", ["0", "-1h", "two hours", "h"])
+def test_bad_budgets(text):
+    with pytest.raises(InputError, match="budget"):
+        parse_budget(text)
