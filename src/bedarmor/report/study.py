@@ -16,9 +16,12 @@ DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv
 
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
+Under mpirun every rank shears each run in turn and rank 0 measures; a budget is refused there
+(the ranks could not agree when to stop).
 """
 
 import itertools
+import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -32,6 +35,7 @@ from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_text_atomic
 from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
+from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
 
 ENSEMBLE_KEYS = (
@@ -77,7 +81,18 @@ def _numbers(values, name, kind, where):
 
 
 def load_study(path) -> StudySpec:
-    """A StudySpec from TOML: [study] preset, speeds, seeds; [dem] overrides (validated now)."""
+    """A study's spec from TOML, every run's settings checked now.
+
+    Parameters
+    ----------
+    path : path
+        TOML with [study] preset (default column), speeds [m/s], seeds (default the preset's
+        12345), and an optional [dem] table of overrides (not u_top or seed).
+
+    Returns
+    -------
+    StudySpec
+    """
     document = read_toml(path)
     where = f"study spec {str(path)!r}:"
     unknown = sorted(set(document) - {"study", "dem"})
@@ -138,10 +153,44 @@ def ended(kept, config):
     return bool(legs) and legs[-1]["step"] >= config.steps(config.shear_time)
 
 
-def run_study(spec, out, budget=None, only=None, progress=True, parallel=True):
-    """Shear the study's unfinished runs for one leg (until they end or `budget` s of wall time
-    pass), measure and carry each; join when all have ended. Returns {name: legs so far}."""
+def run_study(
+    spec: StudySpec,
+    out,
+    budget: float | None = None,
+    only: str | None = None,
+    progress: bool = True,
+    parallel: bool = True,
+) -> dict:
+    """One leg of a study: shear its unfinished runs, measure and carry each; join when all end.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study (`load_study`).
+    out : path
+        The study folder (runs/ is kept; scratch/ holds the live runs).
+    budget : float, optional
+        Wall time [s] for this leg (default: run to the end); each run stops at its first restart
+        file after it.
+    only : str, optional
+        One run of the study by name (a cluster job-array task).
+    progress : bool
+        Show the runs' progress.
+    parallel : bool
+        Shear the runs side by side in local processes.
+
+    Returns
+    -------
+    dict
+        {run name: its legs so far (legs.json records)}.
+    """
     runs = spec.runs()
+    ranks = mpi_size()
+    if ranks > 1 and budget:
+        raise InputError(
+            "under mpirun a study takes no --budget (the ranks could not agree when to stop); let each "
+            "call run its legs to the end, or give the job's wall time to the scheduler and rerun."
+        )
     if only is not None:
         if only not in runs:
             raise InputError(f"run {only!r} is not in the study; its runs are {', '.join(runs)}.")
@@ -154,7 +203,10 @@ def run_study(spec, out, budget=None, only=None, progress=True, parallel=True):
             todo[name] = (config, kept, scratch)
     if todo:
         print(f"study {out}: {len(todo)} of {len(runs)} runs to shear ({', '.join(todo)})", flush=True)
-        run_many([(config, scratch) for config, _, scratch in todo.values()], progress, parallel, deadline)
+        jobs = [(config, scratch) for config, _, scratch in todo.values()]
+        run_many(jobs, progress and mpi_rank() == 0, parallel and ranks == 1, deadline)
+        if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
+            return {}
         for name, (config, kept, scratch) in todo.items():
             record = measure_leg(scratch, kept, config)
             done = ended(kept, config)
@@ -170,6 +222,14 @@ def run_study(spec, out, budget=None, only=None, progress=True, parallel=True):
     if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
         join_study(spec, out)
     return status
+
+
+def mpi_size():
+    """The number of MPI ranks from the launcher's environment (1 when not under mpirun)."""
+    for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
+        if name in os.environ:
+            return int(os.environ[name])
+    return 1
 
 
 def join_study(spec, out):
