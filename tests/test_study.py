@@ -23,6 +23,8 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     first = json.loads((kept / "legs.json").read_text())
     assert len(first) == 1 and first[0]["t1"] < 0.6  # stopped at a restart after the budget
     assert (kept / "carry" / "state.json").exists() and not (out / "numbers.csv").exists()
+    assert main(["dem", "study", str(spec), "--out", str(out), "--measure"]) == 0  # nothing new: no leg
+    assert len(json.loads((kept / "legs.json").read_text())) == 1
     shutil.rmtree(out / "scratch")  # what another machine would not have
     assert main(["dem", "study", str(spec), "--out", str(out), "--quiet"]) == 0
     legs = json.loads((kept / "legs.json").read_text())

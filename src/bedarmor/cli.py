@@ -188,7 +188,11 @@ def cmd_dem_study(args):
     from bedarmor.report.study import check_spec_file, join_study
 
     check_spec_file(args.spec, args.out)
-    if args.join:
+    if args.measure:
+        from bedarmor.report.study import measure_study
+
+        measure_study(spec, args.out)
+    elif args.join:
         join_study(spec, args.out)
     else:
         budget = parse_budget(args.budget) if args.budget else None
@@ -570,6 +574,12 @@ def build_parser():
     p.add_argument("--only", help="one run of the study (a cluster job array: one run per task)")
     p.add_argument("--list", action="store_true", help="print the study's run names and stop")
     p.add_argument("--join", action="store_true", help="join and judge the measured legs now")
+    p.add_argument(
+        "--measure",
+        action="store_true",
+        help="measure and carry what the runs wrote since their last leg, without shearing (before the "
+        "scratch folders are lost)",
+    )
     p.add_argument("--serial", action="store_true", help="one run after another (default: side by side)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_dem_study)

@@ -45,6 +45,8 @@ def frames_to_measure(folder, config, after_frame):
     restart file, and the dense frames of the same span."""
     step, _ = Outputs(folder, rank=1).latest_restart()
     per_frame = config.steps(config.output_interval)
+    if step // per_frame <= after_frame:  # nothing written since the last leg
+        return pd.DataFrame(columns=["frame"]), None, step
     frames = read_frames(folder, frames=range(after_frame + 1, step // per_frame + 1))
     if not config.dense_interval:
         return frames, None, step

@@ -224,6 +224,17 @@ def run_study(
     return status
 
 
+def measure_study(spec, out):
+    """Measure what each run wrote since its last leg as its next leg and carry it, without shearing
+    (before the scratch folders are lost: the end of a job or a session). Returns {name: leg record
+    or None}."""
+    records = {}
+    for name, config in spec.runs().items():
+        kept, scratch = prepare(name, out)
+        records[name] = measure_leg(scratch, kept, config) if (scratch / "state.json").exists() else None
+    return records
+
+
 def mpi_size():
     """The number of MPI ranks from the launcher's environment (1 when not under mpirun)."""
     for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
