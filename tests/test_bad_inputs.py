@@ -407,6 +407,7 @@ def commands(inp, out):
         "dem deck": ["dem", "deck", inp, "-o", out],
         "dem run": ["dem", "run", inp, "--out", out],
         "dem study": ["dem", "study", inp, "--out", out],
+        "dem measure": ["dem", "measure", inp],
         "experiment": ["experiment", inp, "--px-per-mm", "20", "-o", out],
     }
 

@@ -1,5 +1,8 @@
 """One top of the bed for every source (docs/parameters.md, "One top of the bed"; issue 21, part 1)."""
 
+import json
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -90,7 +93,7 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     """The DEM's armor, its kinematics and the model calibrated from them share the driving layer's
     base as their top, through the reproduction's path and through the CLI; a freshly mixed bed
     reads no armor at t = 0."""
-    config, _, frames = tiny_dem
+    config, out, frames = tiny_dem
     top = driving_layer_base(frames)
     field, metrics = report_dem.dem_armor(frames, config)
     assert field.attrs["z_s"] == pytest.approx(top, rel=1e-12)
@@ -102,6 +105,10 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     assert auto.z_s == pytest.approx(top, rel=1e-12) and auto.top_method == DRIVING_BASE
     if result.accepted_fit is not None:
         assert calibrate(result, field=field).scales.H == pytest.approx(top, rel=1e-12)
+    shutil.copytree(out, tmp_path / "run")
+    assert main(["dem", "measure", str(tmp_path / "run")]) == 0  # the reproduction's measurement, by the CLI
+    measured = json.loads((tmp_path / "run" / "measurements.json").read_text())
+    assert measured["z_s"] == pytest.approx(top, rel=1e-12) and measured["top_method"] == DRIVING_BASE
     frames.to_parquet(tmp_path / "grains.parquet")
     assert (
         main(["analyze", "concentration", str(tmp_path / "grains.parquet"), "-o", str(tmp_path / "c.nc")])

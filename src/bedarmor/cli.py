@@ -143,6 +143,7 @@ def cmd_analyze_kinematics(args):
         depth_step=args.depth_step or args.d_small,
         max_lag=args.max_lag,
         q_window=tuple(args.q_window) if args.q_window else None,
+        profile_start=args.profile_start,
         d_large=args.d_large,
     )
     write_kinematics(result, args.output)
@@ -200,6 +201,23 @@ def cmd_dem_study(args):
             spec, args.out, budget=budget, only=args.only, progress=not args.quiet, parallel=not args.serial
         )
     print("\n".join(study_status(spec, args.out)))
+
+
+def cmd_dem_measure(args):
+    from bedarmor.dem.settings import load_dem_config
+    from bedarmor.report.dem import analyze_run
+
+    config_file = args.run / "config.toml"
+    if not config_file.exists():
+        raise InputError(
+            f"{str(args.run)!r} holds no DEM run (no config.toml); give a `bedarmor dem run` folder."
+        )
+    numbers = analyze_run(args.run, load_dem_config(config_file))[0]
+    print(
+        f"wrote {args.run}/measurements.json, phi_l.nc, armor.csv, kinematics/: top {numbers['z_s']:.4g} m, "
+        f"armor {numbers['thickness_end'] * 1e3:.2f} mm at the end, calibrated-model RMS "
+        f"{numbers['calibrated_rms']:.2f} d_s"
+    )
 
 
 def cmd_dem_deck(args):
@@ -534,6 +552,12 @@ def build_parser():
         help="the bed's top [m] (default: a driving layer's base where the table has `driven` grains, "
         "else where the packing crosses half its saturated value)",
     )
+    p.add_argument(
+        "--profile-start",
+        type=float,
+        help="velocity profiles from this time on [s] (default: the whole record; the reproduction "
+        "takes a DEM run's second half)",
+    )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     add_grain_diameters(p)
     p.set_defaults(func=cmd_analyze_kinematics)
@@ -558,6 +582,12 @@ def build_parser():
     p.add_argument("--preset", choices=PRESETS)
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.set_defaults(func=cmd_dem_deck)
+    p = dem.add_parser(
+        "measure",
+        help="measure a DEM run folder exactly as the reproduction does (sheets, one top, kinematics, model)",
+    )
+    p.add_argument("run", type=Path, help="a `bedarmor dem run` output folder")
+    p.set_defaults(func=cmd_dem_measure)
     p = dem.add_parser(
         "study",
         help="a set of runs (speeds x seeds) in legs under a wall-time budget, measured, carried, joined",

@@ -138,6 +138,7 @@ def analyze_run(folder, config):
     bed = bed_grains(frames)
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
     result = dem_kinematics(bed, top, config, profile_start=late_start)
+    result.top_method = field.attrs.get("top_method", result.top_method)  # the field's top, given on
     write_kinematics(result, folder / "kinematics")
     dense = write_dense_msd(folder, top, config)
     numbers = {
