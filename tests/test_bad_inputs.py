@@ -313,7 +313,7 @@ def test_fuzzed_model_configs_exit_0_or_2(tmp_path, tables):
     assert code in (0, 2) and "Traceback" not in err, (text, err)
 
 
-columns = st.sampled_from(["frame", "t", "x", "z", "d", "species", "particle", "y"])
+columns = st.sampled_from(["frame", "t", "x", "z", "d", "species", "particle", "y", "driven"])
 cells = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True, width=32),
     st.integers(-3, 3),

@@ -126,6 +126,8 @@ def concentration_field(
     if top is None:
         top = driving_layer_base(table)
     table = bed_grains(table)
+    if table.empty:
+        raise InputError("every grain of the table belongs to the driving layer (`driven`); there is no bed.")
     mode = "2-D disk areas"
     if slice_y is not None:
         if volumetric:

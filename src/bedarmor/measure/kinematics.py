@@ -85,9 +85,12 @@ def drift_rate(t, y, lags=None):
 
 def segregation_velocity(com, window=None):
     """q [m/s]: the rate of the Z_CM separation over `window` (t0, t1) s (default: the first quarter
-    of the record), with its Newey-West standard error (`drift_rate`)."""
+    of the record, and at least its first three times), with its Newey-West standard error
+    (`drift_rate`)."""
     t = com.index.to_numpy(float)
-    t0, t1 = window if window is not None else (t[0], t[0] + 0.25 * (t[-1] - t[0]))
+    if window is None:  # the first quarter, and at least the first three times
+        window = (t[0], max(t[0] + 0.25 * (t[-1] - t[0]), t[min(2, t.size - 1)]))
+    t0, t1 = window
     inside = (t >= t0) & (t <= t1)
     if inside.sum() < 3:
         raise InputError(f"the q window [{t0}, {t1}] s holds {inside.sum()} times; it needs at least 3.")

@@ -2,8 +2,9 @@
 
 Columns: frame (int), t [s], x, z [m] (z up from the channel bottom), d [m] (true diameter for
 DEM, apparent cross-section diameter for images), species (categorical small/large); optional
-y [m] (3-D sources), particle (track id, the trackpy convention), vx, vz [m/s]. Any other column
-(a DEM's `driven` flag, an image's `mass`) is kept, after these.
+y [m] (3-D sources), particle (track id, the trackpy convention), vx, vz [m/s], driven (a DEM's
+driving layer, true/false: never bed, `measure.top`). Any other column (an image's `mass`) is
+kept, after these.
 """
 
 from pathlib import Path
@@ -14,7 +15,7 @@ import pandas as pd
 from bedarmor.errors import InputError, brief
 
 REQUIRED = ("frame", "t", "x", "z", "d", "species")
-OPTIONAL = ("y", "particle", "vx", "vz")
+OPTIONAL = ("y", "particle", "vx", "vz", "driven")
 SPECIES = pd.CategoricalDtype(["small", "large"])
 #: The paper's fixed apparent-diameter threshold between small and large grains (SI section 3) [m].
 PAPER_THRESHOLD = 1.38e-3
@@ -81,11 +82,31 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
     )
     if "particle" in table:
         out["particle"] = _integers(table, "particle", name)
+    if "driven" in table:
+        out["driven"] = _flags(table["driven"], "driven", name)
     _check_time_order(out, name)
     extra = [c for c in table.columns if c not in out and c not in REQUIRED + OPTIONAL]
     result = pd.concat([out[[c for c in REQUIRED + OPTIONAL if c in out]], table[extra]], axis=1)
     result.attrs = dict(getattr(data, "attrs", {}))  # provenance (e.g. an image record's species threshold)
     return result
+
+
+TRUE, FALSE = {"true", "1", "1.0", "yes"}, {"false", "0", "0.0", "no", "", "nan", "none"}
+
+
+def _flags(column, label, name):
+    """A boolean column (a DEM's `driven` flag) from booleans, 0/1 or true/false text; missing is
+    false; anything else is one sentence."""
+    if column.dtype == bool:
+        return column.to_numpy()
+    text = column.fillna(False).astype(str).str.strip().str.lower()
+    bad = ~text.isin(TRUE | FALSE)
+    if bad.any():
+        raise InputError(
+            f"{name}: column {label!r} must hold true/false (or 1/0); row {int(np.flatnonzero(bad)[0])} "
+            f"holds {column[bad].iloc[0]!r}."
+        )
+    return text.isin(TRUE).to_numpy()
 
 
 def frames_from_times(table, name):
