@@ -4,12 +4,13 @@ folder keeps, joined when all end (issue 22, part 2)."""
 import json
 import shutil
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from bedarmor.cli import main
 from bedarmor.errors import InputError
-from bedarmor.report.study import load_study, parse_budget
+from bedarmor.report.study import ensemble_claims, load_study, parse_budget
 
 SPEC = '[study]\npreset = "tiny"\nspeeds = [0.08]\nseeds = [3]\n[dem]\nrestart_interval = 0.1\n'
 
@@ -74,3 +75,50 @@ def test_budgets(text, seconds):
 def test_bad_budgets(text):
     with pytest.raises(InputError, match="budget"):
         parse_budget(text)
+
+
+def write_run(folder, thickness, model):
+    folder.mkdir(parents=True)
+    t = np.arange(0.0, 60.0, 0.5)
+    pd.DataFrame({"t": t, "thickness": thickness(t), "thickness_solid": thickness(t)}).to_csv(
+        folder / "armor.csv", index=False
+    )
+    pd.DataFrame({"t": t, "thickness_solid": model(t)}).to_csv(
+        folder / "model_calibrated_armor.csv", index=False
+    )
+
+
+def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path):
+    """Six synthetic runs, three seeds a speed: rapid-then-slow armor the model follows; claims 3a,
+    3c, 3d, 4b hold at both speeds; with two seeds a speed nothing is judged."""
+    rows = []
+    rng = np.random.default_rng(0)
+    for speed, scale in ((0.05, 1.0), (0.08, 1.5)):
+        for seed in (1, 2, 3):
+            name = f"u_top_{speed:g}-seed_{seed}"
+            noise = rng.normal(0, 1e-5, 120)
+            h = lambda t, s=scale, n=noise: s * np.where(t < 10, 2e-4 * t, 2e-3 + 1e-5 * (t - 10)) + n
+            write_run(tmp_path / "runs" / name / "joined", h, h)
+            rows.append(
+                {
+                    "run": name,
+                    "u_top": speed,
+                    "seed": seed,
+                    "q": 2e-4 + 1e-5 * seed,
+                    "separation_end": 1e-3,
+                    "phi_below_start": 0.35,
+                    "phi_below_end": 0.03 + 0.002 * seed,
+                    "stage_ratio": 20.0 + seed,
+                    "alpha_shallow_short": 1.5,
+                    "alpha_deep_short": 0.5,
+                    "alpha_deep_long": 0.9 + 0.01 * seed,
+                    "u_z_bedload": 2e-4,
+                    "ratio": 300.0 + seed,
+                    "thickness_end": scale * 2.5e-3 + 1e-5 * seed,
+                }
+            )
+    numbers = pd.DataFrame(rows)
+    claims = ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id")
+    assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6", "4"], "verdict"] == "yes").all(), claims
+    few = ensemble_claims(numbers[numbers["seed"] < 3], tmp_path, "column", 1.5e-3).set_index("id")
+    assert (few["verdict"] == "not judged").all() and "fewer than 3 seeds" in few.loc["3a", "why"]

@@ -257,3 +257,26 @@ def test_empty_inputs_are_not_judged():
     assert v.exponential_then_creep([], []).holds is None
     assert v.slow_stage([], []).holds is None
     assert v.collapse([]).holds is None
+
+
+def test_claims_over_seeds_need_three_seeds():
+    assert v.enough_seeds(2).holds is None and "fewer than 3 seeds" in v.enough_seeds(2).why
+    assert v.enough_seeds(3) is None
+
+
+@pytest.mark.parametrize("end, se, holds", [(0.05, 0.0099, True), (0.05, 0.0101, False), (0.07, 0.0, False)])
+def test_depletion_over_seeds_takes_the_scatter_in(end, se, holds):
+    assert v.depletion_over_seeds(0.35, end, se).holds is holds  # 0.2 x 0.35 = 0.07
+
+
+TWO_SE = 2 * np.hypot(1e-4, 1e-4)
+
+
+@pytest.mark.parametrize("fast, holds", [(2.0e-3 + TWO_SE * 1.001, True), (2.0e-3 + TWO_SE * 0.999, False)])
+def test_thicker_at_the_higher_drive_by_two_combined_errors(fast, holds):
+    assert v.thicker_at_higher_drive(2.0e-3, 1e-4, fast, 1e-4).holds is holds
+
+
+@pytest.mark.parametrize("rise_se, holds", [(0.19, True), (0.21, False)])
+def test_the_deep_rise_over_seeds_must_clear_two_errors(rise_se, holds):
+    assert v.msd_rise_over_seeds(1.4, 0.4, 0.8, rise_se).holds is holds  # rise 0.4

@@ -254,6 +254,8 @@ def join_study(spec, out):
     table.to_csv(Path(out) / "numbers.csv", index=False)
     ensemble = ensemble_table(table)
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
+    config = next(iter(spec.runs().values()))
+    ensemble_claims(table, out, spec.preset, config.d_small).to_csv(Path(out) / "claims.csv", index=False)
     return table, ensemble
 
 
@@ -270,6 +272,103 @@ def ensemble_table(numbers):
             row[f"{key}_se"] = float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def mean_se(values):
+    """(mean, standard error SD / sqrt(n), n) of the finite values."""
+    values = pd.to_numeric(pd.Series(values), errors="coerce").to_numpy(float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return np.nan, np.nan, 0
+    se = values.std(ddof=1) / np.sqrt(values.size) if values.size > 1 else np.nan
+    return float(values.mean()), float(se), int(values.size)
+
+
+def mean_series(folders, name, column):
+    """The seeds' mean of a time series (CSV `name` in each folder, indexed by t) on the first's times."""
+    tables = [pd.read_csv(Path(f) / name, index_col="t")[column] for f in folders]
+    t = tables[0].index.to_numpy(float)
+    return pd.Series(
+        np.mean([np.interp(t, s.index.to_numpy(float), s.to_numpy(float)) for s in tables], axis=0),
+        index=pd.Index(t, name="t"),
+    )
+
+
+def speed_verdicts(rows, folders, scale, d_small):
+    """{claim: Verdict} at one speed over its seeds (docs/parameters.md, ensemble rules)."""
+    from bedarmor.report import verdicts as v
+    from bedarmor.report.dem import end_mean, stages_of, two_stage_numbers
+
+    short = v.enough_seeds(len(rows))
+    if short is not None:
+        return dict.fromkeys(("3a", "3c", "3d", "4b", "5", "6"), short)
+    m = lambda key: mean_se(rows[key]) if key in rows else (np.nan, np.nan, 0)
+    out = {"3a": v.rise(m("q")[0], m("q")[1], m("separation_end")[0])}
+    out["3c"] = v.depletion_over_seeds(m("phi_below_start")[0], m("phi_below_end")[0], m("phi_below_end")[1])
+    thickness = mean_series(folders, "armor.csv", "thickness")
+    stages = two_stage_numbers(pd.DataFrame({"h": thickness}), "h")
+    out["3d"] = v.two_stage(
+        scale,
+        stages["rapid_rate"],
+        stages["slow_rate"],
+        stages["stage_ratio"],
+        m("stage_ratio")[1],
+        stages["bic_margin"],
+    )
+    source = mean_series(folders, "armor.csv", "thickness_solid")
+    model = mean_series(folders, "model_calibrated_armor.csv", "thickness_solid")
+    model = pd.Series(np.interp(source.index, model.index, model.to_numpy()), index=source.index)
+    rms = float(np.sqrt(np.mean((model - source) ** 2)) / d_small)
+    gap = (end_mean(model) - end_mean(source)) / d_small
+    both = {
+        "source_solid_": two_stage_numbers(pd.DataFrame({"h": source}), "h", "source_solid_"),
+        "calibrated_": two_stage_numbers(pd.DataFrame({"h": model}), "h", "calibrated_"),
+    }
+    numbers = {**both["source_solid_"], **both["calibrated_"]}
+    out["4b"] = v.calibrated_prediction(
+        scale, rms, gap, stages_of(numbers, "source_solid_", scale), stages_of(numbers, "calibrated_", scale)
+    )
+    rise = pd.to_numeric(rows["alpha_deep_long"], errors="coerce") - pd.to_numeric(
+        rows["alpha_deep_short"], errors="coerce"
+    )
+    out["5"] = v.msd_rise_over_seeds(
+        m("alpha_shallow_short")[0], m("alpha_deep_short")[0], m("alpha_deep_long")[0], mean_se(rise)[1]
+    )
+    out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], 318.0)
+    return out
+
+
+def ensemble_claims(numbers, out, scale, d_small):
+    """The column claims over seeds (docs/parameters.md, "Ensemble rules"), one row per claim with
+    the verdict at each speed and overall; `numbers` is numbers.csv (one row per run)."""
+    from bedarmor.report import verdicts as v
+
+    per_speed, ends = {}, {}
+    for speed, rows in numbers.groupby("u_top"):
+        folders = [Path(out) / "runs" / name / "joined" for name in rows["run"]]
+        per_speed[f"u_top {speed:g}"] = speed_verdicts(rows, folders, scale, d_small)
+        ends[speed] = mean_se(rows["thickness_end"]) + (len(rows),)
+    table = []
+    for claim in ("3a", "3c", "3d", "4b", "5", "6"):
+        verdict = v.each_speed({k: verdicts[claim] for k, verdicts in per_speed.items()})
+        table.append(
+            {
+                "id": claim,
+                "verdict": verdict.text,
+                "why": verdict.why,
+                "seeds": ", ".join(
+                    f"{k}: {len(numbers[numbers['u_top'] == float(k.split()[1])])}" for k in per_speed
+                ),
+            }
+        )
+    if len(ends) == 2:
+        (slow, slow_se, _, n_slow), (fast, fast_se, _, n_fast) = (ends[s] for s in sorted(ends))
+        short = v.enough_seeds(min(n_slow, n_fast))
+        verdict = short or v.thicker_at_higher_drive(slow, slow_se, fast, fast_se)
+        table.append(
+            {"id": "4", "verdict": verdict.text, "why": verdict.why, "seeds": f"{n_slow} / {n_fast}"}
+        )
+    return pd.DataFrame(table)
 
 
 def study_status(spec, out):

@@ -319,3 +319,43 @@ def field_scale(low_hours, high_hours):
         for value, paper in zip((low_hours, high_hours), FIELD_HOURS)
     )
     return judged(ok, "an end-point is more than a factor 1.5 from the paper's 1-2 h")
+
+
+MIN_SEEDS = 3  # the column claims over seeds need at least this many per speed (issue 22 part 3)
+
+
+def enough_seeds(n):
+    """None where n seeds suffice, else the not-judged Verdict."""
+    return None if n >= MIN_SEEDS else Verdict(None, f"fewer than {MIN_SEEDS} seeds ({n})")
+
+
+def depletion_over_seeds(start, end, end_se):
+    """3c over seeds: the mean end + 2 SE <= DEPLETED x the mean start (start >= DEPLETION_START)."""
+    if not np.all(np.isfinite([start, end, end_se])):
+        return Verdict(None, "no armor interface in some seed")
+    if not start >= DEPLETION_START:
+        return Verdict(None, f"phi_l below the armor starts at {start:.2f}: no large grains there to deplete")
+    return judged(
+        end + 2 * end_se <= DEPLETED * start,
+        f"phi_l below the armor falls {start:.2f} -> {end:.2f} +- {end_se:.2f}, not to {DEPLETED:g} of "
+        "it at 2 SE",
+    )
+
+
+def thicker_at_higher_drive(slow, slow_se, fast, fast_se):
+    """4 over seeds: the mean end thickness at the higher drive exceeds the lower's by > 2 combined SE."""
+    if not np.all(np.isfinite([slow, slow_se, fast, fast_se])):
+        return Verdict(None, "no thickness at a speed")
+    return judged(
+        fast - slow > 2 * np.hypot(slow_se, fast_se),
+        f"the armor at the higher drive is not thicker by 2 combined SE ({fast:.3g} vs {slow:.3g})",
+    )
+
+
+def msd_rise_over_seeds(alpha_shallow_short, alpha_deep_short, alpha_deep_long, rise_se):
+    """5 over seeds: the round-3 rule on the mean exponents, and the mean rise - 2 SE > 0."""
+    verdict = msd_regimes(alpha_shallow_short, alpha_deep_short, alpha_deep_long)
+    if verdict.holds is not True:
+        return verdict
+    rise = alpha_deep_long - alpha_deep_short
+    return judged(rise - 2 * rise_se > 0, f"the deep rise {rise:.2f} +- {rise_se:.2f} is within 2 SE of 0")
