@@ -12,7 +12,8 @@ legs are joined and measured (`report.legs.case_numbers`) and the ensemble over 
 DIR/spec.toml             the spec as given (a rerun with another spec is refused)
 DIR/runs/NAME/            the legs (leg-NN/, legs.json) and carry/: keep and commit this
 DIR/scratch/NAME/         the live run: frames, restart files (large; not needed to resume)
-DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv per speed
+DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv per speed;
+DIR/claims.csv            the claims over seeds; DIR/thickness_seeds.png every seed with the mean
 
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
@@ -256,6 +257,7 @@ def join_study(spec, out):
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
     config = next(iter(spec.runs().values()))
     ensemble_claims(table, out, spec.preset, config.d_small).to_csv(Path(out) / "claims.csv", index=False)
+    figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
     return table, ensemble
 
 
@@ -369,6 +371,31 @@ def ensemble_claims(numbers, out, scale, d_small):
             {"id": "4", "verdict": verdict.text, "why": verdict.why, "seeds": f"{n_slow} / {n_fast}"}
         )
     return pd.DataFrame(table)
+
+
+def figure_seeds(numbers, out, d_small, path):
+    """Every seed's armor thickness (phi_l, from the one top) with the seeds' mean, one panel per speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = sorted(numbers["u_top"].unique())
+    fig, axes = plt.subplots(1, len(speeds), figsize=(5 * len(speeds), 3.6), sharey=True, squeeze=False)
+    for ax, speed in zip(axes[0], speeds):
+        rows = numbers[numbers["u_top"] == speed]
+        folders = [Path(out) / "runs" / name / "joined" for name in rows["run"]]
+        for folder, seed in zip(folders, rows["seed"]):
+            series = pd.read_csv(folder / "armor.csv", index_col="t")["thickness"]
+            ax.plot(series.index, series / d_small, lw=0.8, alpha=0.6, label=f"seed {seed}")
+        mean = mean_series(folders, "armor.csv", "thickness")
+        ax.plot(mean.index, mean / d_small, color="k", lw=1.8, label="mean")
+        ax.set(title=f"u_top = {speed:g} m/s ({len(rows)} seeds)", xlabel="t [s]")
+    axes[0][0].set_ylabel("armor thickness / d_s")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def study_status(spec, out):
