@@ -125,11 +125,11 @@ def measure_leg(folder, case_dir, config):
 
 
 def performance(folder):
-    """The run's last reported speed (its progress bar) in particle-steps/s, when known."""
-    log = folder.parent / f"{folder.name}.log"
-    rates = (
-        re.findall(r"([0-9.e+]+) particle-steps/s", log.read_text(errors="replace")) if log.exists() else []
-    )
+    """The run's last reported speed (its progress bar's log) in particle-steps/s, when known: a log
+    not written since the run's newest restart says nothing of this leg."""
+    log, state = folder.parent / f"{folder.name}.log", folder / "state.json"
+    stale = not log.exists() or (state.exists() and log.stat().st_mtime < state.stat().st_mtime - 60)
+    rates = [] if stale else re.findall(r"([0-9.e+]+) particle-steps/s", log.read_text(errors="replace"))
     return {"particle_steps_per_s": float(rates[-1])} if rates else {}
 
 
