@@ -159,8 +159,7 @@ def test_tiny_dem_end_to_end_kinematics_calibrate_run_fit(tiny_dem, tmp_path):
         == 0
     )
     assert xr.load_dataset(tmp_path / "phi.nc").attrs["z_s"] == pytest.approx(top, rel=1e-12)
-    if not read_kinematics(tmp_path / "kin").fit.accepted:
-        pytest.skip("the tiny run's 0.6 s gave no accepted velocity fit to calibrate from")
+    assert read_kinematics(tmp_path / "kin").fit.accepted  # the tiny run's 0.6 s find the two zones
     assert (
         main(
             [

@@ -82,24 +82,31 @@ def test_laser_sheet_shows_near_surface_enrichment(tiny):
     assert np.nanmax(end[-3:]) > bulk + 0.2 and np.nanmax(end[-3:]) > np.nanmax(start[-3:]) + 0.1
 
 
-def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
-    config_file = tmp_path / "run.toml"
-    config_file.write_text("[dem]\nshear_time = 0.6\nrestart_interval = 0.06\noutput_interval = 0.02\n")
-    out = tmp_path / "run"
-    command = [
+def dem_run_command(out, config_file=None):
+    """`bedarmor dem run` of the tiny preset into out, in a process of its own (to be killed)."""
+    config = [str(config_file)] if config_file else []
+    return [
         sys.executable,
         "-m",
         "bedarmor.cli",
         "dem",
         "run",
-        str(config_file),
+        *config,
         "--preset",
         "tiny",
         "--out",
         str(out),
         "--quiet",
     ]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
+    config_file = tmp_path / "run.toml"
+    config_file.write_text("[dem]\nshear_time = 0.6\nrestart_interval = 0.06\noutput_interval = 0.02\n")
+    out = tmp_path / "run"
+    process = subprocess.Popen(
+        dem_run_command(out, config_file), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.time() + 300  # generous: a loaded machine settles slowly
     while time.time() < deadline:  # wait until a restart beyond t = 0 exists, then kill mid-run
         state = out / "state.json"
@@ -135,19 +142,9 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
 
 def test_ctrl_c_ends_a_run_in_one_sentence_and_leaves_it_resumable(tmp_path):
     out = tmp_path / "run"
-    command = [
-        sys.executable,
-        "-m",
-        "bedarmor.cli",
-        "dem",
-        "run",
-        "--preset",
-        "tiny",
-        "--out",
-        str(out),
-        "--quiet",
-    ]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        dem_run_command(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     deadline = time.time() + 300
     while time.time() < deadline and not (out / "state.json").exists():
         time.sleep(0.2)

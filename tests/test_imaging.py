@@ -188,13 +188,17 @@ def test_record_velocimetry_of_other_grains_at_another_scale(tmp_path):
     assert error() > 0.2
 
 
-def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):
-    frames, truth = rendered(bed, Look.clean())
-    paths = []
-    for k, image in enumerate(frames[:5]):
-        path = tmp_path / f"frame-{k:03d}.tif"
+def tiff_frames(folder, bed, n):
+    """The first n clean renders of the bed as 16-bit TIFF files in folder; their paths."""
+    frames, _ = rendered(bed, Look.clean())
+    paths = [folder / f"frame-{k:03d}.tif" for k in range(n)]
+    for path, image in zip(paths, frames):
         tifffile.imwrite(path, (image * 30000).astype(np.uint16))
-        paths.append(path)
+    return paths
+
+
+def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):
+    paths = tiff_frames(tmp_path, bed, 5)
     paths[2].write_bytes(paths[2].read_bytes()[:200])  # truncated
     times = frame_times(5, fps=50.0)
     with pytest.raises(FrameErrors, match="1 frame\\(s\\) could not be read") as error:
@@ -216,12 +220,7 @@ def test_detect_record_names_a_bad_frame_and_resumes(tmp_path, bed):
 def test_detect_record_never_reuses_chunks_of_other_frames_or_settings(tmp_path, bed):
     """Issue 23: a rerun with another threshold, or other frames, into the same output redoes the
     chunks instead of returning the old ones under the new settings."""
-    frames, truth = rendered(bed, Look.clean())
-    paths = []
-    for k, image in enumerate(frames[:4]):
-        path = tmp_path / f"frame-{k:03d}.tif"
-        tifffile.imwrite(path, (image * 30000).astype(np.uint16))
-        paths.append(path)
+    paths = tiff_frames(tmp_path, bed, 4)
     bad = tmp_path / "frame-009.tif"
     bad.write_bytes(b"not a tiff")  # keeps the chunks on disk after the run, as a kill would
     output, parts = tmp_path / "det.parquet", tmp_path / "det.parts"

@@ -103,8 +103,8 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     assert result.z_s == top
     auto = kin.analyze(frames, dz=config.d_small / 2, depth_step=config.d_small, max_lag=10, z_bottom=0.0)
     assert auto.z_s == pytest.approx(top, rel=1e-12) and auto.top_method == DRIVING_BASE
-    if result.accepted_fit is not None:
-        assert calibrate(result, field=field).scales.H == pytest.approx(top, rel=1e-12)
+    assert result.accepted_fit is not None
+    assert calibrate(result, field=field).scales.H == pytest.approx(top, rel=1e-12)
     shutil.copytree(out, tmp_path / "run")
     assert main(["dem", "measure", str(tmp_path / "run")]) == 0  # the reproduction's measurement, by the CLI
     measured = json.loads((tmp_path / "run" / "measurements.json").read_text())

@@ -180,18 +180,22 @@ def cmd_dem_run(args):
 
 
 def cmd_dem_study(args):
-    from bedarmor.report.study import load_study, parse_budget, run_study, study_status
+    from bedarmor.report.study import (
+        check_spec_file,
+        join_study,
+        load_study,
+        measure_study,
+        parse_budget,
+        run_study,
+        study_status,
+    )
 
     spec = load_study(args.spec)
     if args.list:
         print("\n".join(spec.runs()))
         return
-    from bedarmor.report.study import check_spec_file, join_study
-
     check_spec_file(args.spec, args.out)
     if args.measure:
-        from bedarmor.report.study import measure_study
-
         measure_study(spec, args.out)
     elif args.join:
         join_study(spec, args.out)

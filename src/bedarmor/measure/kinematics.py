@@ -514,11 +514,10 @@ def _velocity_fit(form, params, covariance, residuals, z, u, sigma, z_s, H):
     log_u_c, beta, gamma, z_c = params[:4]
     z_l = z_s if form == "two-part" else params[4]
     below = (z <= z_s) & np.isfinite(u)
-    in_bedload = below & (z >= z_c) & (z < z_l) if form != "two-part" else below & (z >= z_c)
     why = "its top segment starts below z_c" if form != "two-part" and not z_l > z_c else ""
     if form == "log-linear top" and not params[5] < beta:
         why = why or "its top segment decays faster than its bed load (it is no flattening under a boundary)"
-    why = why or zones_found(beta, gamma, z_c, float(z[below].min()), z_s, int(in_bedload.sum()))
+    why = why or zones_found(beta, gamma, z_c, float(z[below].min()), z_s, bedload_bins(z, u, z_s, z_c, z_l))
     has_error = np.isfinite(sigma) & (sigma > 0)
     significant = below & (u > 0) & ((u > 2 * sigma) | ~has_error)
     log_residual = log_profile(params, z[significant], form) - np.log(u[significant])
@@ -614,17 +613,20 @@ def _resolved_fit(form, fitted, z, u, sigma, z_s, H):
     fit = _velocity_fit(form, params, covariance, residuals, z, u, sigma, z_s, H)
     fit.gamma = fit.gamma_stderr = float("nan")
     fit.form = f"{form}, {UNRESOLVED}"
-    why = zones_found(fit.beta, -np.inf, fit.z_c, -np.inf, z_s, _bedload_bins(fit, z, u, z_s))
+    why = zones_found(
+        fit.beta, -np.inf, fit.z_c, -np.inf, z_s, bedload_bins(z, u, z_s, fit.z_c, fit.z_bedload_top)
+    )
     if not why and mean > 2 * error:
         why = f"the creep zone moves ({mean:.3g} +- {error:.2g} m/s below z_c) but no two-zone fit was found"
     fit.accepted, fit.why = not why, why
     return fit
 
 
-def _bedload_bins(fit, z, u, z_s):
+def bedload_bins(z, u, z_s, z_c, z_l):
+    """Measured bins [m] of the bed-load segment, from z_c up to z_l (a top segment's start; z_l =
+    z_s: up to the top, included)."""
     below = (z <= z_s) & np.isfinite(u)
-    top = fit.z_bedload_top if np.isfinite(fit.z_bedload_top) else z_s
-    return int(np.sum(below & (z >= fit.z_c) & ((z < top) if top < z_s else True)))
+    return int(np.sum(below & (z >= z_c) & ((z < z_l) if z_l < z_s else True)))
 
 
 def fit_velocity_profile(z, u, z_s, sigma=None, H=None, forms=FORMS):

@@ -298,6 +298,7 @@ def mean_series(folders, name, column):
 
 def speed_verdicts(rows, folders, scale, d_small):
     """{claim: Verdict} at one speed over its seeds (docs/parameters.md, ensemble rules)."""
+    from bedarmor.continuum.paper import estimates
     from bedarmor.report import verdicts as v
     from bedarmor.report.dem import end_mean, stages_of, two_stage_numbers
 
@@ -336,7 +337,7 @@ def speed_verdicts(rows, folders, scale, d_small):
     out["5"] = v.msd_rise_over_seeds(
         m("alpha_shallow_short")[0], m("alpha_deep_short")[0], m("alpha_deep_long")[0], mean_se(rise)[1]
     )
-    out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], 318.0)
+    out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], estimates()["ratio"])
     return out
 
 
@@ -358,9 +359,7 @@ def ensemble_claims(numbers, out, scale, d_small):
                 "id": claim,
                 "verdict": verdict.text,
                 "why": verdict.why,
-                "seeds": ", ".join(
-                    f"{k}: {len(numbers[numbers['u_top'] == float(k.split()[1])])}" for k in per_speed
-                ),
+                "seeds": ", ".join(f"u_top {speed:g}: {end[3]}" for speed, end in ends.items()),
             }
         )
     if len(ends) == 2:
