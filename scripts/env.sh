@@ -11,5 +11,7 @@ if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
   "$venv/bin/python" -m pip install -q -e "$root${EXTRAS:+[$EXTRAS]}"
   touch "$stamp"
 fi
+# bedarmor's LAMMPS plugin (contact_engine = 'lean'), compiled against the wheel's headers; a no-op once built
+"$venv/bin/python" -m bedarmor.dem.plugin >/dev/null
 export PATH="$venv/bin:$PATH"
 cd "$root"

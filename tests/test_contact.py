@@ -23,15 +23,21 @@ ROLLING = 5 / 7
 V_WALL, V_PAIR = 0.1, 0.001  # m/s; a pair at low speed keeps its line of centres fixed during contact
 
 
-def config_at(restitution):
-    return dem_config({"restitution": restitution}, preset_name="tiny")
+ENGINES = ["granular", "lean"]  # LAMMPS's pair granular + fix wall/gran, and bedarmor's plugin style
+engines = pytest.mark.parametrize("engine", ENGINES)
+
+
+def config_at(restitution, engine="granular", law="mindlin/force"):
+    values = {"restitution": restitution, "contact_engine": engine, "tangential_law": law}
+    return dem_config(values, preset_name="tiny")
 
 
 @pytest.mark.parametrize("restitution", [0.01, 0.06])
 @pytest.mark.parametrize("wall", [True, False], ids=["wall", "pair"])
-def test_oblique_impact_below_the_sliding_threshold_leaves_rolling(restitution, wall):
+@engines
+def test_oblique_impact_below_the_sliding_threshold_leaves_rolling(restitution, wall, engine):
     v_n = V_WALL if wall else V_PAIR
-    out = contact.impact(config_at(restitution), v_n, v_n, wall=wall)
+    out = contact.impact(config_at(restitution, engine), v_n, v_n, wall=wall)
     assert out.tangential / v_n == pytest.approx(ROLLING, abs=0.01)
     assert out.spin / v_n == pytest.approx(ROLLING, abs=0.01)
 
@@ -45,8 +51,9 @@ def test_plain_mindlin_fails_the_rolling_test():
 
 @pytest.mark.parametrize("restitution", [0.01, 0.06])
 @pytest.mark.parametrize("wall", [True, False], ids=["wall", "pair"])
-def test_sliding_impact_takes_the_coulomb_impulse_plus_the_attractive_tail(restitution, wall):
-    config = config_at(restitution)
+@engines
+def test_sliding_impact_takes_the_coulomb_impulse_plus_the_attractive_tail(restitution, wall, engine):
+    config = config_at(restitution, engine)
     v_n = V_WALL if wall else V_PAIR
     u_0 = 4 * v_n  # 4 > 7/2 mu (1 + e) = 1.77-1.86: sliding throughout
     out = contact.impact(config, v_n, u_0, wall=wall)
@@ -70,20 +77,23 @@ def test_without_the_attractive_tail_the_sliding_impulse_is_exactly_coulomb(rest
 
 @pytest.mark.parametrize("restitution", [0.01, 0.06, 0.5])
 @pytest.mark.parametrize("speed", [0.01, 0.1, 1.0])
-def test_normal_restitution_equals_e_at_every_speed(restitution, speed):
-    out = contact.impact(config_at(restitution), speed, 0.0)
+@engines
+def test_normal_restitution_equals_e_at_every_speed(restitution, speed, engine):
+    out = contact.impact(config_at(restitution, engine), speed, 0.0)
     assert out.normal / speed == pytest.approx(restitution, rel=0.01)
     assert out.tangential == 0.0 and out.spin == 0.0
 
 
-def test_grain_pair_restitution_equals_e():
-    out = contact.impact(config_at(0.06), V_PAIR, 0.0, wall=False)
+@engines
+def test_grain_pair_restitution_equals_e(engine):
+    out = contact.impact(config_at(0.06, engine), V_PAIR, 0.0, wall=False)
     assert out.normal / V_PAIR == pytest.approx(0.06, rel=0.01)
 
 
 @pytest.mark.parametrize("pull", [0.1, 0.5])
-def test_sticking_contact_has_the_mindlin_stiffness(pull):
-    config = config_at(0.01)
+@engines
+def test_sticking_contact_has_the_mindlin_stiffness(pull, engine):
+    config = config_at(0.01, engine)
     normal = 1e-3  # N: about six large-grain weights, a grain a few layers deep
     radius = config.d_large / 2
     stiffness, overlap = contact.sticking_stiffness(config, normal, pull * config.friction * normal)
@@ -101,11 +111,12 @@ def test_tangential_damping_ratio_matches_liggghts():
     assert contact.tangential_damping_ratio(0.45) == pytest.approx(0.8424, abs=1e-4)
 
 
-def test_the_deck_loads_the_tangential_force_incrementally():
+@engines
+def test_the_deck_loads_the_tangential_force_incrementally(engine):
     """Under a no-slip load cycle with F_t in quadrature with F_n, a law with dF_t = k_t(delta) dx
     (Mindlin-Deresiewicz without slip; the deck's `mindlin/force`) walks the grain by the loop
     integral of dF_t / k_t each cycle: a ratchet of about 0.6 of F_t's elastic amplitude."""
-    config = config_at(0.06)
+    config = config_at(0.06, engine)
     theory = contact.incremental_cycle_drift(config)
     assert theory < 0
     assert contact.load_cycle_drift(config) == pytest.approx(theory, rel=0.05)

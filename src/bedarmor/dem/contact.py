@@ -39,6 +39,45 @@ def contact_model(config, tangential=TANGENTIAL_LAW, extra=""):
     )
 
 
+def lean_coefficients(config):
+    """pair_coeff arguments of bedarmor's plugin style: E e nu x_gt mu law (the same law as
+    `contact_model`, with config.tangential_law)."""
+    x_gt = tangential_damping_ratio(config.poisson_ratio)
+    return (
+        f"{config.youngs_modulus!r} {config.restitution!r} {config.poisson_ratio!r} {x_gt!r} "
+        f"{config.friction!r} {config.tangential_law}"
+    )
+
+
+def pair_commands(config, walls, model=None):
+    """LAMMPS commands of the grain contacts for config.contact_engine.
+
+    walls: (fix id, plane, lo, hi) of each flat wall, lo/hi as LAMMPS words ('NULL' for none). The
+    lean style takes them in its pair_style; `pair granular` leaves them to `wall_fixes`. `model`
+    replaces contact_model(config) (pair granular only: the contact tests' other LAMMPS forms)."""
+    if config.contact_engine == "lean":
+        if model is not None:
+            raise ValueError("a pair granular model string does not apply to the lean style")
+        from bedarmor.dem.plugin import load_commands
+
+        planes = "".join(f" {plane} {lo} {hi}" for _, plane, lo, hi in walls)
+        return [
+            *load_commands(),
+            "newton off",  # the lean style computes a pair across processors on both sides
+            f"pair_style bedarmor/granular{planes}",
+            f"pair_coeff * * {lean_coefficients(config)}",
+        ]
+    return ["pair_style granular", f"pair_coeff * * {contact_model(config) if model is None else model}"]
+
+
+def wall_fixes(config, walls, model=None):
+    """The `fix wall/gran` commands of the walls under pair granular (none for the lean style)."""
+    if config.contact_engine == "lean":
+        return []
+    model = contact_model(config) if model is None else model
+    return [f"fix {name} all wall/gran granular {model} {plane} {lo} {hi}" for name, plane, lo, hi in walls]
+
+
 def effective_moduli(config):
     """(E*, G*) [Pa] of two like grains (or a grain and a wall of the same material)."""
     nu, young = config.poisson_ratio, config.youngs_modulus
@@ -80,7 +119,10 @@ def _state(lmp, name):
     return np.ctypeslib.as_array(lmp.gather_atoms(name, 1, 3)).reshape(-1, 3).copy()
 
 
-def _box(model, z_low):
+FLOOR = [("wall", "zplane", "0.0", "NULL")]
+
+
+def _box(config, z_low, model=None, walls=()):
     return [
         "units si",
         "atom_style sphere",
@@ -90,8 +132,7 @@ def _box(model, z_low):
         "comm_modify vel yes",
         f"region box block -0.05 0.05 -0.05 0.05 {z_low!r} 0.05",
         "create_box 1 box",
-        "pair_style granular",
-        f"pair_coeff * * {model}",
+        *pair_commands(config, walls, model),
         "neighbor 0.001 bin",
     ]
 
@@ -112,17 +153,14 @@ def impact(config, v_normal, v_tangential, diameter=None, wall=True, model=None,
     relative ones (mover minus target) and the spin is R (omega_1 + omega_2). `model` replaces
     contact_model(config).
     """
-    model = contact_model(config) if model is None else model
     d = config.d_large if diameter is None else diameter
     r = d / 2
     t_c = collision_time(config, v_normal, d)
     dt = t_c / steps_per_contact
-    commands = _box(model, -0.05)
+    walls = FLOOR if wall else ()
+    commands = _box(config, -0.05, model, walls)
     if wall:
-        commands += [
-            f"create_atoms 1 single 0 0 {r!r} units box",
-            f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
-        ]
+        commands += [f"create_atoms 1 single 0 0 {r!r} units box", *wall_fixes(config, walls, model)]
     else:
         commands += ["create_atoms 1 single 0 0 0 units box", f"create_atoms 1 single 0 0 {d!r} units box"]
     commands += [
@@ -151,12 +189,11 @@ def sticking_stiffness(config, normal_force, tangential_force, diameter=None, se
     overlap = hertz_overlap(config, normal_force, r)
     dt = collision_time(config, 0.01, d) / 500
     steps = int(settle_time / dt)
-    model = contact_model(config)
-    commands = _box(model, 0.0) + [
+    commands = _box(config, 0.0, walls=FLOOR) + [
         f"create_atoms 1 single 0 0 {r - overlap!r} units box",
         f"set group all diameter {d!r}",
         f"set group all density {config.density!r}",
-        f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
+        *wall_fixes(config, FLOOR),
         f"fix push all addforce 0.0 0.0 {-normal_force!r}",
         f"timestep {dt!r}",
         "fix integrate all nve",
@@ -177,17 +214,16 @@ def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, 
     with F_n = normal_force (1 + amplitude cos theta) [N] and F_t = pull mu normal_force sin theta,
     theta = 2 pi t / period [s] (each `run` of steps-per-cycle is one cycle). Returns (commands,
     steps per cycle, time step [s])."""
-    model = contact_model(config) if model is None else model
     r = config.d_large / 2
     dt = collision_time(config, 0.01, config.d_large) / 500
     steps = round(period / dt)
     f_n, f_t = normal_force, pull * config.friction * normal_force
     theta = f"(2*PI*step/{steps})"
-    setup = _box(model, 0.0) + [
+    setup = _box(config, 0.0, model, FLOOR) + [
         f"create_atoms 1 single 0 0 {r - hertz_overlap(config, f_n * (1 + amplitude), r)!r} units box",
         f"set group all diameter {config.d_large!r}",
         f"set group all density {config.density!r}",
-        f"fix wall all wall/gran granular {model} zplane 0.0 NULL",
+        *wall_fixes(config, FLOOR, model),
         f"fix push all addforce 0.0 0.0 {-f_n * (1 + amplitude)!r}",
         f"timestep {dt!r}",
         "fix integrate all nve",  # point-particle integration: omega stays 0
@@ -205,7 +241,8 @@ def load_cycle_drift(config, tangential=TANGENTIAL_LAW, cycles=4, **load):
     """Streamwise drift [m] per load cycle (`load_cycle`) under a LAMMPS tangential law: the mean step
     of x between the cycles' starts (F_t = 0). The contact sticks throughout while
     pull |sin theta| < 1 + amplitude cos theta (the defaults 0.3 and 0.5 do)."""
-    setup, steps, _ = load_cycle(config, model=contact_model(config, tangential), **load)
+    model = None if config.contact_engine == "lean" else contact_model(config, tangential)
+    setup, steps, _ = load_cycle(config, model=model, **load)
     lmp = _lammps(setup)
     x = [_state(lmp, "x")[0, 0]]
     for _ in range(cycles):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from bedarmor.dem.contact import contact_model
+from bedarmor.dem.contact import contact_model, pair_commands, wall_fixes
 from bedarmor.errors import InputError
 
 SMALL, LARGE, DRIVEN = 1, 2, 3
@@ -141,10 +141,14 @@ def write_data_file(path, config):
     return height
 
 
+def bed_walls(config):
+    """The cell's flat walls: (fix id, plane, lo, hi) of the frictional side walls and the floor."""
+    return [("side_walls", "yplane", "0.0", repr(config.width_y)), ("bottom_wall", "zplane", "0.0", "NULL")]
+
+
 def setup_commands(config, data_file):
     """Commands that build the system from the data file: units, box, contacts, walls, gravity,
     integrators."""
-    model = contact_model(config)
     return [
         "units si",
         "atom_style sphere 1" if config.deposit == "grow" else "atom_style sphere",  # 1: radii may change
@@ -156,8 +160,7 @@ def setup_commands(config, data_file):
         f"read_data {data_file}",
         f"neighbor {config.skin!r} bin",
         f"neigh_modify delay 0 every {config.neigh_every} check yes",
-        "pair_style granular",
-        f"pair_coeff * * {model}",
+        *pair_commands(config, bed_walls(config)),
         f"timestep {config.timestep!r}",
         *system_fixes(config),
         "thermo_modify lost error",
@@ -176,8 +179,7 @@ def restart_commands(config, restart_file):
         "comm_modify vel yes",
         f"neighbor {config.skin!r} bin",
         f"neigh_modify delay 0 every {config.neigh_every} check yes",
-        "pair_style granular",
-        f"pair_coeff * * {contact_model(config)}",
+        *pair_commands(config, bed_walls(config)),
         f"timestep {config.timestep!r}",
         *system_fixes(config),
         "thermo_modify lost error",
@@ -186,11 +188,9 @@ def restart_commands(config, restart_file):
 
 
 def system_fixes(config):
-    """Walls, gravity and the bed integrator (the same after a restart)."""
-    model = contact_model(config)
+    """Walls (under pair granular), gravity and the bed integrator (the same after a restart)."""
     return [
-        f"fix side_walls all wall/gran granular {model} yplane 0.0 {config.width_y!r}",
-        f"fix bottom_wall all wall/gran granular {model} zplane 0.0 NULL",
+        *wall_fixes(config, bed_walls(config)),
         f"fix gravity all gravity {config.gravity!r} vector 0 0 -1",
         f"group bed type {SMALL} {LARGE}",
         "fix integrate bed nve/sphere",
@@ -281,6 +281,7 @@ def deck_fingerprint(config):
         *top_layer_commands(config),
         *restart_commands(config, "shear.restart"),
     ]
+    commands = [c for c in commands if not c.startswith("plugin load")]  # the plugin's path is not physics
     return hashlib.sha256("\n".join(commands).encode()).hexdigest()[:16]
 
 

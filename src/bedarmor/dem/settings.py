@@ -97,6 +97,21 @@ DEM_KEYS = {
     ),
     "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
+    "contact_engine": Key(
+        "the LAMMPS style that computes the contacts: 'granular' (LAMMPS's pair granular and fix "
+        "wall/gran) or 'lean' (bedarmor's plugin pair style bedarmor/granular, the same law, walls "
+        "included; docs/dem.md)",
+        kind=str,
+        choices=("granular", "lean"),
+        default="granular",
+    ),
+    "tangential_law": Key(
+        "the tangential contact law: 'mindlin/force' (LAMMPS's, the deck's) or 'history' (LIGGGHTS's "
+        "'tangential history', the paper's engine's; contact_engine = 'lean' only)",
+        kind=str,
+        choices=("mindlin/force", "history"),
+        default="mindlin/force",
+    ),
 }
 PRESETS = ("tiny", "small", "column", "paper")
 
@@ -135,6 +150,8 @@ class DemConfig:
     skin: float = DEM_KEYS["skin"].default
     neigh_every: int = DEM_KEYS["neigh_every"].default
     seed: int = DEM_KEYS["seed"].default
+    contact_engine: str = DEM_KEYS["contact_engine"].default
+    tangential_law: str = DEM_KEYS["tangential_law"].default
 
     @property
     def rayleigh_time(self):
@@ -212,6 +229,8 @@ def dem_config(values: dict | None = None, preset_name: str | None = None) -> De
     ratio = config.restart_interval / config.output_interval
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError("[dem] restart_interval must be a whole multiple of output_interval.")
+    if config.tangential_law == "history" and config.contact_engine != "lean":
+        raise InputError("[dem] tangential_law = 'history' (LIGGGHTS's) needs contact_engine = 'lean'.")
     if config.deposit == "grow" and config.insert_fraction >= config.grow_fraction:
         raise InputError("[dem] insert_fraction must be below grow_fraction: the grains grow into the box.")
     if config.width_y < 2 * config.d_large or config.length_x < 2 * config.d_large:

@@ -19,7 +19,7 @@ from pathlib import Path
 from bedarmor.errors import InputError
 
 SOURCE = Path(__file__).with_name("bedarmor_granular.cpp")
-FLAGS = ["-O3", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG"]
+FLAGS = ["-O3", "-fno-math-errno", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG"]
 
 
 def _lammps_dir():
@@ -99,4 +99,3 @@ def build(force: bool = False) -> Path:
 def load_commands() -> list[str]:
     """The LAMMPS command that loads the plugin (built first if needed)."""
     return [f"plugin load {build()}"]
-

@@ -459,12 +459,13 @@ void PairBedarmorGranular::load_history()
   loaded_at = neighbor->lastcall;
 }
 
-/* One contact, written as LAMMPS's granular model orders its operations (round-off equal).
-   dx = x_i - x_j (or from the wall to the grain); h = its history; force, torques out. */
-inline void PairBedarmorGranular::contact(double *dx, double radi, double radj, double meff, const double *vi,
-                                          const double *vj, const double *omegai, const double *omegaj,
-                                          double kn, double kt, double *h, int history_update, bool wall,
-                                          double *force, double *torquei, double *torquej)
+/* One contact, written as LAMMPS's granular model orders its operations (equal to round-off; the
+   damping's m* F_hertz / delta is taken as m* k_n a). dx = x_i - x_j (or from the wall to the
+   grain); h = its history; force, torques out. */
+__attribute__((always_inline)) inline void PairBedarmorGranular::contact(
+    double *dx, double radi, double radj, double meff, const double *vi, const double *vj, const double *omegai,
+    const double *omegaj, double kn, double kt, double *h, int history_update, bool wall, double *force,
+    double *torquei, double *torquej)
 {
   double rsq = dot3(dx, dx);
   double radsum = wall ? radi : radi + radj;
@@ -484,10 +485,9 @@ inline void PairBedarmorGranular::contact(double *dx, double radi, double radj, 
   double vtr[3] = {vt[0] - temp[0], vt[1] - temp[1], vt[2] - temp[2]};
 
   double area = std::sqrt(dR);
-  double fnormal = kn * area * delta;
-  double sqrt1 = delta > 0.0 ? meff * fnormal / delta : 0.0;
-  if (sqrt1 < 0.0) sqrt1 = 0.0;
-  double damp_prefactor = damp_coef * std::sqrt(sqrt1);
+  double knarea = kn * area;
+  double fnormal = knarea * delta;
+  double damp_prefactor = damp_coef * std::sqrt(meff * knarea);
   double fntot = fnormal + (-damp_prefactor * vnnr);
   double fscrit = std::fabs(fntot) * mu;
   double damp = xt * damp_prefactor;
@@ -497,21 +497,21 @@ inline void PairBedarmorGranular::contact(double *dx, double radi, double radj, 
   if (law == MINDLIN_FORCE) {
     if (history_update) {
       double rsht = dot3(h, nx);
-      if (std::fabs(rsht) > EPSILON * fscrit) {
-        double shrmag = len3(h);
+      if (std::fabs(rsht) > EPSILON * fscrit) {  // the contact turned: project, keep the magnitude
+        double shrsq = dot3(h, h);
         for (int c = 0; c < 3; c++) h[c] -= rsht * nx[c];
-        double prjmag = len3(h);
-        double scale = prjmag > 0 ? shrmag / prjmag : 0;
+        double prjsq = dot3(h, h);
+        double scale = prjsq > 0 ? std::sqrt(shrsq / prjsq) : 0;
         for (int c = 0; c < 3; c++) h[c] *= scale;
       }
       double step = -k_scaled * dt;
       for (int c = 0; c < 3; c++) h[c] += step * vtr[c];
     }
     for (int c = 0; c < 3; c++) fs[c] = -damp * vtr[c] + h[c];
-    double magfs = len3(fs);
-    if (magfs > fscrit) {
-      if (len3(h) != 0.0) {
-        double ratio = fscrit * (1.0 / magfs);
+    double fssq = dot3(fs, fs);
+    if (fssq > fscrit * fscrit) {  // sliding: cap spring + dashpot at mu |F_n|
+      if (dot3(h, h) != 0.0) {
+        double ratio = fscrit / std::sqrt(fssq);
         for (int c = 0; c < 3; c++) {
           h[c] = ratio * fs[c] + damp * vtr[c];
           fs[c] *= ratio;
@@ -573,7 +573,8 @@ void PairBedarmorGranular::compute(int eflag, int vflag)
 
   for (int ii = 0; ii < inum; ii++) {
     int i = ilist[ii];
-    double xi = x[i][0], yi = x[i][1], zi = x[i][2], radi = radius[i];
+    double xi = x[i][0], yi = x[i][1], zi = x[i][2], radi = radius[i], mi = rmass[i];
+    double fi[3] = {0.0, 0.0, 0.0}, ti[3] = {0.0, 0.0, 0.0};
     int *jlist = firstneigh[i];
     int jnum = numneigh[i];
     int start = slot_start[i];
@@ -587,20 +588,21 @@ void PairBedarmorGranular::compute(int eflag, int vflag)
       int s = start + jj;
       double *h = &slot_value[3 * s];
       if (!(dot3(dx, dx) < radsum * radsum)) {
-        slot_touch[s] = 0;
-        h[0] = h[1] = h[2] = 0.0;
+        if (slot_touch[s]) {
+          slot_touch[s] = 0;
+          h[0] = h[1] = h[2] = 0.0;
+        }
         continue;
       }
       slot_touch[s] = 1;
-      double meff = rmass[i] * rmass[j] / (rmass[i] + rmass[j]);
+      double mj = rmass[j];
+      double meff = mi * mj / (mi + mj);
       contact(dx, radi, radj, meff, v[i], v[j], omega[i], omega[j], kn_pair, kt_pair, h, history_update, false,
               force, torquei, torquej);
-      f[i][0] += force[0];
-      f[i][1] += force[1];
-      f[i][2] += force[2];
-      torque[i][0] += torquei[0];
-      torque[i][1] += torquei[1];
-      torque[i][2] += torquei[2];
+      for (int c = 0; c < 3; c++) {
+        fi[c] += force[c];
+        ti[c] += torquei[c];
+      }
       if (j < nlocal) {
         f[j][0] -= force[0];
         f[j][1] -= force[1];
@@ -610,6 +612,10 @@ void PairBedarmorGranular::compute(int eflag, int vflag)
         torque[j][2] += torquej[2];
       }
       if (evflag) ev_tally_xyz(i, j, nlocal, 0, 0.0, 0.0, force[0], force[1], force[2], dx[0], dx[1], dx[2]);
+    }
+    for (int c = 0; c < 3; c++) {
+      f[i][c] += fi[c];
+      torque[i][c] += ti[c];
     }
   }
   slots_dirty = true;

@@ -1,0 +1,103 @@
+"""bedarmor's plugin pair style (`bedarmor/granular`, contact_engine = 'lean') against LAMMPS's
+`pair granular` + `fix wall/gran` with the same law, on the rules of issue 22 written before the
+runs: single contacts and a 160-grain scene agree to round-off; a restart mid-contact continues as
+pair granular's does; two MPI ranks give what one gives; LIGGGHTS's law keeps a displacement."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bedarmor.dem import contact
+from bedarmor.dem.settings import dem_config
+
+SCENE = Path(__file__).with_name("dem_scene.py")
+STEPS = 3000  # 15 ms: the grains fall, collide, slide and pile on the floor
+
+
+def scene(tmp_path, engine, law="mindlin/force", ranks=1, restart_at=None):
+    out = tmp_path / f"{engine}-{law.replace('/', '_')}-{ranks}-{restart_at}.npz"
+    command = [sys.executable, str(SCENE), engine, law, str(STEPS), str(out)]
+    if restart_at is not None:
+        command += ["--restart-at", str(restart_at)]
+    if ranks > 1:
+        command = [os.path.join(os.path.dirname(sys.executable), "mpirun"), "-np", str(ranks), *command]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    return dict(np.load(out))
+
+
+def largest_gap(a, b):
+    return {name: float(np.abs(a[name] - b[name]).max()) for name in ("x", "v", "omega")}
+
+
+# Round-off after 3000 steps of a chaotic pile: measured 1.4e-15 m, 6e-15 m/s, 1.5e-11 rad/s
+# (scales 0.04 m, 0.5 m/s, 200 rad/s); a law that differs anywhere differs by far more.
+ROUND_OFF = {"x": 1e-12, "v": 1e-11, "omega": 1e-8}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scene")
+    return {
+        "granular": scene(folder, "granular"),
+        "lean": scene(folder, "lean"),
+        "granular-restart": scene(folder, "granular", restart_at=1500),
+        "lean-restart": scene(folder, "lean", restart_at=1500),
+        "lean-2": scene(folder, "lean", ranks=2),
+        "history": scene(folder, "lean", "history"),
+        "history-2": scene(folder, "lean", "history", ranks=2),
+    }
+
+
+def test_the_lean_style_moves_every_grain_as_pair_granular_does(runs):
+    gap = largest_gap(runs["lean"], runs["granular"])
+    assert all(gap[k] < ROUND_OFF[k] for k in gap), gap
+    assert runs["lean"]["x"][:, 2].max() < 0.039  # the grains fell and piled: contacts were exercised
+
+
+def test_a_restart_mid_contact_continues_as_pair_granular_s(runs):
+    gap = largest_gap(runs["lean-restart"], runs["granular-restart"])
+    assert all(gap[k] < ROUND_OFF[k] for k in gap), gap
+    # both continue from the restart as closely to the unbroken run as pair granular's history allows
+    # (6.5e-9 m: LAMMPS's restart re-sets the run up); a lost history would move grains by far more
+    assert largest_gap(runs["lean-restart"], runs["lean"])["x"] < 1e-7
+
+
+@pytest.mark.parametrize("law", ["lean", "history"])
+def test_two_mpi_ranks_give_what_one_gives(runs, law):
+    gap = largest_gap(runs[f"{law}-2"], runs[law])
+    assert all(gap[k] < ROUND_OFF[k] for k in gap), gap
+
+
+def test_liggghts_s_law_is_another_law(runs):
+    assert largest_gap(runs["history"], runs["lean"])["x"] > 1e-6
+
+
+@pytest.mark.parametrize("wall", [True, False], ids=["wall", "pair"])
+@pytest.mark.parametrize("slip", [1.0, 4.0], ids=["sticking", "sliding"])
+def test_single_impacts_leave_as_pair_granular_s(wall, slip):
+    v_n = 0.1 if wall else 0.001
+    exits = [
+        contact.impact(dem_config({"contact_engine": e}, preset_name="tiny"), v_n, slip * v_n, wall=wall)
+        for e in ("granular", "lean")
+    ]
+    for name in ("normal", "tangential", "spin"):
+        assert getattr(exits[1], name) == pytest.approx(getattr(exits[0], name), rel=1e-9, abs=1e-15)
+
+
+def test_liggghts_s_history_returns_under_load_cycles_that_never_slide():
+    """LIGGGHTS's `tangential history` stores the displacement (F_t = k_t(delta) x): a no-slip load
+    cycle brings the grain back (LIGGGHTS 3.8 itself: -0.002 um per cycle, docs/dem.md), where the
+    incremental mindlin/force walks by the loop integral of dF_t / k_t."""
+    values = {"restitution": 0.06, "contact_engine": "lean", "tangential_law": "history"}
+    config = dem_config(values, preset_name="tiny")
+    theory = contact.incremental_cycle_drift(config)
+    assert abs(contact.load_cycle_drift(config)) < 0.05 * abs(theory)
+
+
+def test_liggghts_s_law_needs_the_lean_style():
+    with pytest.raises(Exception, match="contact_engine = 'lean'"):
+        dem_config({"tangential_law": "history"}, preset_name="tiny")
