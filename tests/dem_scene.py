@@ -2,10 +2,11 @@
 frictional side walls and a floor (x periodic), under gravity; they collide, slide, roll, pile up
 and cross the x boundary (and the processors' boundary on two ranks).
 
-    python tests/dem_scene.py ENGINE LAW STEPS OUT.npz [--restart-at N]   (under mpirun or not)
+    python tests/dem_scene.py ENGINE LAW STEPS OUT.npz [--restart-at N [--then ENGINE]]
 
-Writes x, v, omega by atom ID after STEPS steps. With --restart-at N it writes a restart file at
-step N, and a second LAMMPS instance reads it and runs the remaining steps (a restart mid-contact).
+Writes x, v, omega by atom ID after STEPS steps (under mpirun or not). With --restart-at N it writes
+a restart file at step N, and a second LAMMPS instance reads it and runs the remaining steps (a
+restart mid-contact), with the same engine or with the one --then names.
 """
 
 import sys
@@ -79,7 +80,7 @@ def state(lmp):
     }
 
 
-def main(engine, law, steps, out, restart_at=None):
+def main(engine, law, steps, out, restart_at=None, then=None):
     config = scene_config(engine, law)
     lmp = new_lammps()
     lmp.commands_list(build(config))
@@ -91,7 +92,12 @@ def main(engine, law, steps, out, restart_at=None):
         lmp.close()
         lmp = new_lammps()
         lmp.commands_list(
-            ["atom_modify map array", "processors * 1 1", f"read_restart {restart}", *system(config)]
+            [
+                "atom_modify map array",
+                "processors * 1 1",
+                f"read_restart {restart}",
+                *system(scene_config(then or engine, law)),
+            ]
         )
         lmp.command(f"run {steps - restart_at}")
     result = state(lmp)
@@ -104,4 +110,5 @@ def main(engine, law, steps, out, restart_at=None):
 if __name__ == "__main__":
     args = sys.argv[1:]
     restart_at = int(args[args.index("--restart-at") + 1]) if "--restart-at" in args else None
-    main(args[0], args[1], int(args[2]), args[3], restart_at)
+    then = args[args.index("--then") + 1] if "--then" in args else None
+    main(args[0], args[1], int(args[2]), args[3], restart_at, then)

@@ -18,11 +18,11 @@ SCENE = Path(__file__).with_name("dem_scene.py")
 STEPS = 3000  # 15 ms: the grains fall, collide, slide and pile on the floor
 
 
-def scene(tmp_path, engine, law="mindlin/force", ranks=1, restart_at=None):
-    out = tmp_path / f"{engine}-{law.replace('/', '_')}-{ranks}-{restart_at}.npz"
+def scene(tmp_path, engine, law="mindlin/force", ranks=1, restart_at=None, then=None):
+    out = tmp_path / f"{engine}-{law.replace('/', '_')}-{ranks}-{restart_at}-{then}.npz"
     command = [sys.executable, str(SCENE), engine, law, str(STEPS), str(out)]
     if restart_at is not None:
-        command += ["--restart-at", str(restart_at)]
+        command += ["--restart-at", str(restart_at)] + (["--then", then] if then else [])
     if ranks > 1:
         command = [os.path.join(os.path.dirname(sys.executable), "mpirun"), "-np", str(ranks), *command]
     subprocess.run(command, check=True, capture_output=True, timeout=300)
@@ -46,6 +46,7 @@ def runs(tmp_path_factory):
         "lean": scene(folder, "lean"),
         "granular-restart": scene(folder, "granular", restart_at=1500),
         "lean-restart": scene(folder, "lean", restart_at=1500),
+        "granular-then-lean": scene(folder, "granular", restart_at=1500, then="lean"),
         "lean-2": scene(folder, "lean", ranks=2),
         "history": scene(folder, "lean", "history"),
         "history-2": scene(folder, "lean", "history", ranks=2),
@@ -64,6 +65,13 @@ def test_a_restart_mid_contact_continues_as_pair_granular_s(runs):
     # both continue from the restart as closely to the unbroken run as pair granular's history allows
     # (6.5e-9 m: LAMMPS's restart re-sets the run up); a lost history would move grains by far more
     assert largest_gap(runs["lean-restart"], runs["lean"])["x"] < 1e-7
+
+
+def test_a_pair_granular_run_goes_on_with_the_lean_style_and_its_histories(runs):
+    """read_restart of a pair granular + fix wall/gran run, then the lean style: it takes over the
+    contact and wall histories, and moves the grains as pair granular's own continuation does."""
+    gap = largest_gap(runs["granular-then-lean"], runs["granular-restart"])
+    assert all(gap[k] < ROUND_OFF[k] for k in gap), gap
 
 
 @pytest.mark.parametrize("law", ["lean", "history"])

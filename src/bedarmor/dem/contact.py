@@ -53,7 +53,8 @@ def pair_commands(config, walls, model=None):
     """LAMMPS commands of the grain contacts for config.contact_engine.
 
     walls: (fix id, plane, lo, hi) of each flat wall, lo/hi as LAMMPS words ('NULL' for none). The
-    lean style takes them in its pair_style; `pair granular` leaves them to `wall_fixes`. `model`
+    lean style takes them in its pair_style (and, after read_restart of a pair granular run, the
+    histories of the wall fixes of those ids); `pair granular` leaves them to `wall_fixes`. `model`
     replaces contact_model(config) (pair granular only: the contact tests' other LAMMPS forms)."""
     if config.contact_engine == "lean":
         if model is not None:
@@ -61,6 +62,7 @@ def pair_commands(config, walls, model=None):
         from bedarmor.dem.plugin import load_commands
 
         planes = "".join(f" {plane} {lo} {hi}" for _, plane, lo, hi in walls)
+        planes += " carry " + " ".join(name for name, *_ in walls) if walls else ""
         return [
             *load_commands(),
             "newton off",  # the lean style computes a pair across processors on both sides

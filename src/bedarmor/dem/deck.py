@@ -8,6 +8,7 @@ Contact: `contact.contact_model` (LIGGGHTS's Hertz-Mindlin written for LAMMPS, d
 """
 
 import hashlib
+from dataclasses import replace
 from pathlib import Path
 
 import numba
@@ -274,14 +275,19 @@ def drive_commands(config, set_velocity=True):
 
 def deck_fingerprint(config):
     """A short hash of every LAMMPS command a run of config issues (contact law, walls, deposition,
-    drive, restart): two runs with the same fingerprint integrate the same physics."""
+    drive, restart): two runs with the same fingerprint integrate the same physics.
+
+    The lean style with LAMMPS's law (tangential_law = 'mindlin/force') is pair granular's law to
+    round-off (tests/test_lean_style.py), so it has pair granular's fingerprint: a run may go on
+    with either engine."""
+    if config.tangential_law == "mindlin/force":
+        config = replace(config, contact_engine="granular")
     commands = [
         *setup_commands(config, "bed.data"),
         *deposit_commands(config),
         *top_layer_commands(config),
         *restart_commands(config, "shear.restart"),
     ]
-    commands = [c for c in commands if not c.startswith("plugin load")]  # the plugin's path is not physics
     return hashlib.sha256("\n".join(commands).encode()).hexdigest()[:16]
 
 

@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 
 from bedarmor._version import __version__
 from bedarmor.dem import deck
-from bedarmor.dem.contact import contact_model
+from bedarmor.dem.contact import contact_model, lean_coefficients
 from bedarmor.dem.engine import new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
@@ -300,12 +300,20 @@ def provenance_of(lmp, config, out, saved):
     resumes = json.loads(previous.read_text()).get("resumes", []) if saved and previous.exists() else []
     if saved:
         resumes.append(
-            {"step": int(saved[0]), "at": time.strftime("%Y-%m-%d %H:%M:%S"), "bedarmor": __version__}
+            {
+                "step": int(saved[0]),
+                "at": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "bedarmor": __version__,
+                "engine": config.contact_engine,
+            }
         )
     return {
         "bedarmor": __version__,
         "lammps": lmp.version(),
-        "contact": contact_model(config),
+        "contact": contact_model(config)
+        if config.tangential_law == "mindlin/force"
+        else f"bedarmor/granular {lean_coefficients(config)}",
+        "engine": config.contact_engine,
         "deck": deck.deck_fingerprint(config),
         "resumes": resumes,
     }
@@ -319,7 +327,8 @@ def check_same_config(out_dir, config):
     if not saved.exists():
         return
     old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
-    changed = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+    engines = {"contact_engine"}  # which style computes the law; the fingerprint below checks the law
+    changed = [k for k in sorted((set(old) | set(new)) - engines) if old.get(k) != new.get(k)]
     if changed:
         key = changed[0]
         raise InputError(

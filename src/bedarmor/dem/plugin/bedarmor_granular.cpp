@@ -1,6 +1,6 @@
 /* bedarmor's lean granular contact for LAMMPS, loaded with `plugin load` (the PLUGIN package).
 
-   pair_style bedarmor/granular [xplane|yplane|zplane lo hi] ...   (lo or hi may be NULL)
+   pair_style bedarmor/granular [xplane|yplane|zplane lo hi] ... [carry WALLFIX ...]  (lo/hi may be NULL)
    pair_coeff * * E e nu x_gt mu law        law: mindlin/force (LAMMPS's) or history (LIGGGHTS's)
 
    One law for grain pairs and for the flat walls named in pair_style:
@@ -19,6 +19,10 @@
    of its touching partners with their 3 history values (stored on both atoms, negated on the
    second), and one 3-vector per wall plane. It travels with atoms between processors (exchange)
    and into restart files; the pair style keeps a copy per neighbour-list entry while it computes.
+   A run restarted from pair granular + fix wall/gran with the same law keeps its histories: the
+   restart's NEIGH_HISTORY entries, and those of the fix wall/gran ids named after `carry` (one per
+   wall, in order), are taken over when the history fix is made (the first run after read_restart);
+   the carried entries are then spent, as LAMMPS spends a fix's own.
 */
 
 #include "atom.h"
@@ -38,6 +42,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <vector>
 
 using namespace LAMMPS_NS;
 
@@ -83,6 +88,16 @@ namespace LAMMPS_NS {
 
 class PairBedarmorGranular;
 
+/* The per-atom restart entries read_restart keeps for fixes not yet defined (protected in Modify;
+   a pointer to member taken through a derived class reads them without UB). */
+struct RestartEntries : Modify {
+  static char **Modify::*ids() { return &RestartEntries::id_restart_peratom; }
+  static char **Modify::*styles() { return &RestartEntries::style_restart_peratom; }
+  static int *Modify::*indices() { return &RestartEntries::index_restart_peratom; }
+  static int *Modify::*used() { return &RestartEntries::used_restart_peratom; }
+  static int Modify::*count() { return &RestartEntries::nfix_restart_peratom; }
+};
+
 /* Per-atom contact history: partner tags and values, and the wall histories. */
 class FixBedarmorHistory : public Fix {
  public:
@@ -95,8 +110,9 @@ class FixBedarmorHistory : public Fix {
 
   FixBedarmorHistory(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
-    if (narg != 4) error->all(FLERR, "Illegal fix BEDARMOR/HISTORY command: it takes the wall count");
+    if (narg < 4) error->all(FLERR, "Illegal fix BEDARMOR/HISTORY command: nwall [carried wall fix ids]");
     nwall = utils::inumeric(FLERR, arg[3], false, lmp);
+    for (int k = 4; k < narg; k++) carry_walls.emplace_back(arg[k]);
     restart_peratom = 1;
     create_attribute = 1;
     maxexchange = 2 + 4 * MAXPARTNER + 3 * nwall;
@@ -117,6 +133,9 @@ class FixBedarmorHistory : public Fix {
   }
 
   int setmask() override { return FixConst::PRE_EXCHANGE | FixConst::MIN_PRE_EXCHANGE; }
+  std::vector<std::string> carry_walls;  // ids of fix wall/gran whose restarted histories are the walls'
+  void carry_from_pair_granular();
+  void post_constructor() override { carry_from_pair_granular(); }
   void init() override;
   void setup_pre_exchange() override;
   void pre_exchange() override;
@@ -233,9 +252,14 @@ class PairBedarmorGranular : public Pair {
   void settings(int narg, char **arg) override
   {
     nwall = 0;
+    carry_walls.clear();
     int iarg = 0;
     while (iarg < narg) {
       std::string plane = arg[iarg];
+      if (plane == "carry") {  // carry ID ...: the fix wall/gran ids whose restarted histories these walls take
+        for (iarg++; iarg < narg; iarg++) carry_walls.emplace_back(arg[iarg]);
+        break;
+      }
       int dim = plane == "xplane" ? 0 : plane == "yplane" ? 1 : plane == "zplane" ? 2 : -1;
       if (dim < 0 || iarg + 3 > narg || nwall == 3)
         error->all(FLERR, "pair_style bedarmor/granular takes walls as: xplane|yplane|zplane lo hi");
@@ -296,8 +320,11 @@ class PairBedarmorGranular : public Pair {
 
     fix_history = dynamic_cast<FixBedarmorHistory *>(modify->get_fix_by_id("BEDARMOR_HISTORY"));
     if (!fix_history)
-      fix_history = dynamic_cast<FixBedarmorHistory *>(
-          modify->add_fix("BEDARMOR_HISTORY all BEDARMOR/HISTORY " + std::to_string(nwall)));
+    {
+      std::string command = "BEDARMOR_HISTORY all BEDARMOR/HISTORY " + std::to_string(nwall);
+      for (auto &name : carry_walls) command += " " + name;
+      fix_history = dynamic_cast<FixBedarmorHistory *>(modify->add_fix(command));
+    }
     if (!fix_history || fix_history->nwall != nwall)
       error->all(FLERR, "pair bedarmor/granular: fix BEDARMOR_HISTORY does not match the walls");
     fix_history->pair = this;
@@ -351,6 +378,7 @@ class PairBedarmorGranular : public Pair {
   int nwall = 0, wall_dim[3] = {0, 0, 0}, wall_has[3][2] = {{0, 0}, {0, 0}, {0, 0}};
   double wall_at[3][2] = {{0, 0}, {0, 0}, {0, 0}};
   double *maxrad = nullptr;
+  std::vector<std::string> carry_walls;
   FixBedarmorHistory *fix_history = nullptr;
   int *slot_start = nullptr;
   char *slot_touch = nullptr;
@@ -375,6 +403,60 @@ class PairBedarmorGranular : public Pair {
 };
 
 /* ---------------------------------------------------------------------- */
+
+/* The block of restart entry `index` in atom i's restart values (each block starts with its size). */
+static double *restart_block(double *values, int index)
+{
+  int m = 0;
+  for (int k = 0; k < index; k++) m += static_cast<int>(values[m]);
+  return &values[m];
+}
+
+static tagint tag_value(double stored)
+{
+  if (stored >= 1.0 && stored == std::floor(stored)) return (tagint) stored;  // stored as a number
+  return (tagint) ubuf(stored).i;                                           // stored bitwise
+}
+
+/* A run restarted from `pair granular` + `fix wall/gran` (the same law, tangential mindlin/force):
+   take their contact histories, so that a run can go on with this style with nothing lost. */
+void FixBedarmorHistory::carry_from_pair_granular()
+{
+  int n = modify->*RestartEntries::count();
+  char **ids = modify->*RestartEntries::ids(), **styles = modify->*RestartEntries::styles();
+  int *indices = modify->*RestartEntries::indices(), *used = modify->*RestartEntries::used();
+  int nlocal = atom->nlocal;
+  for (int e = 0; e < n; e++) {
+    std::string style = styles[e], fixid = ids[e];
+    int wall_index = -1;
+    for (int w = 0; w < (int) carry_walls.size(); w++)
+      if (carry_walls[w] == fixid) wall_index = w;
+    if (style == "NEIGH_HISTORY") {
+      for (int i = 0; i < nlocal; i++) {
+        double *block = restart_block(atom->extra[i], indices[e]);
+        int size = static_cast<int>(block[0]), np = static_cast<int>(block[1]);
+        if (np > 0 && size != 2 + 4 * np)
+          error->one(FLERR, "fix BEDARMOR/HISTORY: the restart's pair granular history is not 3 values a contact "
+                            "(another tangential law?); it cannot be carried");
+        if (np > MAXPARTNER) error->one(FLERR, "fix BEDARMOR/HISTORY: a grain has more than {} contacts", MAXPARTNER);
+        npartner[i] = np;
+        for (int k = 0; k < np; k++) {
+          partner[i][k] = tag_value(block[2 + 4 * k]);
+          for (int c = 0; c < 3; c++) value[i][3 * k + c] = block[3 + 4 * k + c];
+        }
+      }
+      used[e] = 1;
+    } else if (style == "wall/gran" && wall_index >= 0 && wall_index < nwall) {
+      for (int i = 0; i < nlocal; i++) {
+        double *block = restart_block(atom->extra[i], indices[e]);
+        if (static_cast<int>(block[0]) != 4)
+          error->one(FLERR, "fix BEDARMOR/HISTORY: the restart's wall history is not 3 values; it cannot be carried");
+        for (int c = 0; c < 3; c++) wall[i][3 * wall_index + c] = block[1 + c];
+      }
+      used[e] = 1;
+    }
+  }
+}
 
 void FixBedarmorHistory::init()
 {
