@@ -1,7 +1,16 @@
-"""Do bedarmor's LAMMPS deck and LIGGGHTS 3.8 shear the same bed alike? (issue 11, part 6)
+"""Do two engines shear the same bed alike? bedarmor's deck on pair granular, on its lean plugin
+style (LAMMPS's law, or LIGGGHTS's with --side lean-history), and LIGGGHTS 3.8 (issues 11 and 22)
 
     python benchmarks/dem_engines.py [--preset small] [--runs 4] [--seconds 2.0] [--dt 5e-6]
                                      [--out docs/dem_engines] [--tangential mindlin/force]
+                                     [--side lammps|lean|lean-history|liggghts ...] [--seeds K ...]
+                                     [--compare A B]
+
+Sides: `lammps` (the deck on pair granular; --tangential swaps its law), `lean` (the deck on
+pair_style bedarmor/granular, LAMMPS's mindlin/force), `lean-history` (the lean style with LIGGGHTS's
+`tangential history`), `liggghts`. --seeds names the realisations a call runs (default 1..RUNS);
+runs of a side are kept in OUT/runs-PRESET-SECONDSs-BED-SIDE.json, so sides can run in parallel
+processes. --compare A B judges two sides (default lammps liggghts) by the rule below.
 
 1. One settled bed of the preset at e_n = 0.06 (LIGGGHTS 3.8 refuses e < 0.05) with its driven
    layer, written as a LAMMPS data file (cached under benchmarks/_state/engines-PRESET/).
@@ -10,9 +19,11 @@
    realisation is sheared --seconds in both engines from the same data file (neither engine starts
    with contact history): LAMMPS with bedarmor's deck (`pair granular`, `tangential
    mindlin/force`), LIGGGHTS with `model hertz tangential history`; the driven layer moves at u_top.
-3. From dumps every 0.02 s: per d_s/2 bin the time-averaged u_x of the bed grains and their packing
-   (exact sphere-slab volumes); the bed's translational kinetic energy (time average); and the rise
-   rate of Z_CM,l - Z_CM,s (least squares over the run).
+3. From dumps every 0.02 s: per d_s/2 bin the time-averaged u_x of the bed grains, their packing
+   (exact sphere-slab volumes) and granular temperature (the bin's velocity variance per component,
+   averaged over frames by grain count; measured since issue 22, not in the first runs); the bed's
+   translational kinetic energy (time average); and the rise rate q of Z_CM,l - Z_CM,s (least
+   squares over the run).
 4. Per engine the mean over runs and its standard error (scatter / sqrt(runs)); the gap between the
    engines in combined standard errors. The rule (written before the runs): the engines agree when
    every gap is below 2 standard errors, for the profiles in every bin where u_x > 1 % of its
@@ -167,13 +178,20 @@ def measure(dumps, config, edges):
         [],
         [],
     )
+    heat = np.zeros(n_bins)  # sum over frames of (grains in bin) x (their velocity variance per component)
     for path in sorted(dumps.glob("frame.*.dump"), key=lambda p: int(p.suffixes[0][1:])):
         step, table = read_dump(path)
         bed = table[table["type"] < 3]
         z, r = bed["z"].to_numpy(), bed["radius"].to_numpy()
         which = np.clip(((z - edges[0]) / dz).astype(int), 0, n_bins - 1)
         vx_sum += np.bincount(which, bed["vx"].to_numpy(), n_bins)
-        count += np.bincount(which, minlength=n_bins)
+        here = np.bincount(which, minlength=n_bins)
+        count += here
+        for component in ("vx", "vy", "vz"):
+            v = bed[component].to_numpy()
+            sum_v, sum_v2 = np.bincount(which, v, n_bins), np.bincount(which, v * v, n_bins)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                heat += np.where(here > 1, sum_v2 - sum_v**2 / np.maximum(here, 1), 0.0) / 3
         zeros = np.zeros(z.size, np.int64)
         volume += _bin_amounts(zeros, z, r, zeros, edges[0], dz, n_bins, 1, True).sum(axis=1)[0]
         mass = config.density * 4 / 3 * np.pi * r**3
@@ -184,9 +202,30 @@ def measure(dumps, config, edges):
     frames = len(t)
     with np.errstate(invalid="ignore", divide="ignore"):
         u_x = vx_sum / count
+        temperature = heat / count
     packing = volume / frames / (config.length_x * config.width_y * dz)
     rise = np.polyfit(np.array(t) - t[0], separation, 1)[0]
-    return {"u_x": u_x, "packing": packing, "ke": float(np.mean(energy)), "rise": float(rise)}
+    return {
+        "u_x": u_x,
+        "packing": packing,
+        "temperature": temperature,
+        "ke": float(np.mean(energy)),
+        "rise": float(rise),
+    }
+
+
+SIDES = ("lammps", "lean", "lean-history", "liggghts")
+PROFILES = ("u_x", "packing", "temperature")
+SCALARS = ("ke", "rise")
+
+
+def side_config(config, side):
+    """The config a LAMMPS side runs (the deck on pair granular, or on the lean style with a law)."""
+    if side == "lean":
+        return replace(config, contact_engine="lean")
+    if side == "lean-history":
+        return replace(config, contact_engine="lean", tangential_law="history")
+    return config
 
 
 def main():
@@ -204,11 +243,14 @@ def main():
     parser.add_argument(
         "--tangential",
         default=TANGENTIAL_LAW,
-        help=f"LAMMPS's tangential law for the bedarmor side (default the deck's, {TANGENTIAL_LAW}); "
+        help=f"LAMMPS's tangential law for the pair granular side (default the deck's, {TANGENTIAL_LAW}); "
         "another law's runs are kept beside the deck's and compared with the same LIGGGHTS runs",
     )
+    parser.add_argument("--side", nargs="*", choices=SIDES, default=["lammps", "liggghts"])
+    parser.add_argument("--seeds", type=int, nargs="*", help="realisations to run (default 1..RUNS)")
+    parser.add_argument("--compare", nargs=2, choices=SIDES, default=["lammps", "liggghts"])
     args = parser.parse_args()
-    if shutil.which("liggghts") is None:
+    if "liggghts" in args.side and shutil.which("liggghts") is None:
         raise SystemExit("LIGGGHTS is not installed (Debian: apt-get install liggghts)")
     args.out.mkdir(parents=True, exist_ok=True)
     config, folder = settled_bed(args.preset, args.dt)
@@ -217,119 +259,136 @@ def main():
     edges = np.arange(0.0, 0.045, config.d_small / 2)
     from bedarmor.dem.deck import deck_fingerprint
 
-    # measured runs, kept across sessions; the deck's fingerprint names the bed they came from
-    saved = args.out / f"runs-{args.preset}-{args.seconds:g}s-{deck_fingerprint(config)}.json"
-    measured = json.loads(saved.read_text()) if saved.exists() else {}
-    for k in range(1, args.runs + 1):
-        data = realisation(folder, k, config.u_top)
-        sides = (("lammps", partial(lammps_run, tangential=args.tangential)), ("liggghts", liggghts_run))
-        for engine, run in sides:
-            key = run_key(engine, k, args.tangential)
+    bed = f"runs-{args.preset}-{args.seconds:g}s-{deck_fingerprint(config)}"  # the bed they came from
+    for side in args.side:
+        saved = args.out / f"{bed}-{side}.json"
+        measured = json.loads(saved.read_text()) if saved.exists() else {}
+        run = liggghts_run if side == "liggghts" else partial(lammps_run, tangential=args.tangential)
+        for k in args.seeds or range(1, args.runs + 1):
+            key = run_key(side, k, args.tangential)
             if key in measured:
                 continue
+            data = realisation(folder, k, config.u_top)
             dumps = folder / f"dumps-{key.replace('/', '_')}-{args.seconds:g}s"
             shutil.rmtree(dumps, ignore_errors=True)
             dumps.mkdir()
             started = time.perf_counter()
-            run(folder, config, data, steps, dumps)
+            run(folder, side_config(config, side), data, steps, dumps)
             wall = time.perf_counter() - started
             result = measure(dumps, config, edges)
+            shutil.rmtree(dumps, ignore_errors=True)
             measured[key] = {k2: np.asarray(v).tolist() for k2, v in result.items()} | {"wall_s": wall}
             saved.write_text(json.dumps(measured))
-            print(f"run {k}, {engine}: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
-    results = {
-        engine: [
-            measured[run_key(engine, k, args.tangential)]
-            for k in range(1, args.runs + 1)
-            if run_key(engine, k, args.tangential) in measured
-        ]
-        for engine in ("lammps", "liggghts")
-    }
-    report(results, edges, args.out, law_tag(args.tangential))
+            print(f"run {k}, {side}: {args.seconds:g} s of shear in {wall:.0f} s", flush=True)
+    results = {side: saved_runs(args.out, bed, side, args.tangential) for side in args.compare}
+    default = args.compare == ["lammps", "liggghts"]
+    tag = law_tag(args.tangential) if default else "-" + "-vs-".join(args.compare)
+    report(results, edges, args.out, tag, tuple(args.compare))
+
+
+def saved_runs(out, bed, side, tangential):
+    """Every measured run of a side: its own file, and (for lammps and liggghts) the first study's
+    combined file, whose runs lack the temperature profile."""
+    runs = {}
+    for path in (out / f"{bed}.json", out / f"{bed}-{side}.json"):
+        if path.exists():
+            prefix = run_key(side, 0, tangential)[:-1]
+            kept = json.loads(path.read_text())
+            runs |= {key: value for key, value in kept.items() if key.startswith(prefix)}
+    return [runs[key] for key in sorted(runs)]
 
 
 def run_key(engine, k, tangential):
-    """The saved run's name: engine-k, with the LAMMPS side's tangential law when it is not the deck's."""
+    """The saved run's name: side-k, with the pair granular side's law when it is not the deck's."""
     if engine == "lammps" and tangential != TANGENTIAL_LAW:
         return f"lammps[{tangential}]-{k}"
     return f"{engine}-{k}"
 
 
-def report(results, edges, out, tag=""):
-    """Print and write the engines side by side, with the gaps in standard errors and the verdict
+def report(results, edges, out, tag="", sides=("lammps", "liggghts")):
+    """Print and write two sides side by side, with the gaps in standard errors and the verdict
     (files named with `tag`, see law_tag)."""
+    a_side, b_side = sides
     z = edges[:-1] + np.diff(edges) / 2
     rows, summary = [], []
-    for name in ("u_x", "packing"):
-        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+    measured = [name for name in PROFILES if all(name in r for e in sides for r in results[e])]
+    for name in measured:
+        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in sides)
         rows += [
-            dict(quantity=name, z=zi, lammps=ai, lammps_se=si, liggghts=bi, liggghts_se=ti)
+            {"quantity": name, "z": zi, a_side: ai, f"{a_side}_se": si, b_side: bi, f"{b_side}_se": ti}
             for zi, ai, si, bi, ti in zip(z, a, sa, b, sb)
         ]
     table = pd.DataFrame(rows)
     u = table[table["quantity"] == "u_x"].set_index("z")
-    moving = u.index[moving_bins(u["liggghts"])]
+    moving = u.index[moving_bins(u[b_side])]
     table["gap_se"] = gap_in_stderr(
-        table["lammps"], table["lammps_se"], table["liggghts"], table["liggghts_se"]
+        table[a_side], table[f"{a_side}_se"], table[b_side], table[f"{b_side}_se"]
     )
     table.to_csv(out / f"profiles{tag}.csv", index=False)
-    for name in ("ke", "rise"):
-        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in ("lammps", "liggghts"))
+    for name in SCALARS:
+        (a, sa), (b, sb) = (mean_and_stderr([r[name] for r in results[e]]) for e in sides)
         summary.append(
-            dict(
-                quantity=name,
-                lammps=a,
-                lammps_se=sa,
-                liggghts=b,
-                liggghts_se=sb,
-                gap_se=float(gap_in_stderr(a, sa, b, sb)),
-            )
+            {
+                "quantity": name,
+                a_side: a,
+                f"{a_side}_se": sa,
+                b_side: b,
+                f"{b_side}_se": sb,
+                "gap_se": float(gap_in_stderr(a, sa, b, sb)),
+            }
         )
-    for name in ("u_x", "packing"):
+    for name in measured:
         part = table[(table["quantity"] == name) & table["z"].isin(moving)]
-        gaps = part["gap_se"] if part["gap_se"].notna().any() else (part["lammps"] - part["liggghts"]).abs()
+        gaps = part["gap_se"] if part["gap_se"].notna().any() else (part[a_side] - part[b_side]).abs()
         worst = part.loc[gaps.idxmax()]  # without errors (one run a side): the largest difference
-        ratio = (part["lammps"] / part["liggghts"]).mean()
+        ratio = (part[a_side] / part[b_side]).mean()
         summary.append(
-            dict(
-                quantity=f"{name} (worst of {len(part)} moving bins)",
-                lammps=worst["lammps"],
-                lammps_se=worst["lammps_se"],
-                liggghts=worst["liggghts"],
-                liggghts_se=worst["liggghts_se"],
-                gap_se=worst["gap_se"],
-                mean_ratio=ratio,
-            )
+            {
+                "quantity": f"{name} (worst of {len(part)} moving bins)",
+                a_side: worst[a_side],
+                f"{a_side}_se": worst[f"{a_side}_se"],
+                b_side: worst[b_side],
+                f"{b_side}_se": worst[f"{b_side}_se"],
+                "gap_se": worst["gap_se"],
+                "mean_ratio": ratio,
+            }
         )
     summary = pd.DataFrame(summary)
     summary["agree"] = [agree(gap) for gap in summary["gap_se"]]
     summary.to_csv(out / f"summary{tag}.csv", index=False)
+    print(f"{a_side}: {len(results[a_side])} runs, {b_side}: {len(results[b_side])} runs")
     print(summary.to_string(index=False))
     print(
         {
-            True: "the engines agree",
-            False: "the engines do NOT agree by the rule",
-            None: "the engines cannot be judged (a compared value has no error)",
+            True: f"{a_side} and {b_side} agree",
+            False: f"{a_side} and {b_side} do NOT agree by the rule",
+            None: "they cannot be judged (a compared value has no error)",
         }[agree(summary["gap_se"])]
     )
-    figure(table, moving, out / f"engines{tag}.png")
+    figure(table, moving, out / f"engines{tag}.png", sides, measured)
 
 
-def figure(table, moving, path):
+def figure(table, moving, path, sides=("lammps", "liggghts"), measured=("u_x", "packing")):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True, constrained_layout=True)
-    for ax, name, label in zip(axes, ("u_x", "packing"), ("u_x [m/s]", "packing")):
+    labels = {"u_x": "u_x [m/s]", "packing": "packing", "temperature": "T_g [m^2/s^2]"}
+    fig, axes = plt.subplots(
+        1, len(measured), figsize=(4 * len(measured), 4), sharey=True, constrained_layout=True
+    )
+    for ax, name in zip(axes, measured):
+        label = labels[name]
         part = table[table["quantity"] == name]
-        for engine, style in (("lammps", "o-"), ("liggghts", "s--")):
+        for engine, style in zip(sides, ("o-", "s--")):
             ax.errorbar(
                 part[engine], part["z"] * 1e3, xerr=2 * part[f"{engine}_se"], fmt=style, ms=3, label=engine
             )
         ax.set_xlabel(label)
     axes[0].set_xscale("symlog", linthresh=1e-4)
+    if "temperature" in measured:
+        axes[list(measured).index("temperature")].set_xscale("log")
     axes[0].set_ylabel("z [mm]")
     axes[0].legend(fontsize=8)
     fig.savefig(path, dpi=110)
