@@ -1,6 +1,7 @@
 """DEM throughput: particle-timesteps per second of the sheared bed, LAMMPS (bedarmor) vs LIGGGHTS 3.8.
 
     python benchmarks/dem.py [--grains 5000 38812] [--ranks 1 2] [--steps 2000] [--dt 2e-6]
+    python benchmarks/dem.py --grains 4852 --dt 5e-6 --pairs 5     (issue 22's figure)
 
 For each bed size it prepares (once, cached under benchmarks/_state/) a dense sheared state with the
 paper's cell footprint per grain: insertion, settling, driven layer, 0.05 s of shear. From that state
@@ -11,6 +12,11 @@ it times STEPS steps on each rank count:
     lowest it accepts, with its Hertz-Mindlin (model hertz tangential history).
 It prints particle-steps/s, the ratio to LIGGGHTS, and the wall time the paper's run
 (20 s settling + 60 s shearing of 38,812 grains) would take at that rate and time step.
+
+With --pairs K it times instead, on one rank each, K pairs of runs side by side (one core each, so
+that both see the same machine): LIGGGHTS beside each of bedarmor's styles in turn (pair granular;
+the lean plugin style with LAMMPS's law; the lean style with LIGGGHTS's law, the same physics as
+LIGGGHTS), every run at e = 0.06, and prints each pair's ratio with the median and range.
 """
 
 import argparse
@@ -22,6 +28,8 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 STATE = HERE / "_state"
@@ -91,7 +99,8 @@ def lammps_script(folder, config, tail, steps, skin=None):
         f"run {steps}",
         tail,
     ]
-    name = "in.write" if steps == 0 else f"in.bench-{skin or config.skin}"
+    law = "" if config.contact_engine == "granular" else f"-lean-{config.tangential_law.replace('/', '_')}"
+    name = "in.write" if steps == 0 else f"in.bench-{skin or config.skin}{law}"
     (folder / name).write_text("\n".join(lines) + "\n")
     return folder / name
 
@@ -174,6 +183,51 @@ def time_liggghts(folder, config, ranks, steps):
     return loop_rate((folder / "log.liggghts").read_text())
 
 
+STYLES = {
+    "pair granular": {"contact_engine": "granular"},
+    "lean, LAMMPS's law": {"contact_engine": "lean"},
+    "lean, LIGGGHTS's law": {"contact_engine": "lean", "tangential_law": "history"},
+}
+
+
+def side_by_side(folder, config, steps):
+    """(bedarmor, LIGGGHTS) particle-steps/s of one pair of runs started together, one rank each."""
+    script = lammps_script(folder, config, "", steps)
+    liggghts = liggghts_script(folder, config, steps)
+    runs = [
+        subprocess.Popen(lammps_command(1, script), cwd=folder, stdout=subprocess.DEVNULL),
+        subprocess.Popen(
+            [shutil.which("liggghts"), "-in", liggghts.name, "-log", "log.liggghts"],
+            cwd=folder,
+            stdout=subprocess.DEVNULL,
+        ),
+    ]
+    if any(run.wait() != 0 for run in runs):
+        raise SystemExit("a timed run failed")
+    return loop_rate(script.with_suffix(".log").read_text()), loop_rate((folder / "log.liggghts").read_text())
+
+
+def paired(folder, prepared, dt, steps, pairs):
+    """Each style beside LIGGGHTS in `pairs` pairs of runs; prints and returns the rows."""
+    rows = []
+    for name, values in STYLES.items():
+        config = replace(prepared, dt=dt, restitution=0.06, **values)
+        for k in range(pairs):
+            ours, theirs = side_by_side(folder, config, steps)
+            rows.append({"style": name, "pair": k + 1, "bedarmor": ours, "liggghts": theirs})
+            print(
+                f"  {name}, pair {k + 1}: {ours:.3g} vs LIGGGHTS {theirs:.3g}: x{ours / theirs:.2f}",
+                flush=True,
+            )
+        ratios = [row["bedarmor"] / row["liggghts"] for row in rows if row["style"] == name]
+        print(
+            f"{name}: x{np.median(ratios):.2f} of LIGGGHTS per core (median of {pairs} pairs; "
+            f"{min(ratios):.2f}-{max(ratios):.2f})",
+            flush=True,
+        )
+    return rows
+
+
 def paper_hours(rate, dt):
     """Wall hours of the paper's run (38,812 grains, 80 s simulated) at `rate` particle-steps/s and step
     dt."""
@@ -190,6 +244,7 @@ def main():
     parser.add_argument(
         "--dt", type=float, nargs="+", default=[2e-6, 1e-5], help="time steps of the timed runs [s]"
     )
+    parser.add_argument("--pairs", type=int, help="time styles beside LIGGGHTS in this many pairs of runs")
     args = parser.parse_args()
     from bedarmor.dem.settings import load_dem_config
 
@@ -197,6 +252,16 @@ def main():
     for n in args.grains:
         folder = prepare(n)
         prepared = load_dem_config(folder / "config.toml")
+        if args.pairs:
+            if shutil.which("liggghts") is None:
+                raise SystemExit("LIGGGHTS is not installed (Debian: apt-get install liggghts)")
+            for dt in args.dt:
+                print(f"{n} grains, dt {dt:.0e} s, {args.steps} steps, one rank each, side by side:")
+                results += [
+                    {"grains": n, "dt": dt, **row}
+                    for row in paired(folder, prepared, dt, args.steps, args.pairs)
+                ]
+            continue
         for dt in args.dt:
             config = type(prepared)(**{**prepared.__dict__, "dt": dt})
             for ranks in args.ranks:
@@ -222,7 +287,7 @@ def main():
                 )
     print("\nThe paper's run (38,812 grains, 20 s + 60 s) at the full bed's measured rates:")
     for row in results:
-        if row["grains"] == max(args.grains):
+        if row["grains"] == max(args.grains) and "ranks" in row:
             print(
                 f"  {row['ranks']} rank(s), dt = {row['dt']:.0e} s: bedarmor "
                 f"{paper_hours(row['bedarmor'], row['dt']):.1f} h"

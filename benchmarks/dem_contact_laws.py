@@ -21,6 +21,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,9 @@ def main():
             load = dict(pull=pull, period=period)
             theory = contact.incremental_cycle_drift(config, **load) if pull < 1 else np.nan
             drifts = {law: contact.load_cycle_drift(config, law, cycles=CYCLES, **load) for law in LAWS}
+            for law in ("mindlin/force", "history"):  # bedarmor's lean style, with either law
+                lean = replace(config, contact_engine="lean", tangential_law=law)
+                drifts[f"lean {law}"] = contact.load_cycle_drift(lean, cycles=CYCLES, **load)
             drifts["liggghts history"] = liggghts_drift(config, **load)
             rows += [dict(**load, law=law, drift=d, incremental_theory=theory) for law, d in drifts.items()]
     table = pd.DataFrame(rows)
@@ -100,6 +104,11 @@ def main():
     print("drift per cycle [m], by pull c and period T [s]:")
     print(wide.to_string(float_format="{:.3e}".format))
     print("incremental theory (no slip):", f"{table['incremental_theory'].iloc[0]:.3e} m per cycle")
+    lean, ligg = (
+        table[table["law"] == law].set_index(["pull", "period"])["drift"]
+        for law in ("lean history", "liggghts history")
+    )
+    print("lean history - LIGGGHTS [m per cycle]:", (lean - ligg).abs().max())
 
 
 if __name__ == "__main__":

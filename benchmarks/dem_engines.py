@@ -225,7 +225,7 @@ def side_config(config, side):
         return replace(config, contact_engine="lean")
     if side == "lean-history":
         return replace(config, contact_engine="lean", tangential_law="history")
-    return config
+    return replace(config, contact_engine="granular")  # lammps (pair granular); LIGGGHTS reads the bed
 
 
 def main():

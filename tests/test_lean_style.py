@@ -109,3 +109,25 @@ def test_liggghts_s_history_returns_under_load_cycles_that_never_slide():
 def test_liggghts_s_law_needs_the_lean_style():
     with pytest.raises(Exception, match="contact_engine = 'lean'"):
         dem_config({"tangential_law": "history"}, preset_name="tiny")
+
+
+def test_a_changed_source_names_another_plugin(tmp_path, monkeypatch):
+    from bedarmor.dem import plugin
+
+    before = plugin.plugin_path()
+    changed = tmp_path / "bedarmor_granular.cpp"
+    changed.write_text(plugin.SOURCE.read_text() + "\n// changed\n")
+    monkeypatch.setattr(plugin, "SOURCE", changed)
+    assert plugin.plugin_path() != before and plugin.plugin_path().parent == before.parent
+
+
+def test_a_missing_compiler_is_one_sentence_with_the_fix(tmp_path, monkeypatch):
+    from bedarmor.dem import plugin
+    from bedarmor.errors import InputError
+
+    monkeypatch.setenv("BEDARMOR_PLUGIN_DIR", str(tmp_path))
+    monkeypatch.setenv("CXX", "no-such-compiler")
+    monkeypatch.setenv("PATH", str(tmp_path))  # neither g++ nor c++ can be found
+    with pytest.raises(InputError, match="needs a C\\+\\+ compiler: install g\\+\\+"):
+        plugin.build()
+    assert not any(tmp_path.iterdir())  # nothing half-built is left behind

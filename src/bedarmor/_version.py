@@ -1,3 +1,3 @@
 """The package version (one place; pyproject.toml reads it too)."""
 
-__version__ = "0.9.0"
+__version__ = "0.10.0"

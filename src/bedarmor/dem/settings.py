@@ -98,12 +98,12 @@ DEM_KEYS = {
     "neigh_every": Key("neighbour-list check interval [steps]", kind=int, low=1, high=1000, default=1),
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
     "contact_engine": Key(
-        "the LAMMPS style that computes the contacts: 'granular' (LAMMPS's pair granular and fix "
-        "wall/gran) or 'lean' (bedarmor's plugin pair style bedarmor/granular, the same law, walls "
-        "included; docs/dem.md)",
+        "the LAMMPS style that computes the contacts: 'lean' (bedarmor's plugin pair style "
+        "bedarmor/granular: LAMMPS's law to round-off, walls included, 1.8x faster; docs/dem.md) or "
+        "'granular' (LAMMPS's pair granular and fix wall/gran)",
         kind=str,
-        choices=("granular", "lean"),
-        default="granular",
+        choices=("lean", "granular"),
+        default="lean",
     ),
     "tangential_law": Key(
         "the tangential contact law: 'mindlin/force' (LAMMPS's, the deck's) or 'history' (LIGGGHTS's "

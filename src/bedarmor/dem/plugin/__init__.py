@@ -66,9 +66,12 @@ def build(force: bool = False) -> Path:
     target = plugin_path()
     if target.exists() and not force:
         return target
-    compiler = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
+    compiler = shutil.which(os.environ.get("CXX") or "g++") or shutil.which("c++")
     if compiler is None:
-        raise InputError("building bedarmor's LAMMPS plugin needs a C++ compiler (g++); install one")
+        raise InputError(
+            "building bedarmor's LAMMPS plugin (contact_engine = 'lean') needs a C++ compiler: install g++ "
+            "(Debian: apt-get install g++), or set contact_engine = 'granular' in [dem]."
+        )
     lammps = _lammps_dir()
     mpi_lib = Path(sys.prefix) / "lib"
     target.parent.mkdir(parents=True, exist_ok=True)
