@@ -108,7 +108,7 @@ def test_liggghts_s_history_returns_under_load_cycles_that_never_slide():
 
 def test_liggghts_s_law_needs_the_lean_style():
     with pytest.raises(Exception, match="contact_engine = 'lean'"):
-        dem_config({"tangential_law": "history"}, preset_name="tiny")
+        dem_config({"tangential_law": "history", "contact_engine": "granular"}, preset_name="tiny")
 
 
 def test_a_changed_source_names_another_plugin(tmp_path, monkeypatch):
