@@ -52,7 +52,7 @@ def liggghts_commands(setup):
 
 def liggghts_drift(config, **load):
     """Drift per cycle [m] of LIGGGHTS's `tangential history` under the same load cycle."""
-    setup, steps, _ = contact.load_cycle(config, **load)
+    setup, steps, _ = contact.load_cycle(replace(config, contact_engine="granular"), **load)  # as a template
     materials = [
         f"fix m1 all property/global youngsModulus peratomtype {config.youngs_modulus!r}",
         f"fix m2 all property/global poissonsRatio peratomtype {config.poisson_ratio!r}",
@@ -85,7 +85,7 @@ def main():
     args = parser.parse_args()
     if shutil.which("liggghts") is None:
         raise SystemExit("LIGGGHTS is not installed (Debian: apt-get install liggghts)")
-    config = dem_config({"restitution": 0.06}, preset_name="tiny")
+    config = dem_config({"restitution": 0.06, "contact_engine": "granular"}, preset_name="tiny")
     rows = []
     for period in PERIODS:
         for pull in PULLS:

@@ -7,7 +7,8 @@ style (LAMMPS's law, or LIGGGHTS's with --side lean-history), and LIGGGHTS 3.8 (
                                      [--compare A B]
 
 Sides: `lammps` (the deck on pair granular; --tangential swaps its law), `lean` (the deck on
-pair_style bedarmor/granular, LAMMPS's mindlin/force), `lean-history` (the lean style with LIGGGHTS's
+pair_style bedarmor/granular, LAMMPS's mindlin/force), `lean-repeat` (the same, kept apart: a second
+ensemble of one engine, the rule's control), `lean-history` (the lean style with LIGGGHTS's
 `tangential history`), `liggghts`. --seeds names the realisations a call runs (default 1..RUNS);
 runs of a side are kept in OUT/runs-PRESET-SECONDSs-BED-SIDE.json, so sides can run in parallel
 processes. --compare A B judges two sides (default lammps liggghts) by the rule below.
@@ -214,14 +215,14 @@ def measure(dumps, config, edges):
     }
 
 
-SIDES = ("lammps", "lean", "lean-history", "liggghts")
+SIDES = ("lammps", "lean", "lean-repeat", "lean-history", "liggghts")  # lean-repeat: lean, other runs
 PROFILES = ("u_x", "packing", "temperature")
 SCALARS = ("ke", "rise")
 
 
 def side_config(config, side):
     """The config a LAMMPS side runs (the deck on pair granular, or on the lean style with a law)."""
-    if side == "lean":
+    if side in ("lean", "lean-repeat"):
         return replace(config, contact_engine="lean")
     if side == "lean-history":
         return replace(config, contact_engine="lean", tangential_law="history")
