@@ -131,3 +131,26 @@ def test_a_missing_compiler_is_one_sentence_with_the_fix(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="needs a C\\+\\+ compiler: install g\\+\\+"):
         plugin.build()
     assert not any(tmp_path.iterdir())  # nothing half-built is left behind
+
+
+def test_a_run_switches_from_pair_granular_to_the_lean_style_and_not_back(tmp_path):
+    """One fingerprint for both engines under LAMMPS's law: a pair granular run resumes on the lean
+    style with its histories (provenance names the engine of each resume); the way back would lose
+    them, and is refused in one sentence."""
+    import json
+    import time
+    from dataclasses import replace
+
+    from bedarmor.dem.run import run_dem
+    from bedarmor.errors import InputError
+
+    values = {"shear_time": 0.2, "restart_interval": 0.1, "output_interval": 0.02}
+    config = dem_config({**values, "contact_engine": "granular"}, preset_name="tiny")
+    out = tmp_path / "run"
+    run_dem(config, out, progress=False, deadline=time.time())  # stops at its first restart file
+    lean = replace(config, contact_engine="lean")
+    run_dem(lean, out, resume=True, progress=False, deadline=time.time())
+    made = json.loads((out / "provenance.json").read_text())
+    assert made["engine"] == "lean" and made["resumes"][-1]["engine"] == "lean"
+    with pytest.raises(InputError, match="keep contact_engine = 'lean'"):
+        run_dem(config, out, resume=True, progress=False)

@@ -337,6 +337,11 @@ def check_same_config(out_dir, config):
         )
     provenance = Path(out_dir) / "provenance.json"
     made = json.loads(provenance.read_text()) if provenance.exists() else {}
+    if made.get("engine") == "lean" and config.contact_engine == "granular":
+        raise InputError(
+            f"{str(out_dir)!r} holds a DEM run on bedarmor's lean contact style; pair granular cannot take "
+            "over its contact history, so keep contact_engine = 'lean' to continue it."
+        )
     if made.get("deck") != deck.deck_fingerprint(config):
         version = made.get("bedarmor", "of an unrecorded version")
         raise InputError(
