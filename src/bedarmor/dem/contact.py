@@ -240,7 +240,8 @@ def load_cycle(config, amplitude=0.5, pull=0.3, normal_force=1e-3, period=0.05, 
 
 
 def load_cycle_drift(config, tangential=TANGENTIAL_LAW, cycles=4, **load):
-    """Streamwise drift [m] per load cycle (`load_cycle`) under a LAMMPS tangential law: the mean step
+    """Streamwise drift [m] per load cycle (`load_cycle`) under a LAMMPS tangential law (`tangential`,
+    pair granular only; the lean style runs config.tangential_law): the mean step
     of x between the cycles' starts (F_t = 0). The contact sticks throughout while
     pull |sin theta| < 1 + amplitude cos theta (the defaults 0.3 and 0.5 do)."""
     model = None if config.contact_engine == "lean" else contact_model(config, tangential)

@@ -288,6 +288,7 @@ def deck_fingerprint(config):
         *top_layer_commands(config),
         *restart_commands(config, "shear.restart"),
     ]
+    commands = [c for c in commands if not c.startswith("plugin load")]  # its path names a build, not physics
     return hashlib.sha256("\n".join(commands).encode()).hexdigest()[:16]
 
 

@@ -99,7 +99,7 @@ DEM_KEYS = {
     "seed": Key("random seed of the insertion", kind=int, low=1, high=2**31 - 1, default=12345),
     "contact_engine": Key(
         "the LAMMPS style that computes the contacts: 'lean' (bedarmor's plugin pair style "
-        "bedarmor/granular: LAMMPS's law to round-off, walls included, 1.8x faster; docs/dem.md) or "
+        "bedarmor/granular: LAMMPS's law to round-off, walls included, 1.7x faster; docs/dem.md) or "
         "'granular' (LAMMPS's pair granular and fix wall/gran)",
         kind=str,
         choices=("lean", "granular"),

@@ -3,7 +3,7 @@
 The plugin is compiled by the project's own install step (`python -m bedarmor.dem.plugin`, which
 scripts/env.sh runs) with the system C++ compiler against the headers the `lammps` wheel ships
 (`lammps/include/lammps`) and MPICH's in the environment; no LAMMPS source is used. The shared
-object is named by a hash of the source, the LAMMPS version and the compiler flags, and lives in the
+object is named by a hash of the source, the compiler flags, the wheel's headers and library, and lives in the
 environment (`<sys.prefix>/share/bedarmor/`), so a changed source or wheel builds a new one; a first
 use without the install step builds it then.
 """
@@ -30,10 +30,10 @@ def _lammps_dir():
 
 def _mpi_include():
     """The folder holding MPICH's mpi.h in this environment (pip puts it in <prefix>/include)."""
-    for prefix in dict.fromkeys([sys.prefix, sys.base_prefix]):
-        for folder in (Path(prefix) / "include", Path(sysconfig.get_paths()["include"]).parent):
-            if (folder / "mpi.h").exists():
-                return folder
+    folders = [Path(prefix) / "include" for prefix in dict.fromkeys([sys.prefix, sys.base_prefix])]
+    for folder in [*folders, Path(sysconfig.get_paths()["include"]).parent]:
+        if (folder / "mpi.h").exists():
+            return folder
     raise InputError("MPICH's mpi.h is not in this environment; install it with: pip install 'lammps[mpi]'")
 
 
