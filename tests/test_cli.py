@@ -57,6 +57,19 @@ def test_wrong_input_is_one_sentence_and_exit_status_2(tmp_path):
     assert "z_c_hat" in done.stderr and "[0, 1]" in done.stderr
 
 
+def test_the_command_exits_fast_with_its_output_whole(tmp_path):
+    """`bedarmor` skips the interpreter's teardown (cli.run): the file it wrote and its stdout are
+    whole, the status is main's, and a command that loaded no MPI or cluster module exits this way."""
+    (tmp_path / "run.toml").write_text(CONFIG)
+    command = [sys.executable, "-m", "bedarmor.cli", "model", "run", str(tmp_path / "run.toml")]
+    done = subprocess.run([*command, "-o", str(tmp_path / "phi.nc")], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.startswith("wrote ") and done.stdout.endswith("cells\n")
+    assert xr.load_dataset(tmp_path / "phi.nc")["phi_l"].shape == (101, 60)
+    probe = "import sys, bedarmor.cli as c; sys.argv = ['bedarmor', 'scale']; c.run(); print('after')"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0 and "t_adv" in done.stdout and "after" not in done.stdout
+
+
 def test_scale_prints_the_field_estimate(capsys):
     assert main(["scale"]) == 0
     assert "t_adv = 3000 s" in capsys.readouterr().out

@@ -251,6 +251,33 @@ def test_detect_record_never_reuses_chunks_of_other_frames_or_settings(tmp_path,
     assert sorted(table["frame"].unique()) == [0, 1] and not parts.exists()
 
 
+def test_a_record_measures_its_optics_once_not_per_chunk(tmp_path, bed, monkeypatch):
+    """Issue 24: the edge model and the first background are measured once per record (on its first
+    frame, detected twice there) and handed to every chunk, so a chunk's first frame is detected once
+    and gives what it gives in one long chunk."""
+    import bedarmor.imaging.detect as detect
+
+    calls = {"measure_edge": 0, "grain_map_around": 0}
+    for name in calls:
+        original = getattr(detect, name)
+
+        def counted(*args, _original=original, _name=name, **kwargs):
+            calls[_name] += 1
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(detect, name, counted)
+    paths = tiff_frames(tmp_path, bed, 6)
+    times = frame_times(6, fps=50.0)
+    chunked = detect_record(paths, CAL, times, tmp_path / "a.parquet", workers=1, chunk=2, progress=False)
+    assert calls == {"measure_edge": 2, "grain_map_around": 1}  # per chunk it was 6 and 3
+    edges = json.loads(chunked.attrs["edge_models"])
+    assert len(edges) == 3 and edges[0] == edges[1] == edges[2] and edges[0]["grains"] > 0
+    whole = detect_record(paths, CAL, times, tmp_path / "b.parquet", workers=1, chunk=6, progress=False)
+    assert len(chunked) == len(whole)
+    shift = np.hypot(*(chunked[["x_px", "y_px"]].to_numpy() - whole[["x_px", "y_px"]].to_numpy()).T)
+    assert shift.max() < 0.05
+
+
 def test_frame_sources_read_stacks_and_times(tmp_path):
     stack = np.random.default_rng(0).integers(0, 60000, (4, 30, 40)).astype(np.uint16)
     tifffile.imwrite(tmp_path / "stack.tif", stack, photometric="minisblack")

@@ -5,6 +5,7 @@ Any wrong input is reported as one sentence on stderr with exit status 2, never 
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -767,5 +768,21 @@ def main(argv=None):
     return 0
 
 
+ENGINES_WITH_EXIT_WORK = ("lammps", "mpi4py")  # MPI_Finalize runs at exit: such commands exit normally
+
+
+def run():
+    """The `bedarmor` command: `main`, then an exit that skips the interpreter's teardown (0.3-0.6 s of
+    freeing modules here) once everything is flushed; every file a command writes is closed when it
+    returns (a dask.distributed client too). A command that loaded LAMMPS or MPI exits normally
+    (MPI is finalized at exit)."""
+    code = main()
+    if any(name in sys.modules for name in ENGINES_WITH_EXIT_WORK):
+        sys.exit(code)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -28,7 +28,6 @@ from functools import lru_cache
 
 import numba
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 from scipy.special import erfc, i0e
 
@@ -149,6 +148,8 @@ def fit_edge(esf, radii):
     inner, outer = float(np.median(y[:3])), float(np.median(y[-3:]))
     start = [inner, outer, 0.0, 1.0, 0.05, 2.0]
     bounds = ([-1, -1, -4, 0.2, 0.0, MIN_HALO_WIDTH], [3, 1, 4, 5.0, 3.0, MAX_HALO_WIDTH])
+    from scipy.optimize import least_squares  # here: 0.4 s to import, used once per record
+
     fit = least_squares(lambda p: blurred_edge(x, *p) - y, start, bounds=bounds, x_scale="jac")
     g_in, g_out, x0, sigma, halo, width = fit.x
     return EdgeModel(

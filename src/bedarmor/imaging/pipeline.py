@@ -74,13 +74,25 @@ def detections_table(found, frame, t, calibration, threshold):
     )
 
 
-def process_chunk(paths, indices, times, calibration, settings, threshold):
+def record_optics(source, settings):
+    """(edge model, block background) of a record, measured on its first frame that can be read
+    (detected twice there, see `detect_in_record`); (None, None) if it cannot be read. The edge model
+    is None where that frame holds no grain to measure it on."""
+    try:
+        image = source[0]
+    except Exception:  # the chunk that holds it reports the frame
+        return None, None
+    _, edge, background = detect_in_record(image, settings)
+    return (edge if edge.grains else None), background
+
+
+def process_chunk(paths, indices, times, calibration, settings, threshold, edge=None, background=None):
     """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
-    error)]). The edge model measured on the chunk's first frame with grains corrects the radii of the
-    frames after it, and each frame's background estimate starts from the one before."""
+    error)]). `edge` and `background` (the record's, `record_optics`) are the starting edge model and
+    block background; without them the chunk measures its own on its first frame with grains. Each
+    frame's background estimate starts from the one before."""
     source = FrameSource(paths)
     tables, errors = [], []
-    edge = background = None
     for index in indices:
         try:
             image = source[index]
@@ -201,8 +213,10 @@ def detect_record(
     keep_matching_chunks(work, key)
     chunks = [np.arange(start, min(start + chunk, len(source))) for start in range(0, len(source), chunk)]
     todo = [k for k in range(len(chunks)) if k not in _finished_chunks(work)]
+    edge, background = record_optics(source, settings) if todo else (None, None)
     arguments = [
-        (list(map(str, source.paths)), chunks[k], times, calibration, settings, threshold) for k in todo
+        (list(map(str, source.paths)), chunks[k], times, calibration, settings, threshold, edge, background)
+        for k in todo
     ]
     bar = tqdm(
         total=len(source),
