@@ -77,9 +77,11 @@ def repeated(paths, n, folder):
 
 
 def steady_rate(paths, interval, workers, folder, steady):
-    """(frames/s of wall time, frames/s of the workers' CPU time x workers) of `images detect` on
-    `steady` more frames than a 24-frame run (start-up excluded). The second figure is what the
-    cores give when nothing else takes them (this virtual machine's wall rate swings by +-20 %)."""
+    """(frames/s of wall time, frames/s of the workers' CPU time x workers, frames/s end to end) of
+    `images detect` on `steady` more frames than a 24-frame run (start-up excluded); the third is the
+    24 + steady frames' run over its whole wall time, start-up included (the library call: the
+    command adds its imports, ~1 s). The second figure is what the cores give when nothing else
+    takes them (this virtual machine's wall rate swings by +-20 %)."""
     import resource
 
     walls, cpus = [], []
@@ -93,7 +95,7 @@ def steady_rate(paths, interval, workers, folder, steady):
         walls.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
-    return steady / (walls[1] - walls[0]), steady * workers / (cpus[1] - cpus[0])
+    return steady / (walls[1] - walls[0]), steady * workers / (cpus[1] - cpus[0]), (24 + steady) / walls[1]
 
 
 def write_formats(folder):
@@ -246,10 +248,13 @@ def speed(config, particles, workers, steady):
         folder = render_set(f"speed-{name}", make(), config, particles)
         interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
         for label, paths in write_formats(folder).items():
-            rate, cpu_rate = steady_rate(paths, interval, workers, folder / label.replace(" ", "-"), steady)
+            rate, cpu_rate, whole = steady_rate(
+                paths, interval, workers, folder / label.replace(" ", "-"), steady
+            )
             print(
                 f"  {name:10s} {label}: {rate:.1f} frames/s of wall time ({cpu_rate:.1f} frames/s by the "
-                f"workers' CPU time on {workers} cores; reading included, start-up excluded)",
+                f"workers' CPU time on {workers} cores; reading included, start-up excluded); "
+                f"{whole:.1f} frames/s over the {24 + steady}-frame run, start-up included",
                 flush=True,
             )
         shutil.rmtree(folder)

@@ -60,6 +60,21 @@ def test_calibration_round_trip_and_refusal():
         Calibration(px_per_mm=2.0, bottom_row=0).check(1.5e-3)
 
 
+def test_block_values_are_interpolated_linearly_between_block_centres():
+    """background.upsampled against np.interp along each axis (block centres at (k + 1/2) f - 1/2 px,
+    held flat beyond the first and last)."""
+    from bedarmor.imaging.background import upsampled
+
+    blocks = np.random.default_rng(3).random((9, 13)) * 100
+    shape, factor = (38, 51), 4  # not multiples of the factor: the clamped edges are exercised
+    centres = lambda n: (np.arange(n) + 0.5) * factor - 0.5
+    along_x = np.array([np.interp(np.arange(shape[1]), centres(13), row) for row in blocks])
+    expected = np.array([np.interp(np.arange(shape[0]), centres(9), col) for col in along_x.T]).T
+    result = upsampled(blocks, shape, factor)
+    assert result.dtype == np.float32 and result.shape == shape
+    np.testing.assert_allclose(result, expected, rtol=1e-6)
+
+
 def test_background_removal_recovers_the_clean_grain_map(bed):
     look = Look.realistic()
     noisy, _ = rendered(bed, look)

@@ -11,7 +11,7 @@ map" g = (1 - I/B) / contrast: about 0 in the fluid and 1 inside grains, whateve
 import numba
 import numpy as np
 import pandas as pd
-from scipy import ndimage, sparse
+from scipy import ndimage
 from skimage.filters import threshold_otsu
 
 LIGHTING_CHANGE = 0.02  # median relative change of B between frames that restarts its estimate
@@ -124,10 +124,36 @@ def noise_allowance(image, small, fluid, factor):
 
 
 def upsampled(blocks, shape, factor=4):
-    """Block values back on the full grid (linear interpolation between block centres), float32."""
-    rows = upsampling_matrix(shape[0], blocks.shape[0], factor)
-    cols = upsampling_matrix(shape[1], blocks.shape[1], factor)
-    return np.asarray(rows @ (cols @ blocks.T).T, dtype=np.float32)
+    """Block values back on the full grid (linear interpolation between block centres, clamped at the
+    ends), float32."""
+    rows = interpolation_weights(shape[0], blocks.shape[0], factor)
+    cols = interpolation_weights(shape[1], blocks.shape[1], factor)
+    return _interpolate(np.asarray(blocks, dtype=np.float64), *rows, *cols)
+
+
+def interpolation_weights(n_full, n_blocks, factor):
+    """(low block, high block, weight of the high one) for each of n_full pixels from n_blocks block
+    centres."""
+    position = np.clip((np.arange(n_full) + 0.5) / factor - 0.5, 0, n_blocks - 1)
+    low = np.floor(position).astype(np.int64)
+    return low, np.minimum(low + 1, n_blocks - 1), position - low
+
+
+@numba.njit(cache=True)
+def _interpolate(blocks, row_low, row_high, row_weight, col_low, col_high, col_weight):
+    """Separable linear interpolation of blocks: along the columns first, then down the rows."""
+    across = np.empty((blocks.shape[0], col_low.size))
+    for r in range(blocks.shape[0]):
+        for j in range(col_low.size):
+            w = col_weight[j]
+            across[r, j] = (1 - w) * blocks[r, col_low[j]] + w * blocks[r, col_high[j]]
+    out = np.empty((row_low.size, col_low.size), dtype=np.float32)
+    for i in range(row_low.size):
+        w = row_weight[i]
+        low, high = across[row_low[i]], across[row_high[i]]
+        for j in range(col_low.size):
+            out[i, j] = (1 - w) * low[j] + w * high[j]
+    return out
 
 
 FLUID_RIM_SIGMAS = 2.5  # the fluid is read beyond each detection's edge by this many PSF sigmas + 1 px
@@ -284,20 +310,6 @@ def plane_value(m):
     numerator = v * cof_xx - sx * (vx * syy - sxy * vy) + sy * (vx * sxy - sxx * vy)
     ok = det > 1e-3 * np.maximum(s1, 1e-12) ** 3
     return np.where(ok, numerator / np.where(ok, det, 1.0), np.nan)
-
-
-def upsampling_matrix(n_full, n_blocks, factor):
-    """Sparse (n_full x n_blocks) linear interpolation from block centres back to pixels (clamped at the
-    ends)."""
-    position = np.clip((np.arange(n_full) + 0.5) / factor - 0.5, 0, n_blocks - 1)
-    low = np.floor(position).astype(int)
-    high = np.minimum(low + 1, n_blocks - 1)
-    weight = position - low
-    rows = np.repeat(np.arange(n_full), 2)
-    return sparse.csr_matrix(
-        (np.column_stack([1 - weight, weight]).ravel(), (rows, np.column_stack([low, high]).ravel())),
-        shape=(n_full, n_blocks),
-    )
 
 
 def grain_map(image, grain_px, previous=None):
