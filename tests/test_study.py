@@ -36,6 +36,28 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     ensemble = pd.read_csv(out / "ensemble.csv")
     assert ensemble["seeds"].tolist() == [1] and ensemble["q_se"].isna().all()  # one seed: no spread
     assert "2 legs, t = 0.60 of 0.6 s" in capsys.readouterr().out
+    # the ended run joins another study (seeds 3 and 4) without being sheared again
+    wider = tmp_path / "wider.toml"
+    wider.write_text(SPEC.replace("seeds = [3]", "seeds = [3, 4]"))
+    other = tmp_path / "other"
+    adopt = ["dem", "study", str(wider), "--out", str(other), "--adopt"]
+    assert main([*adopt, str(kept)]) == 0
+    assert json.loads((other / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text()) == legs
+    assert not (other / "runs" / "u_top_0.08-seed_3" / "joined").exists()
+    status = capsys.readouterr().out
+    assert f"adopted {kept} as the study's run u_top_0.08-seed_3" in status
+    assert "2 legs, t = 0.60 of 0.6 s" in status and not (other / "scratch").exists()
+    assert main([*adopt, str(kept)]) == 2  # it has legs there now: not replaced
+    assert main([*adopt, str(out)]) == 2  # not a run's kept folder
+    elsewhere = tmp_path / "elsewhere.toml"
+    elsewhere.write_text(SPEC.replace("seeds = [3]", "seeds = [5]"))
+    assert main(["dem", "study", str(elsewhere), "--out", str(tmp_path / "e"), "--adopt", str(kept)]) == 2
+    changed = tmp_path / "changed.toml"
+    changed.write_text(SPEC.replace("restart_interval = 0.1", "restart_interval = 0.2"))
+    assert main(["dem", "study", str(changed), "--out", str(tmp_path / "c"), "--adopt", str(kept)]) == 2
+    errors = capsys.readouterr().err.splitlines()
+    assert len(errors) == 4 and "already has legs" in errors[0] and "not a run's kept folder" in errors[1]
+    assert "seed 3, which is not in the study" in errors[2] and "restart_interval" in errors[3]
 
 
 def test_a_study_folder_refuses_another_spec(tmp_path):

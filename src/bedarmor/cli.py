@@ -182,6 +182,7 @@ def cmd_dem_run(args):
 
 def cmd_dem_study(args):
     from bedarmor.report.study import (
+        adopt_runs,
         check_spec_file,
         join_study,
         load_study,
@@ -196,7 +197,10 @@ def cmd_dem_study(args):
         print("\n".join(spec.runs()))
         return
     check_spec_file(args.spec, args.out)
-    if args.measure:
+    if args.adopt:
+        for name, folder in adopt_runs(spec, args.out, args.adopt).items():
+            print(f"adopted {folder} as the study's run {name}")
+    elif args.measure:
         measure_study(spec, args.out)
     elif args.join:
         join_study(spec, args.out)
@@ -614,6 +618,14 @@ def build_parser():
         action="store_true",
         help="measure and carry what the runs wrote since their last leg, without shearing (before the "
         "scratch folders are lost)",
+    )
+    p.add_argument(
+        "--adopt",
+        nargs="+",
+        type=Path,
+        metavar="FOLDER",
+        help="take runs sheared elsewhere into the study (a run's kept folder: legs.json and carry/, e.g. "
+        "another study's runs/NAME), as the study's run of the same speed and seed; then stop",
     )
     p.add_argument("--serial", action="store_true", help="one run after another (default: side by side)")
     p.add_argument("--quiet", action="store_true")

@@ -15,6 +15,9 @@ DIR/scratch/NAME/         the live run: frames, restart files (large; not needed
 DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv per speed;
 DIR/claims.csv            the claims over seeds; DIR/thickness_seeds.png every seed with the mean
 
+Runs sheared elsewhere (another study, the committed column) join a study with `--adopt FOLDER...`:
+a seed is sheared once and counted in every ensemble it belongs to.
+
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
 Under mpirun every rank shears each run in turn and rank 0 measures; a budget is refused there
@@ -223,6 +226,53 @@ def run_study(
     if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
         join_study(spec, out)
     return status
+
+
+def adopt_runs(spec: StudySpec, out, folders) -> dict:
+    """Take runs made elsewhere into the study: each folder is a run's kept folder (legs.json and
+    carry/, e.g. another study's runs/NAME or docs/dem_column/u_top_0.05) and becomes the study's run
+    of the same speed and seed, copied with its legs and carry (not its joined/ outputs), so that a
+    seed is sheared once and counted in every ensemble it belongs to.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study (`load_study`).
+    out : path
+        The study folder.
+    folders : sequence of paths
+        Kept run folders.
+
+    Returns
+    -------
+    dict
+        {study run name: the folder it came from}.
+    """
+    from bedarmor.dem.run import check_same_config
+    from bedarmor.dem.settings import load_dem_config
+
+    runs, adopted = spec.runs(), {}
+    for folder in map(Path, folders):
+        if not (folder / "legs.json").exists() or not (folder / "carry" / "config.toml").exists():
+            raise InputError(
+                f"{str(folder)!r} is not a run's kept folder (it needs legs.json and carry/config.toml)."
+            )
+        saved = load_dem_config(folder / "carry" / "config.toml")
+        name = next((n for n, c in runs.items() if (c.u_top, c.seed) == (saved.u_top, saved.seed)), None)
+        if name is None:
+            raise InputError(
+                f"{str(folder)!r} holds the run u_top = {saved.u_top:g} m/s, seed {saved.seed}, which is "
+                f"not in the study (its runs are {', '.join(runs)})."
+            )
+        check_same_config(folder / "carry", runs[name])  # one sentence if any other setting differs
+        target = Path(out) / "runs" / name
+        if legs_of(target):
+            raise InputError(
+                f"the study's run {name} already has legs in {str(target)!r}; it is not replaced."
+            )
+        shutil.copytree(folder, target, dirs_exist_ok=True, ignore=shutil.ignore_patterns("joined"))
+        adopted[name] = folder
+    return adopted
 
 
 def measure_study(spec, out):
