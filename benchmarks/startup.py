@@ -5,8 +5,7 @@ command has to do). Goals: --help < 0.5 s, model run < 1.5 s.
 
     python benchmarks/startup.py [--repeats 5]
 
-Prints the median and the best of the repeats; run it on an otherwise idle machine. The model run is
-timed twice: in this environment, and with dask unimportable (what `pip install bedarmor` gives).
+Prints the median and the best of the repeats; run it on an otherwise idle machine.
 """
 
 import argparse
@@ -45,17 +44,6 @@ def wall(command, repeats):
     return statistics.median(times), min(times)
 
 
-def without_dask(command):
-    """`command` (python -m bedarmor.cli ...) with dask made unimportable, as in an install without the
-    [test] or [cluster] extras: xarray imports dask.array for every DataArray, and to_netcdf's lock
-    probe dask.distributed, wherever dask is installed."""
-    probe = (
-        "import sys; sys.modules['dask'] = None; from bedarmor.cli import run; "
-        "sys.argv[0] = 'bedarmor'; run()"
-    )
-    return [command[0], "-c", probe, *command[3:]]
-
-
 def solve_time(config_path, repeats):
     """(median, best) in-process time [s] of the model run alone (imports done, kernels warm)."""
     from bedarmor.continuum.model import run
@@ -85,12 +73,11 @@ def main():
         config.write_text(README_CONFIG)
         command = [*cli, "model", "run", str(config), "-o", str(Path(folder) / "phi.nc")]
         rows.append(("bedarmor model run README.toml", wall(command, args.repeats), 1.5))
-        rows.append(("  the same, dask not importable", wall(without_dask(command), args.repeats), 1.5))
         solve = solve_time(config, args.repeats)
     print(f"{'command':36s} {'median [s]':>10s} {'best [s]':>9s} {'goal [s]':>9s}")
     for name, (median, best), goal in rows:
         print(f"{name:36s} {median:10.3f} {best:9.3f} {goal:9.1f}  {'ok' if median < goal else 'OVER'}")
-    median, best = rows[-2][1]
+    median, best = rows[-1][1]
     print(f"{'model run: the solve alone':36s} {solve[0]:10.3f} {solve[1]:9.3f}")
     print(f"start-up and I/O / solve: {median / solve[0]:.1f}x")
 

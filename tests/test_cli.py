@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import xarray as xr
@@ -68,6 +69,31 @@ def test_the_command_exits_fast_with_its_output_whole(tmp_path):
     probe = "import sys, bedarmor.cli as c; sys.argv = ['bedarmor', 'scale']; c.run(); print('after')"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert done.returncode == 0 and "t_adv" in done.stdout and "after" not in done.stdout
+
+
+def test_model_run_writes_what_xarray_would_without_importing_it(tmp_path):
+    """`model run` writes its NetCDF with netCDF4 (fileio.write_netcdf) so that it answers at once; the
+    file reads back identical to the API's field written by xarray, for a plain and for a calibrated
+    config (DepthProfile attributes), and the command never imports xarray, pandas or dask."""
+    from bedarmor.continuum.model import run
+    from bedarmor.continuum.settings import load_config
+
+    (tmp_path / "run.toml").write_text(CONFIG)
+    calibrated = str(Path(__file__).parents[1] / "docs/dem_column/u_top_0.05/joined/model_calibrated.toml")
+    for config in (str(tmp_path / "run.toml"), calibrated):
+        assert main(["model", "run", config, "-o", str(tmp_path / "cli.nc")]) == 0
+        run(load_config(config)).to_netcdf(tmp_path / "xarray.nc")
+        with xr.open_dataset(tmp_path / "cli.nc") as a, xr.open_dataset(tmp_path / "xarray.nc") as b:
+            assert a.identical(b) and a["phi_l"].encoding["contiguous"]
+            assert a["phi_l"].encoding["coordinates"] == "t_hat z_hat"
+    probe = (
+        "import sys; from bedarmor.cli import main; "
+        f"main(['model', 'run', {str(tmp_path / 'run.toml')!r}, '-o', {str(tmp_path / 'p.nc')!r}]); "
+        "print(sorted(m for m in ('xarray', 'pandas', 'dask') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip().endswith("[]")
+    assert not list(tmp_path.glob(".*.partial"))
 
 
 def test_scale_prints_the_field_estimate(capsys):

@@ -37,12 +37,11 @@ def _dem_keys_help():
 
 
 def cmd_model_run(args):
-    from bedarmor.continuum.model import run
+    from bedarmor.continuum.model import write_run
     from bedarmor.continuum.settings import load_config
 
-    field = run(load_config(args.config))
-    field.to_netcdf(args.output)
-    print(f"wrote {args.output}: phi_l on {field.sizes['t']} times x {field.sizes['z']} cells")
+    sizes = write_run(load_config(args.config), args.output)
+    print(f"wrote {args.output}: phi_l on {sizes['t']} times x {sizes['z']} cells")
 
 
 def cmd_model_fit(args):

@@ -12,3 +12,41 @@ def write_text_atomic(path, text):
     partial.write_text(text)
     os.replace(partial, path)
     return path
+
+
+def write_netcdf(layout, path):
+    """Write a dataset held as plain arrays ({"data_vars", "coords", "attrs"}, as xarray.Dataset takes
+    them; `measure.field.field_layout`) to NetCDF-4 with netCDF4, laid out as xarray's to_netcdf lays
+    out such a dataset: contiguous variables, _FillValue NaN on floating ones, and each variable's
+    non-index coordinates named in its `coordinates` attribute, so that it reads back identical.
+    Written beside the target and renamed into place; returns the path. For the commands that must
+    answer at once (importing xarray costs 0.5-1.3 s)."""
+    import netCDF4
+    import numpy as np
+
+    coords, data = layout["coords"], layout["data_vars"]
+    dims = {name: (d,) if isinstance(d, str) else tuple(d) for name, (d, _, _) in {**coords, **data}.items()}
+    auxiliary = [name for name in coords if dims[name] != (name,)]
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        with netCDF4.Dataset(partial, "w", format="NETCDF4") as out:
+            for name, (_, values, _) in {**coords, **data}.items():
+                for dim, size in zip(dims[name], np.shape(values)):
+                    if dim not in out.dimensions:
+                        out.createDimension(dim, size)
+            for name, (_, values, attrs) in {**data, **coords}.items():
+                values = np.asarray(values)
+                fill = np.nan if values.dtype.kind == "f" else None
+                variable = out.createVariable(
+                    name, values.dtype, dims[name], fill_value=fill, contiguous=True
+                )
+                named = [c for c in auxiliary if name in data and set(dims[c]) <= set(dims[name])]
+                variable.setncatts({**attrs, **({"coordinates": " ".join(named)} if named else {})})
+                variable[:] = values
+            out.setncatts(layout["attrs"])
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    return path

@@ -1,13 +1,17 @@
 """One continuum run: a RunConfig in, a ConcentrationField (xarray Dataset) out."""
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import xarray as xr
 
 from bedarmor._version import __version__
 from bedarmor.continuum.profiles import diffusivity_profile, segregation_profile
 from bedarmor.continuum.settings import DepthProfile, RunConfig
 from bedarmor.continuum.solver import cell_centres, cell_faces, solve
-from bedarmor.measure.field import make_field
+from bedarmor.measure.field import check_field, field_layout
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 
 def initial_cells(phi0, n_cells):
@@ -30,7 +34,7 @@ def initial_cells(phi0, n_cells):
     return np.diff(integral) * n_cells
 
 
-def run(config: RunConfig, t_hat=None) -> xr.Dataset:
+def run(config: RunConfig, t_hat=None) -> "xr.Dataset":
     """Solve the segregation equation (Eq. 1) for one config.
 
     Parameters
@@ -46,6 +50,38 @@ def run(config: RunConfig, t_hat=None) -> xr.Dataset:
         A ConcentrationField phi_l(t, z), in s and m when the config has [scales] (t_hat, z_hat
         coordinates too), with S_rn and D_rn on the cell faces.
     """
+    import xarray as xr
+
+    return check_field(xr.Dataset(**run_layout(config, t_hat)))
+
+
+def write_run(config: RunConfig, path) -> dict:
+    """Solve one config and write its ConcentrationField to NetCDF without importing xarray (what
+    `bedarmor model run` does: xarray, pandas and, where installed, dask take 0.5-1.3 s to import
+    against milliseconds of solving). The file reads back identical to `run(config).to_netcdf`.
+
+    Parameters
+    ----------
+    config : RunConfig
+        Model, solver and (optional) scales.
+    path : path
+        The NetCDF file.
+
+    Returns
+    -------
+    dict
+        The field's sizes: {"t": times, "z": cells}.
+    """
+    from bedarmor.fileio import write_netcdf
+
+    layout = run_layout(config)
+    write_netcdf(layout, path)
+    n_t, n_z = layout["data_vars"]["phi_l"][1].shape
+    return {"t": n_t, "z": n_z}
+
+
+def run_layout(config, t_hat=None):
+    """The solved field of one config as plain arrays (`measure.field.field_layout`)."""
     m, s = config.model, config.solver
     faces = cell_faces(s.n_cells)
     S_faces = segregation_profile(faces, m.beta_hat, m.S_r, m.z_c_hat)
@@ -54,11 +90,12 @@ def run(config: RunConfig, t_hat=None) -> xr.Dataset:
     phi0 = initial_cells(m.phi0, s.n_cells)
     t_hat = s.output_times() if t_hat is None else np.asarray(t_hat, dtype=float)
     phi = solve(phi0, S_faces, D_faces, t_hat, rtol=s.rtol, atol=s.atol)
-    return concentration_field(phi, t_hat, config, S_faces, D_faces)
+    return solution_layout(phi, t_hat, config, S_faces, D_faces)
 
 
-def concentration_field(phi, t_hat, config, S_faces, D_faces):
-    """Wrap a solution in the ConcentrationField layout (`measure.field`), with S_rn and D_rn on faces."""
+def solution_layout(phi, t_hat, config, S_faces, D_faces):
+    """A solution in the ConcentrationField layout (`measure.field`), with S_rn and D_rn on faces and
+    the dimensionless t_hat, z_hat coordinates."""
     n_cells = phi.shape[1]
     z_hat = cell_centres(n_cells)
     scales = config.scales
@@ -78,12 +115,18 @@ def concentration_field(phi, t_hat, config, S_faces, D_faces):
             for key, value in table.items()
         },
     }
-    field = make_field(phi, t, z, t_units="s" if scales else "1", z_units=units, attrs=attrs)
-    return field.assign(
-        S_rn=("z_face", S_faces, {"long_name": "dimensionless segregation velocity on faces", "units": "1"}),
-        D_rn=("z_face", D_faces, {"long_name": "dimensionless diffusivity on faces", "units": "1"}),
-    ).assign_coords(
-        t_hat=("t", t_hat, {"units": "1", "long_name": "t <u_x> / L"}),
-        z_hat=("z", z_hat, {"units": "1", "long_name": "z / H"}),
-        z_face=("z_face", z_face, {"units": units}),
+    layout = field_layout(phi, t, z, t_units="s" if scales else "1", z_units=units, attrs=attrs)
+    layout["data_vars"]["S_rn"] = (
+        "z_face",
+        np.asarray(S_faces, float),
+        {"long_name": "dimensionless segregation velocity on faces", "units": "1"},
     )
+    layout["data_vars"]["D_rn"] = (
+        "z_face",
+        np.asarray(D_faces, float),
+        {"long_name": "dimensionless diffusivity on faces", "units": "1"},
+    )
+    layout["coords"]["t_hat"] = ("t", np.asarray(t_hat, float), {"units": "1", "long_name": "t <u_x> / L"})
+    layout["coords"]["z_hat"] = ("z", z_hat, {"units": "1", "long_name": "z / H"})
+    layout["coords"]["z_face"] = ("z_face", z_face, {"units": units})
+    return layout

@@ -8,18 +8,19 @@ attrs (`source`, and `z_s`, the bed surface, where known). Every source builds i
 """
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from bedarmor.errors import InputError, brief
 
+if TYPE_CHECKING:  # xarray is imported where a Dataset is made or read (0.5-1.3 s to import)
+    import xarray as xr
 
-def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
-    """A ConcentrationField from phi_l (n_t, n_z) at times t and elevations z (increasing).
 
-    packing: the packing fraction C (n_t, n_z), optional; attrs: provenance (copied).
-    """
+def field_layout(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
+    """The ConcentrationField's variables as plain arrays: {"data_vars", "coords", "attrs"}, as
+    xarray.Dataset takes them (`make_field`) and `fileio.write_netcdf` writes them without xarray."""
     data = {
         "phi_l": (
             ("t", "z"),
@@ -41,7 +42,17 @@ def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
             {"units": z_units, "long_name": "elevation above the channel bottom"},
         ),
     }
-    return check_field(xr.Dataset(data, coords=coords, attrs=dict(attrs or {})))
+    return {"data_vars": data, "coords": coords, "attrs": dict(attrs or {})}
+
+
+def make_field(phi, t, z, packing=None, t_units="s", z_units="m", attrs=None):
+    """A ConcentrationField from phi_l (n_t, n_z) at times t and elevations z (increasing).
+
+    packing: the packing fraction C (n_t, n_z), optional; attrs: provenance (copied).
+    """
+    import xarray as xr
+
+    return check_field(xr.Dataset(**field_layout(phi, t, z, packing, t_units, z_units, attrs)))
 
 
 def check_field(field, name="concentration field"):
@@ -49,6 +60,8 @@ def check_field(field, name="concentration field"):
 
     A field whose z runs downward is returned with z increasing (the same field).
     """
+    import xarray as xr
+
     if not isinstance(field, xr.Dataset) or "phi_l" not in field or set(field["phi_l"].dims) != {"t", "z"}:
         found = (
             ", ".join(f"{k}({', '.join(map(str, v.dims))})" for k, v in field.data_vars.items())
@@ -72,7 +85,7 @@ def check_field(field, name="concentration field"):
     return field.transpose("t", "z", ...)
 
 
-def read_field(path) -> xr.Dataset:
+def read_field(path) -> "xr.Dataset":
     """Read and check a ConcentrationField.
 
     Parameters
@@ -85,6 +98,8 @@ def read_field(path) -> xr.Dataset:
     xarray.Dataset
         The field, z increasing (`check_field`).
     """
+    import xarray as xr
+
     if Path(path).is_dir():
         raise InputError(f"concentration field {str(path)!r} is a folder, not a NetCDF file.")
     try:
