@@ -452,3 +452,6 @@ def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
     )
     code, err = run(argv)
     assert_one_sentence(code, err)
+    if where != "existing-file-for-a-folder":  # model run names the path given, never a partial file
+        named = blocker if where == "under-a-file" else target
+        assert str(named) in err and ".partial" not in err

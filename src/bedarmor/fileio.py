@@ -1,5 +1,7 @@
 """Files written whole or not at all: a kill during a write never leaves a torn state file."""
 
+import contextlib
+import errno
 import os
 from pathlib import Path
 
@@ -28,6 +30,11 @@ def write_netcdf(layout, path):
     dims = {name: (d,) if isinstance(d, str) else tuple(d) for name, (d, _, _) in {**coords, **data}.items()}
     auxiliary = [name for name in coords if dims[name] != (name,)]
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    if not path.parent.is_dir():  # HDF5 would only say "permission denied"
+        code = errno.ENOTDIR if path.parent.exists() else errno.ENOENT
+        raise OSError(code, os.strerror(code), str(path.parent))
     partial = path.with_name(f".{path.name}.partial")
     try:
         with netCDF4.Dataset(partial, "w", format="NETCDF4") as out:
@@ -46,7 +53,16 @@ def write_netcdf(layout, path):
                 variable[:] = values
             out.setncatts(layout["attrs"])
         os.replace(partial, path)
+    except OSError as err:  # named by the file asked for, not by its partial
+        _remove(partial)
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from None
     except BaseException:
-        partial.unlink(missing_ok=True)
+        _remove(partial)
         raise
     return path
+
+
+def _remove(path):
+    """Remove a partial file if it exists (and its folder does)."""
+    with contextlib.suppress(OSError):
+        path.unlink()
