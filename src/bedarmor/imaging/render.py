@@ -68,7 +68,8 @@ class Look:
 def look_grid():
     """The looks the detector is held to, by name: the clean, realistic and hard presets, and PSF sigma
     0.5-2 px with and without a halo (0.3), for grains near black (contrast 0.8) and far from black
-    (0.45); each with the realistic gradient, stripes, shot and read noise."""
+    (0.45); each with the realistic gradient, stripes, shot and read noise; and four of them at the
+    noise of issue 24's camera (255 photons at full brightness, read noise 4 of 255 counts)."""
     looks = {"clean": Look.clean(), "realistic": Look.realistic(), "hard": Look.hard()}
     for contrast, blurs in ((0.8, (0.5, 1.0, 1.6, 2.0)), (0.45, (0.5, 1.0, 1.6, 2.0))):
         for blur in blurs:
@@ -82,6 +83,17 @@ def look_grid():
                     halo=halo,
                     read_noise=0.01,
                 )
+    for contrast in (0.8, 0.45):  # issue 24's camera: ~1 photon per count of 8 bits, read noise 4 counts
+        for blur in (1.0, 1.6):
+            looks[f"camera noise, sigma {blur:g} px, halo 0.3, contrast {contrast:g}"] = Look(
+                gradient=0.3,
+                stripes=0.15,
+                blur=blur,
+                photons=255.0,
+                contrast=contrast,
+                halo=0.3,
+                read_noise=4 / 255,
+            )
     return looks
 
 
