@@ -374,7 +374,7 @@ def fit_circle(x, y):
 @numba.njit(cache=True)
 def _refine(grain, cx, cy, radius, n_rays, min_rays):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
-    failure. The first round (half the rays, level 1/2, from 0.6 R) places the circle; the second (all
+    failure. The first round (half the rays, level 1/2, from 0.5 R) places the circle; the second (all
     rays, each at its local level, from 0.8 R) measures it."""
     used, rms = 0, np.nan
     for attempt in range(2):
