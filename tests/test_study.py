@@ -3,6 +3,7 @@ folder keeps, joined when all end (issue 22, part 2)."""
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -144,3 +145,24 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path):
     assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6", "4"], "verdict"] == "yes").all(), claims
     few = ensemble_claims(numbers[numbers["seed"] < 3], tmp_path, "column", 1.5e-3).set_index("id")
     assert (few["verdict"] == "not judged").all() and "fewer than 3 seeds" in few.loc["3a", "why"]
+
+
+@pytest.mark.slow
+def test_a_seeds_pair_is_judged_alone_as_the_column_report_judged_it(tmp_path, capsys):
+    """The committed column pair (seed 12345), adopted into a study and joined, is judged alone by the
+    reproduction's rules (claims_seed_12345.csv) exactly as the column report judged it
+    (docs/dem_column/claims.csv); its ensemble claims are not judged (one seed)."""
+    committed = Path(__file__).parents[1] / "docs" / "dem_column"
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[study]\npreset = "column"\nspeeds = [0.05, 0.08]\nseeds = [12345]\n')
+    out = tmp_path / "study"
+    runs = [str(committed / "u_top_0.05"), str(committed / "u_top_0.08")]
+    assert main(["dem", "study", str(spec), "--out", str(out), "--adopt", *runs]) == 0
+    assert main(["dem", "study", str(spec), "--out", str(out), "--join"]) == 0
+    alone = pd.read_csv(out / "claims_seed_12345.csv").set_index("id")
+    report = pd.read_csv(committed / "claims.csv").set_index("id")
+    assert list(alone.index) == list(report.index)
+    assert (alone["verdict"] == report["verdict"]).all() and (alone["measured"] == report["measured"]).all()
+    assert (out / "thickness_calibrated_seed_12345.png").stat().st_size > 10_000
+    ensemble = pd.read_csv(out / "claims.csv")
+    assert (ensemble["verdict"] == "not judged").all()

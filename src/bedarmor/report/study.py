@@ -14,6 +14,8 @@ DIR/runs/NAME/            the legs (leg-NN/, legs.json) and carry/: keep and com
 DIR/scratch/NAME/         the live run: frames, restart files (large; not needed to resume)
 DIR/numbers.csv           one row per run, once all have ended; DIR/ensemble.csv per speed;
 DIR/claims.csv            the claims over seeds; DIR/thickness_seeds.png every seed with the mean
+DIR/claims_seed_SEED.csv  a seed's pair (both of the paper's speeds) judged alone, with
+                          DIR/thickness_calibrated_seed_SEED.png
 
 Runs sheared elsewhere (another study, the committed column) join a study with `--adopt FOLDER...`:
 a seed is sheared once and counted in every ensemble it belongs to.
@@ -297,11 +299,12 @@ def mpi_size():
 def join_study(spec, out):
     """numbers.csv (one row per run, `case_numbers` of its legs) and ensemble.csv (per speed: mean,
     standard error over seeds and count of each ENSEMBLE_KEYS number)."""
-    rows = []
+    rows, measured = [], {}
     for name, config in spec.runs().items():
-        numbers = case_numbers(Path(out) / "runs" / name, config)[0]
-        rows.append({"run": name, "u_top": config.u_top, "seed": config.seed, **numbers})
+        measured[name] = case_numbers(Path(out) / "runs" / name, config)
+        rows.append({"run": name, "u_top": config.u_top, "seed": config.seed, **measured[name][0]})
     table = pd.DataFrame(rows)
+    pair_claims(spec, out, measured)
     table.to_csv(Path(out) / "numbers.csv", index=False)
     ensemble = ensemble_table(table)
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
@@ -309,6 +312,40 @@ def join_study(spec, out):
     ensemble_claims(table, out, spec.preset, config.d_small).to_csv(Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
     return table, ensemble
+
+
+def pair_claims(spec, out, measured):
+    """Each seed's pair judged alone: where a seed has runs at both of the paper's speeds (0.05 and
+    0.08 m/s), the reproduction's claims on that pair (`report.dem.claims`, the rules for one
+    realisation per speed), DIR/claims_seed_SEED.csv, and its thickness beside the model calibrated
+    from its kinematics, DIR/thickness_calibrated_seed_SEED.png. measured: {run: case_numbers}.
+    Returns {seed: claims}."""
+    from bedarmor.report import dem as report_dem
+
+    runs, judged = spec.runs(), {}
+    for seed in spec.seeds:
+        pair = {
+            case: name
+            for case in report_dem.CASES
+            for name, config in runs.items()
+            if config.seed == seed and np.isclose(config.u_top, case.u_top)
+        }
+        if len(pair) < len(report_dem.CASES):
+            continue
+        numbers = {case.name: measured[name][0] for case, name in pair.items()}
+        metrics = {case.name: measured[name][2] for case, name in pair.items()}
+        model = {
+            case.name: report_dem.model_at_dem_times(case, metrics[case.name].index.to_numpy())
+            for case in pair
+        }
+        config = runs[pair[report_dem.FAST]]
+        judged[seed] = report_dem.claims(numbers, model, metrics, spec.preset, config)
+        judged[seed].to_csv(Path(out) / f"claims_seed_{seed}.csv", index=False)
+        report_dem.figure_calibrated(
+            {case.name: Path(out) / "runs" / name / "joined" for case, name in pair.items()},
+            Path(out) / f"thickness_calibrated_seed_{seed}.png",
+        )
+    return judged
 
 
 def ensemble_table(numbers):
