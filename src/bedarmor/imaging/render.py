@@ -71,28 +71,18 @@ def look_grid():
     (0.45); each with the realistic gradient, stripes, shot and read noise; and four of them at the
     noise of issue 24's camera (255 photons at full brightness, read noise 4 of 255 counts)."""
     looks = {"clean": Look.clean(), "realistic": Look.realistic(), "hard": Look.hard()}
-    for contrast, blurs in ((0.8, (0.5, 1.0, 1.6, 2.0)), (0.45, (0.5, 1.0, 1.6, 2.0))):
-        for blur in blurs:
-            for halo in (0.0, 0.3):
-                looks[f"sigma {blur:g} px, halo {halo:g}, contrast {contrast:g}"] = Look(
-                    gradient=0.3,
-                    stripes=0.15,
-                    blur=blur,
-                    photons=400.0,
-                    contrast=contrast,
-                    halo=halo,
-                    read_noise=0.01,
-                )
-    for contrast in (0.8, 0.45):  # issue 24's camera: ~1 photon per count of 8 bits, read noise 4 counts
-        for blur in (1.0, 1.6):
-            looks[f"camera noise, sigma {blur:g} px, halo 0.3, contrast {contrast:g}"] = Look(
+    sweep = [("", blur, halo, 400.0, 0.01) for blur in (0.5, 1.0, 1.6, 2.0) for halo in (0.0, 0.3)]
+    sweep += [("camera noise, ", blur, 0.3, 255.0, 4 / 255) for blur in (1.0, 1.6)]
+    for contrast in (0.8, 0.45):
+        for label, blur, halo, photons, read_noise in sweep:
+            looks[f"{label}sigma {blur:g} px, halo {halo:g}, contrast {contrast:g}"] = Look(
                 gradient=0.3,
                 stripes=0.15,
                 blur=blur,
-                photons=255.0,
+                photons=photons,
                 contrast=contrast,
-                halo=0.3,
-                read_noise=4 / 255,
+                halo=halo,
+                read_noise=read_noise,
             )
     return looks
 
