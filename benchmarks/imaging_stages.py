@@ -11,6 +11,7 @@ otherwise idle machine.
 """
 
 import argparse
+import tempfile
 import time
 from collections import defaultdict
 
@@ -53,13 +54,14 @@ def profile(paths, n_frames):
     try:
         calibration = bench.CAL
         times = np.arange(n_frames) / 24
-        pipeline.detect_record(
-            paths[:2], calibration, times[:2], "/tmp/warm.parquet", workers=1, progress=False
-        )
-        totals.clear()
-        start = time.perf_counter()
-        pipeline.detect_record(paths, calibration, times, "/tmp/stages.parquet", workers=1, progress=False)
-        whole = time.perf_counter() - start
+        with tempfile.TemporaryDirectory() as folder:
+            warm = paths[:2], calibration, times[:2], f"{folder}/warm.parquet"
+            pipeline.detect_record(*warm, workers=1, progress=False)
+            totals.clear()
+            start = time.perf_counter()
+            timed_run = paths, calibration, times, f"{folder}/stages.parquet"
+            pipeline.detect_record(*timed_run, workers=1, progress=False)
+            whole = time.perf_counter() - start
     finally:
         for name, (owner, attr) in STAGES.items():
             setattr(owner, attr, originals[name])
