@@ -11,6 +11,7 @@ otherwise idle machine.
 """
 
 import argparse
+import shutil
 import tempfile
 import time
 from collections import defaultdict
@@ -81,6 +82,7 @@ def main():
         pngs = bench.write_formats(folder)["8-bit PNG"]
         paths = [pngs[k % len(pngs)] for k in range(args.frames)]
         stages, whole = profile(paths, args.frames)
+        shutil.rmtree(folder)
         print(f"\n{look} look, {args.frames} frames of 1200 x 600 (8-bit PNG), one process:")
         for name, seconds in stages.items():
             print(f"  {name:56s} {1e3 * seconds:7.1f} ms/frame")
