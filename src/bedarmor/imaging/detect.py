@@ -205,20 +205,31 @@ OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as
 
 
 @numba.njit(cache=True)
-def _edge_points(grain, cx, cy, radius, n_rays, levels, start):
+def ray_directions(n_rays):
+    """(n_rays, 2) unit vectors (cos, sin) of rays at the angles 2 pi k / n_rays, k = 0 .. n_rays - 1."""
+    out = np.empty((n_rays, 2))
+    for k in range(n_rays):
+        angle = 2 * np.pi * k / n_rays
+        out[k, 0], out[k, 1] = np.cos(angle), np.sin(angle)
+    return out
+
+
+@numba.njit(cache=True)
+def _edge_points(grain, cx, cy, radius, directions, levels, start):
     """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
-    along rays from (cx, cy), starting at start x radius (NaN if none), and whether each ray is open.
+    along rays from (cx, cy) in `directions` (`ray_directions`), starting at start x radius (NaN if
+    none), and whether each ray is open.
 
     A ray marches in 1-px steps; the step that crosses the level is halved once and the crossing
     interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
     edge, the map (3-sample mean, 1-px samples) falls below level - 1/4 and never climbs 0.3 above its
     minimum: it ends in fluid, not in a touching neighbour whose blur would pull the crossing outward.
     """
+    n_rays = directions.shape[0]
     points = np.full((n_rays, 2), np.nan)
     is_open = np.zeros(n_rays, dtype=np.bool_)
     for k in range(n_rays):
-        angle = 2 * np.pi * k / n_rays
-        dx, dy = np.cos(angle), np.sin(angle)
+        dx, dy = directions[k, 0], directions[k, 1]
         level = levels[k]
         previous = -1.0
         r = start * radius
@@ -274,18 +285,18 @@ def _median_in_place(values, n):
 
 
 @numba.njit(cache=True)
-def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
+def _local_levels(grain, cx, cy, radius, directions, inset=4.0, reach=3):
     """Per ray, the level half-way between this grain's interior and the fluid around it: the grain map
     `inset` px inside and outside the circle (outside samples darker than 1/2, neighbours, left out),
     each the median over the ray and its `reach` neighbours on either side. It cancels the error of
     the background estimate, including its variation around the grain (stripes). 0.5 where a ray's
     neighbourhood has no sample on one side."""
+    n_rays = directions.shape[0]
     inside = np.full(n_rays, np.nan)
     outside = np.full(n_rays, np.nan)
     depth = min(inset, 0.5 * radius)
     for k in range(n_rays):
-        angle = 2 * np.pi * k / n_rays
-        dx, dy = np.cos(angle), np.sin(angle)
+        dx, dy = directions[k, 0], directions[k, 1]
         a = bilinear(grain, cx + (radius - depth) * dx, cy + (radius - depth) * dy)
         b = bilinear(grain, cx + (radius + inset) * dx, cy + (radius + inset) * dy)
         if a != -1.0:
@@ -298,7 +309,11 @@ def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
     for k in range(n_rays):
         n_in = n_out = 0
         for m in range(-reach, reach + 1):
-            q = (k + m) % n_rays
+            q = k + m  # the ray index, wrapped (reach < n_rays; a modulo costs more than the samples)
+            if q < 0:
+                q += n_rays
+            elif q >= n_rays:
+                q -= n_rays
             if np.isfinite(inside[q]):
                 window_in[n_in] = inside[q]
                 n_in += 1
@@ -312,24 +327,21 @@ def _local_levels(grain, cx, cy, radius, n_rays, inset=4.0, reach=3):
 
 
 @numba.njit(cache=True)
+def _det3(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """Determinant of a 3 x 3 matrix given by rows (cofactors of the first row)."""
+    return a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+
+
+@numba.njit(cache=True)
 def _solve3(A, b):
-    """Solve a 3 x 3 linear system (Cramer's rule); NaNs when singular."""
-    det = (
-        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
-    )
+    """Solve a 3 x 3 linear system (Cramer's rule, no temporaries); NaNs when singular."""
+    det = _det3(A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2])
     out = np.full(3, np.nan)
     if abs(det) < 1e-300:
         return out
-    for k in range(3):
-        M = A.copy()
-        M[:, k] = b
-        out[k] = (
-            M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1])
-            - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
-            + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0])
-        ) / det
+    out[0] = _det3(b[0], A[0, 1], A[0, 2], b[1], A[1, 1], A[1, 2], b[2], A[2, 1], A[2, 2]) / det
+    out[1] = _det3(A[0, 0], b[0], A[0, 2], A[1, 0], b[1], A[1, 2], A[2, 0], b[2], A[2, 2]) / det
+    out[2] = _det3(A[0, 0], A[0, 1], b[0], A[1, 0], A[1, 1], b[1], A[2, 0], A[2, 1], b[2]) / det
     return out
 
 
@@ -372,19 +384,19 @@ def fit_circle(x, y):
 
 
 @numba.njit(cache=True)
-def _refine(grain, cx, cy, radius, n_rays, min_rays):
+def _refine(grain, cx, cy, radius, placing, measuring, min_rays):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
-    failure. The first round (half the rays, level 1/2, from 0.5 R) places the circle; the second (all
-    rays, each at its local level, from 0.8 R) measures it."""
+    failure. The first round (the `placing` rays, half of them, level 1/2, from 0.5 R) places the
+    circle; the second (the `measuring` rays, each at its local level, from 0.8 R) measures it."""
     used, rms = 0, np.nan
     for attempt in range(2):
         if attempt == 0:
-            rays, start = max(n_rays // 2, min_rays + 2), 0.5
-            levels = np.full(rays, 0.5)
+            directions, start = placing, 0.5
+            levels = np.full(placing.shape[0], 0.5)
         else:
-            rays, start = n_rays, 0.8
-            levels = _local_levels(grain, cx, cy, radius, rays)
-        points, is_open = _edge_points(grain, cx, cy, radius, rays, levels, start)
+            directions, start = measuring, 0.8
+            levels = _local_levels(grain, cx, cy, radius, measuring)
+        points, is_open = _edge_points(grain, cx, cy, radius, directions, levels, start)
         ok = np.isfinite(points[:, 0])
         if is_open.sum() >= min_rays:
             ok = is_open
@@ -407,8 +419,11 @@ def _refine(grain, cx, cy, radius, n_rays, min_rays):
 def refine_all(grain, found, n_rays, min_rays, r_low, r_high):
     """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected."""
     out = np.zeros((found.shape[0], 5))
+    placing, measuring = ray_directions(max(n_rays // 2, min_rays + 2)), ray_directions(n_rays)
     for k in range(found.shape[0]):
-        cx, cy, radius, used, rms = _refine(grain, found[k, 0], found[k, 1], found[k, 2], n_rays, min_rays)
+        cx, cy, radius, used, rms = _refine(
+            grain, found[k, 0], found[k, 1], found[k, 2], placing, measuring, min_rays
+        )
         if not (r_low <= radius <= r_high) or not np.isfinite(cx):
             used = 0
         out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = cx, cy, radius, used, rms
