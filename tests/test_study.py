@@ -24,6 +24,7 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     kept = out / "runs" / "u_top_0.08-seed_3"
     first = json.loads((kept / "legs.json").read_text())
     assert len(first) == 1 and first[0]["t1"] < 0.6  # stopped at a restart after the budget
+    assert first[0]["particle_steps_per_s"] > 1e4 and first[0]["wall_s"] > 0  # the leg's own rate
     assert (kept / "carry" / "state.json").exists() and not (out / "numbers.csv").exists()
     assert main(["dem", "study", str(spec), "--out", str(out), "--measure"]) == 0  # nothing new: no leg
     assert len(json.loads((kept / "legs.json").read_text())) == 1

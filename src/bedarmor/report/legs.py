@@ -71,8 +71,9 @@ def block_profiles(bed, config, z_s):
     return pd.concat(out)
 
 
-def measure_leg(folder, case_dir, config):
-    """Measure the new frames of one run as its next leg; returns the leg's record (or None)."""
+def measure_leg(folder, case_dir, config, wall_s=None):
+    """Measure the new frames of one run as its next leg; returns the leg's record (or None).
+    wall_s: the leg's wall time [s], for its rate where the run's own log gives none."""
     legs = legs_of(case_dir)
     after = legs[-1]["last_frame"] if legs else -1
     frames, dense, step = frames_to_measure(folder, config, after)
@@ -117,7 +118,7 @@ def measure_leg(folder, case_dir, config):
         "frames": int(times.size),
         "dense_frames": 0 if dense is None else int(dense["frame"].nunique()),
         "measured": time.strftime("%Y-%m-%d %H:%M"),
-        **performance(folder),
+        **(performance(folder) or leg_rate(frames, step - (legs[-1]["step"] if legs else 0), wall_s)),
     }
     write_text_atomic(case_dir / "legs.json", json.dumps(legs + [record], indent=2))
     carry(folder, case_dir / "carry")
@@ -131,6 +132,15 @@ def performance(folder):
     stale = not log.exists() or (state.exists() and log.stat().st_mtime < state.stat().st_mtime - 60)
     rates = [] if stale else re.findall(r"([0-9.e+]+) particle-steps/s", log.read_text(errors="replace"))
     return {"particle_steps_per_s": float(rates[-1])} if rates else {}
+
+
+def leg_rate(frames, steps, wall_s):
+    """{"particle_steps_per_s", "wall_s"} of a leg from its steps, the particles of its last frame and
+    its wall time [s] (empty without one)."""
+    if not wall_s or wall_s <= 0 or steps <= 0:
+        return {}
+    particles = int(frames.groupby("frame").size().iloc[-1])
+    return {"particle_steps_per_s": float(particles * steps / wall_s), "wall_s": float(wall_s)}
 
 
 def carry(folder, carry_dir):
