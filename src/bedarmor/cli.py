@@ -783,7 +783,7 @@ ENGINES_WITH_EXIT_WORK = ("lammps", "mpi4py")  # MPI_Finalize runs at exit: such
 
 
 def run():
-    """The `bedarmor` command: `main`, then an exit that skips the interpreter's teardown (0.3-0.6 s of
+    """The `bedarmor` command: `main`, then an exit that skips the interpreter's teardown (0.2-0.7 s of
     freeing modules here) once everything is flushed; every file a command writes is closed when it
     returns (a dask.distributed client too). A command that loaded LAMMPS or MPI exits normally
     (MPI is finalized at exit)."""

@@ -22,7 +22,7 @@ def write_netcdf(layout, path):
     out such a dataset: contiguous variables, _FillValue NaN on floating ones, and each variable's
     non-index coordinates named in its `coordinates` attribute, so that it reads back identical.
     Written beside the target and renamed into place; returns the path. For the commands that must
-    answer at once (importing xarray costs 0.5-1.3 s)."""
+    answer at once (xarray, pandas and, where installed, dask took 1.6 s of `model run`'s 3.0 s)."""
     import netCDF4
     import numpy as np
 
@@ -53,11 +53,10 @@ def write_netcdf(layout, path):
                 variable[:] = values
             out.setncatts(layout["attrs"])
         os.replace(partial, path)
-    except OSError as err:  # named by the file asked for, not by its partial
+    except BaseException as err:
         _remove(partial)
-        raise OSError(err.errno, err.strerror or str(err), str(path)) from None
-    except BaseException:
-        _remove(partial)
+        if isinstance(err, OSError):  # named by the file asked for, not by its partial
+            raise OSError(err.errno, err.strerror or str(err), str(path)) from None
         raise
     return path
 

@@ -57,8 +57,8 @@ def run(config: RunConfig, t_hat=None) -> "xr.Dataset":
 
 def write_run(config: RunConfig, path) -> dict:
     """Solve one config and write its ConcentrationField to NetCDF without importing xarray (what
-    `bedarmor model run` does: xarray, pandas and, where installed, dask take 0.5-1.3 s to import
-    against milliseconds of solving). The file reads back identical to `run(config).to_netcdf`.
+    `bedarmor model run` does: importing xarray, pandas and, where installed, dask took 1.6 s of its
+    3.0 s against 0.24 s of solving). The file reads back identical to `run(config).to_netcdf`.
 
     Parameters
     ----------

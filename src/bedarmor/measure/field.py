@@ -14,7 +14,7 @@ import numpy as np
 
 from bedarmor.errors import InputError, brief
 
-if TYPE_CHECKING:  # xarray is imported where a Dataset is made or read (0.5-1.3 s to import)
+if TYPE_CHECKING:  # xarray is imported where a Dataset is made or read (slow to import)
     import xarray as xr
 
 

@@ -210,13 +210,15 @@ def run_study(
     if todo:
         print(f"study {out}: {len(todo)} of {len(runs)} runs to shear ({', '.join(todo)})", flush=True)
         jobs = [(config, scratch) for config, _, scratch in todo.values()]
+        side_by_side = parallel and ranks == 1
         started = time.time()
-        run_many(jobs, progress and mpi_rank() == 0, parallel and ranks == 1, deadline)
-        wall = time.time() - started  # side by side, each run had the whole of it
+        run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline)
+        wall = time.time() - started  # side by side (or alone), each run had the whole of it
+        leg_wall = wall if side_by_side or len(todo) == 1 else None
         if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
             return {}
         for name, (config, kept, scratch) in todo.items():
-            record = measure_leg(scratch, kept, config, wall_s=wall if parallel or len(todo) == 1 else None)
+            record = measure_leg(scratch, kept, config, wall_s=leg_wall)
             done = ended(kept, config)
             if done and finished(scratch):
                 shutil.rmtree(scratch / "particles_dense", ignore_errors=True)
