@@ -15,7 +15,8 @@ at 0.08 m/s with frames at the paper's 24 Hz and renders them at 20 px/mm into 1
    (sigma 2 px with contrast 0.45), on 6 frames each.
 3. Speed: `images detect` on --workers processes over --steady frames (the record repeated),
    written as 8-bit PNG and as 16-bit TIFF, reading included and start-up excluded (the time of a
-   24-frame run is subtracted from that of a 24 + steady-frame run).
+   24-frame run is subtracted from that of a 24 + steady-frame run); and the command `bedarmor images
+   detect` itself on the 24 + steady PNG frames, end to end and after its first frame.
 """
 
 import argparse
@@ -96,6 +97,25 @@ def steady_rate(paths, interval, workers, folder, steady):
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
     return steady / (walls[1] - walls[0]), steady * workers / (cpus[1] - cpus[0]), (24 + steady) / walls[1]
+
+
+def command_rate(paths, workers, folder):
+    """(frames/s end to end, frames/s after the first frame) of the `bedarmor images detect` command on
+    `paths`, start-up and imports included: the command timed on the first frame alone and on all."""
+    import subprocess
+    import sys
+
+    command = [str(Path(sys.executable).parent / "bedarmor"), "images", "detect", "--quiet"]
+    command += ["--px-per-mm", str(CAL.px_per_mm), "--bottom-row", str(CAL.bottom_row)]
+    command += ["--workers", str(workers)]
+    walls = []
+    for some in (paths[:1], paths):
+        output = folder / f"command-{len(some)}.parquet"
+        output.unlink(missing_ok=True)
+        start = time.perf_counter()
+        subprocess.run([*command, *map(str, some), "-o", str(output)], check=True)
+        walls.append(time.perf_counter() - start)
+    return len(paths) / walls[1], (len(paths) - 1) / (walls[1] - walls[0])
 
 
 def write_formats(folder):
@@ -257,6 +277,15 @@ def speed(config, particles, workers, steady):
                 f"{whole:.1f} frames/s over the {24 + steady}-frame run, start-up included",
                 flush=True,
             )
+            if "PNG" in label:
+                many = repeated(paths, 24 + steady, folder / "command-frames")
+                whole, after_first = command_rate(many, workers, folder)
+                print(
+                    f"  {name:10s} {label}, the command `bedarmor images detect` on {24 + steady} frames: "
+                    f"{whole:.1f} frames/s end to end (imports and start-up included), {after_first:.1f} "
+                    "frames/s after its first frame",
+                    flush=True,
+                )
         shutil.rmtree(folder)
 
 
