@@ -167,3 +167,31 @@ def test_a_seeds_pair_is_judged_alone_as_the_column_report_judged_it(tmp_path, c
     assert (out / "thickness_calibrated_seed_12345.png").stat().st_size > 10_000
     ensemble = pd.read_csv(out / "claims.csv")
     assert (ensemble["verdict"] == "not judged").all()
+
+
+def test_legs_msds_pool_on_one_lag_axis_though_their_frame_intervals_differ_in_the_last_bits():
+    from bedarmor.measure.kinematics import msd_by_depth
+    from bedarmor.report.legs import pooled_msd
+
+    rng = np.random.default_rng(4)
+
+    def leg(t0, n_frames, n_grains=30):
+        frames = np.arange(n_frames)
+        steps = rng.normal(0.0, 1e-4, (n_grains, n_frames)).cumsum(axis=1)
+        return pd.DataFrame(
+            {
+                "particle": np.repeat(np.arange(n_grains), n_frames),
+                "frame": np.tile(frames, n_grains),
+                "t": np.tile(t0 + 0.05 * frames, n_grains),  # 3.0 + 0.05 k is not 0.05 k + 3.0's interval
+                "z": (0.01 + steps).ravel(),
+                "species": "large",
+            }
+        )
+
+    legs = [msd_by_depth(leg(t0, 40), [0.0, 0.02], max_lag=10) for t0 in (0.0, 3.05, 6.1)]
+    assert len({float(d["lag"][0]) for d in legs}) > 1  # the legs' lag axes differ by round-off
+    pooled = pooled_msd(legs)
+    assert pooled.sizes["lag"] == 10 and np.allclose(pooled["lag"], 0.05 * np.arange(1, 11))
+    by_hand = sum(d["msd"].values * d["pairs"].values for d in legs) / sum(d["pairs"].values for d in legs)
+    assert np.allclose(pooled["msd"].values, by_hand, rtol=1e-12)
+    assert np.all(np.abs(pooled["local_exponent"].values) < 3)  # a diffusive MSD: about 1, never 1e13

@@ -238,13 +238,19 @@ def drift(blocks, com, top, window=DRIFT_WINDOW):
     return pd.DataFrame(rows)
 
 
+LAG_TOLERANCE = 1e-9  # s: lags of two legs that differ by less are the same lag
+
+
 def pooled_msd(datasets):
     """One MSD by depth from the legs' own (each leg's pairs within the leg): msd weighted by pair
     counts per depth and lag, pairs and track counts summed (a grain seen in two legs counts twice),
-    the local exponent recomputed. A run measured in one leg gives that leg's MSD unchanged."""
+    the local exponent recomputed. A run measured in one leg gives that leg's MSD unchanged. Lags
+    are matched to LAG_TOLERANCE: each leg's lag axis is its frame interval (a median of its frame
+    times) times 1, 2, ..., and two legs' intervals differ in their last bits."""
     if len(datasets) == 1:
         return datasets[0]
-    aligned = xr.align(*datasets, join="outer")
+    snapped = [d.assign_coords(lag=np.round(d["lag"].values / LAG_TOLERANCE) * LAG_TOLERANCE) for d in datasets]
+    aligned = xr.align(*snapped, join="outer")
     pairs = sum(d["pairs"].fillna(0) for d in aligned)
     weighted = sum((d["msd"] * d["pairs"]).fillna(0) for d in aligned)
     msd = (weighted / pairs.where(pairs > 0)).transpose("depth", "lag")
