@@ -249,7 +249,9 @@ def pooled_msd(datasets):
     times) times 1, 2, ..., and two legs' intervals differ in their last bits."""
     if len(datasets) == 1:
         return datasets[0]
-    snapped = [d.assign_coords(lag=np.round(d["lag"].values / LAG_TOLERANCE) * LAG_TOLERANCE) for d in datasets]
+    snapped = [
+        d.assign_coords(lag=np.round(d["lag"].values / LAG_TOLERANCE) * LAG_TOLERANCE) for d in datasets
+    ]
     aligned = xr.align(*snapped, join="outer")
     pairs = sum(d["pairs"].fillna(0) for d in aligned)
     weighted = sum((d["msd"] * d["pairs"]).fillna(0) for d in aligned)
