@@ -195,3 +195,18 @@ def test_legs_msds_pool_on_one_lag_axis_though_their_frame_intervals_differ_in_t
     by_hand = sum(d["msd"].values * d["pairs"].values for d in legs) / sum(d["pairs"].values for d in legs)
     assert np.allclose(pooled["msd"].values, by_hand, rtol=1e-12)
     assert np.all(np.abs(pooled["local_exponent"].values) < 3)  # a diffusive MSD: about 1, never 1e13
+
+
+def test_a_runs_first_leg_ends_at_the_msd_span_whatever_the_budget_and_the_call_goes_on(
+    tmp_path, monkeypatch
+):
+    import bedarmor.report.study as study
+
+    monkeypatch.setattr(study, "MSD_SPAN", 0.3)  # the column's 12 s, scaled to the tiny run's 0.6 s
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "study"
+    assert main(["dem", "study", str(spec), "--out", str(out), "--quiet"]) == 0
+    legs = json.loads((out / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text())
+    assert [round(leg["t1"], 6) for leg in legs] == [0.3, 0.6]  # one call, two legs, the first to 0.3 s
+    assert legs[1]["first_frame"] == legs[0]["last_frame"] + 1 and (out / "numbers.csv").exists()

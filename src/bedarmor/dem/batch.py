@@ -10,8 +10,9 @@ from bedarmor.dem.run import check_same_config, run_dem
 
 
 def _run_one(job):
-    config, out, progress, deadline = job
-    run_dem(config, out, resume=(Path(out) / "state.json").exists(), progress=progress, deadline=deadline)
+    config, out, progress, deadline, stop_time = job
+    resume = (Path(out) / "state.json").exists()
+    run_dem(config, out, resume=resume, progress=progress, deadline=deadline, stop_time=stop_time)
     return str(out)
 
 
@@ -20,13 +21,17 @@ def finished(out):
     return (Path(out) / "performance.json").exists()
 
 
-def run_many(runs, progress=True, parallel=True, deadline=None):
+def run_many(runs, progress=True, parallel=True, deadline=None, stop_times=None):
     """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to;
-    each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given."""
+    each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given, and at
+    its restart at or after its entry of `stop_times` (time of shear [s], None: no stop)."""
     for config, out in runs:
         check_same_config(out, config)
+    stops = stop_times or [None] * len(runs)
     todo = [
-        (config, Path(out), progress and not parallel, deadline) for config, out in runs if not finished(out)
+        (config, Path(out), progress and not parallel, deadline, stop)
+        for (config, out), stop in zip(runs, stops)
+        if not finished(out)
     ]
     if parallel and len(todo) > 1:
         with ProcessPoolExecutor(len(todo)) as pool:

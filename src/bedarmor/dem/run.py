@@ -246,8 +246,9 @@ def write_restart(lmp, outputs, step):
     outputs.mark_restart(step, name)
 
 
-def shear(lmp, config, outputs, start_step, progress, deadline=None):
-    """Shear from start_step to the end, writing frames, thermo rows and restart files."""
+def shear(lmp, config, outputs, start_step, progress, deadline=None, stop_step=None):
+    """Shear from start_step to the end, writing frames, thermo rows and restart files; stop early at
+    the first restart file after the wall-clock deadline or at/after stop_step."""
     per_frame = config.steps(config.output_interval)
     per_thermo = max(min(config.steps(config.thermo_interval), per_frame), 1)
     per_restart = per_frame * int(round(config.restart_interval / config.output_interval))
@@ -284,7 +285,8 @@ def shear(lmp, config, outputs, start_step, progress, deadline=None):
             outputs.append_thermo(rows)
             if step % per_restart == 0 or step == end:
                 write_restart(lmp, outputs, step)
-                if deadline is not None and time.time() >= deadline and step < end:
+                late = deadline is not None and time.time() >= deadline
+                if (late or (stop_step is not None and step >= stop_step)) and step < end:
                     break  # a leg ends at a restart file, so the next leg resumes with nothing lost
             rate = (step - start_step) / max(time.perf_counter() - started, 1e-9)
             bar.update(step * config.timestep - bar.n)
@@ -352,7 +354,12 @@ def check_same_config(out_dir, config):
 
 
 def run_dem(
-    config, out_dir, resume: bool = False, progress: bool = True, deadline: float | None = None
+    config,
+    out_dir,
+    resume: bool = False,
+    progress: bool = True,
+    deadline: float | None = None,
+    stop_time: float | None = None,
 ) -> Path:
     """Run (or resume) one DEM simulation on LAMMPS, on one rank or all ranks of mpirun.
 
@@ -370,6 +377,9 @@ def run_dem(
         A wall-clock time (`time.time()`, s) after which the run stops at its next restart file
         (a leg of a long study); `--resume` continues it. performance.json is written only when
         the run has ended.
+    stop_time : float, optional
+        A time of shear [s] at whose restart file (or the first after it) the run stops, as at a
+        deadline.
 
     Returns
     -------
@@ -406,7 +416,8 @@ def run_dem(
         per_dense = config.steps(config.dense_interval) if config.dense_interval else None
         outputs.drop_after(start, config.steps(config.output_interval), per_dense)
         restore(lmp, config, restart_file)
-    rate = shear(lmp, config, outputs, start, progress, deadline)
+    stop_step = config.steps(stop_time) if stop_time is not None else None
+    rate = shear(lmp, config, outputs, start, progress, deadline, stop_step)
     if rank == 0 and outputs.latest_restart()[0] >= config.steps(config.shear_time):
         write_text_atomic(
             out / "performance.json",

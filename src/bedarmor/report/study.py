@@ -5,7 +5,10 @@ wall-time budget. Each call: every unfinished run is restored from what DIR keep
 folder is gone, e.g. on another machine), the runs are sheared side by side (one process each; or
 one after another on all ranks of mpirun) until they end or the budget's deadline passes (a run
 stops at its first restart file after it), the new frames of each run are measured as its next
-leg (`report.legs.measure_leg`), and what `--resume` needs is carried. When every run has ended the
+leg (`report.legs.measure_leg`), and what `--resume` needs is carried; a call goes on leg after
+leg until its budget is spent. A run's first leg ends at 12 s of shear (`report.legs.MSD_SPAN`),
+whatever the budget: the MSD and the bed-load kinematics are measured on the first leg, so every
+run of every study reads them over the same 0-12 s. When every run has ended the
 legs are joined and measured (`report.legs.case_numbers`) and the ensemble over seeds is written
 (mean and standard error per speed).
 
@@ -23,7 +26,7 @@ a seed is sheared once and counted in every ensemble it belongs to.
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
 Under mpirun every rank shears each run in turn and rank 0 measures; a budget is refused there
-(the ranks could not agree when to stop).
+(the ranks could not agree when to stop), and a call runs one leg.
 """
 
 import itertools
@@ -40,7 +43,7 @@ from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_text_atomic
-from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
+from bedarmor.report.legs import MSD_SPAN, case_numbers, legs_of, measure_leg, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
 
@@ -202,36 +205,63 @@ def run_study(
             raise InputError(f"run {only!r} is not in the study; its runs are {', '.join(runs)}.")
         runs = {only: runs[only]}
     deadline = time.time() + budget if budget else None
+    while True:
+        todo = unfinished(runs, out)
+        if not todo:
+            break
+        measured = shear_leg(todo, out, len(runs), deadline, progress, parallel and ranks == 1)
+        if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
+            return {}
+        if not measured or ranks > 1 or (deadline is not None and time.time() >= deadline):
+            break  # under mpirun one leg a call (the ranks could not agree to go on)
+    status = {name: legs_of(Path(out) / "runs" / name) for name in spec.runs()}
+    if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
+        join_study(spec, out)
+    return status
+
+
+def unfinished(runs, out):
+    """{name: (config, kept folder, scratch folder)} of the runs whose legs do not reach their end."""
     todo = {}
     for name, config in runs.items():
         kept, scratch = prepare(name, out)
         if not ended(kept, config):
             todo[name] = (config, kept, scratch)
-    if todo:
-        print(f"study {out}: {len(todo)} of {len(runs)} runs to shear ({', '.join(todo)})", flush=True)
-        jobs = [(config, scratch) for config, _, scratch in todo.values()]
-        side_by_side = parallel and ranks == 1
-        started = time.time()
-        run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline)
-        wall = time.time() - started  # side by side (or alone), each run had the whole of it
-        leg_wall = wall if side_by_side or len(todo) == 1 else None
-        if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
-            return {}
-        for name, (config, kept, scratch) in todo.items():
-            record = measure_leg(scratch, kept, config, wall_s=leg_wall)
-            done = ended(kept, config)
-            if done and finished(scratch):
-                shutil.rmtree(scratch / "particles_dense", ignore_errors=True)
-            if record:
-                print(
-                    f"  {name}: leg {record['leg']} to t = {record['t1']:.2f} of {config.shear_time:g} s"
-                    + (" (ended)" if done else ""),
-                    flush=True,
-                )
-    status = {name: legs_of(Path(out) / "runs" / name) for name in spec.runs()}
-    if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
-        join_study(spec, out)
-    return status
+    return todo
+
+
+def first_leg_stop(kept, config):
+    """Where a run's first leg ends [s of shear]: at MSD_SPAN, so that every run's MSD and bed-load
+    kinematics (the first leg's) cover the same 0-12 s whatever the budgets; later legs: no stop."""
+    return MSD_SPAN if not legs_of(kept) and config.shear_time > MSD_SPAN else None
+
+
+def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
+    """Shear one leg of the runs in todo (`unfinished`), then measure and carry each (rank 0); returns
+    how many legs were measured."""
+    print(f"study {out}: {len(todo)} of {n_runs} runs to shear ({', '.join(todo)})", flush=True)
+    jobs = [(config, scratch) for config, _, scratch in todo.values()]
+    stops = [first_leg_stop(kept, config) for config, kept, _ in todo.values()]
+    started = time.time()
+    run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline, stops)
+    wall = time.time() - started  # side by side (or alone), each run had the whole of it
+    leg_wall = wall if side_by_side or len(todo) == 1 else None
+    if mpi_rank() > 0:
+        return 0
+    measured = 0
+    for name, (config, kept, scratch) in todo.items():
+        record = measure_leg(scratch, kept, config, wall_s=leg_wall)
+        measured += bool(record)
+        done = ended(kept, config)
+        if done and finished(scratch):
+            shutil.rmtree(scratch / "particles_dense", ignore_errors=True)
+        if record:
+            print(
+                f"  {name}: leg {record['leg']} to t = {record['t1']:.2f} of {config.shear_time:g} s"
+                + (" (ended)" if done else ""),
+                flush=True,
+            )
+    return measured
 
 
 def adopt_runs(spec: StudySpec, out, folders) -> dict:
