@@ -265,3 +265,35 @@ def test_profile_errors_cover_grains_that_move_together():
     truth = np.std(means, ddof=1)
     assert np.mean(track_only) < 0.2 * truth
     assert 0.5 * truth < np.mean(errors) < 1.5 * truth  # measured 0.75 x: ten blocks of a 20-frame memory
+
+
+def test_the_msd_window_measures_the_msd_over_that_span_only():
+    """A bed whose large grains diffuse at D1 for the first 240 frames and at 4 D1 after: the MSD
+    over the first window recovers D1, over the whole record it does not."""
+    D1, n = 2e-7, 240
+    first = random_walk_tracks(200, n, DT, D=D1, u_x=1e-3, seed=11)
+    later = random_walk_tracks(200, n, DT, D=4 * D1, u_x=1e-3, seed=12)
+    last_z = first.groupby("particle")["z"].last()
+    later = later.assign(
+        frame=later["frame"] + n, t=later["t"] + n * DT, z=later["z"] - 0.01 + later["particle"].map(last_z)
+    )
+    small = random_walk_tracks(50, 2 * n, DT, D=D1, species="small", seed=13)
+    tracks = pd.concat([first, later, small.assign(particle=small["particle"] + 1000)], ignore_index=True)
+    window = (0.0, (n - 1) * DT)
+    ours = kin.analyze(tracks, z_s=0.02, depth_step=0.02, max_lag=60, z_bottom=0.0, msd_window=window)
+    whole = kin.analyze(tracks, z_s=0.02, depth_step=0.02, max_lag=60, z_bottom=0.0)
+    assert ours.windows["msd"] == pytest.approx(window)
+    lag, populated = ours.msd["lag"].values, ours.msd["n_tracks"].values > 0
+    fit = kin.fit_msd(lag, ours.msd["msd"].values[populated][0], (DT, 60 * DT))
+    fit_whole = kin.fit_msd(lag, whole.msd["msd"].values[populated][0], (DT, 60 * DT))
+    assert fit.D_z == pytest.approx(D1, rel=0.1)
+    assert fit_whole.D_z > 1.8 * D1  # the later, faster half counts there
+
+
+def test_a_dem_record_longer_than_the_msd_span_is_read_over_its_first_12_s():
+    from bedarmor.report.dem import MSD_SPAN, msd_window_of
+
+    assert MSD_SPAN == 12.0
+    assert msd_window_of(pd.DataFrame({"t": [0.0, 5.0]})) is None
+    assert msd_window_of(pd.DataFrame({"t": [0.0, 60.0]})) == (0.0, 12.0)
+    assert msd_window_of(pd.DataFrame({"t": [3.0, 60.0]})) == (3.0, 15.0)

@@ -840,6 +840,7 @@ def analyze(
     z_bottom: float | None = None,
     profile_start: float | None = None,
     d_large: float = D_LARGE,
+    msd_window: tuple[float, float] | None = None,
 ) -> KinematicsResult:
     """All kinematics of a set of tracks (paper Fig. 2A-B, SI 6, Fig. S3), below the bed's top.
 
@@ -867,6 +868,8 @@ def analyze(
         Profiles from this time on [s] (default: all times).
     d_large : float
         The large grains' true diameter [m] of Pe = u_z d_l / D_z (default the paper's 3 mm).
+    msd_window : (t0, t1), optional
+        Time window [s] of the MSD by depth and the bed-load kinematics (default: all times).
 
     Returns
     -------
@@ -893,8 +896,11 @@ def analyze(
         )
     except InputError:
         fit = None
+    early = tracks if msd_window is None else tracks[tracks["t"].between(*msd_window)]
+    if early.empty:
+        raise InputError(f"no track sample lies in the MSD window {msd_window} s.")
     edges = np.arange(0.0, z_s - z_bottom + depth_step, depth_step)
-    msd = msd_by_depth(tracks, edges, max_lag=max_lag, z_s=z_s)
+    msd = msd_by_depth(early, edges, max_lag=max_lag, z_s=z_s)
     msd.attrs["depth_edges"] = list(edges)
     msd_fits = msd_fits_by_depth(msd, profiles, z_s, lag_range, d_large)
     try:
@@ -903,10 +909,10 @@ def analyze(
         exponents = None
     accepted = fit if fit is not None and fit.accepted else None
     try:
-        bedload = bedload_kinematics(tracks, msd, accepted, z_s, lag_range, d_large) if accepted else None
+        bedload = bedload_kinematics(early, msd, accepted, z_s, lag_range, d_large) if accepted else None
     except InputError:  # no populated MSD bin in the bed-load zone: not measured
         bedload = None
-    windows = {"q": (q.t_start, q.t_end), "profile": span(later), "msd": span(tracks)}
+    windows = {"q": (q.t_start, q.t_end), "profile": span(later), "msd": span(early)}
     return KinematicsResult(
         z_s, profiles, com, q, fit, msd, msd_fits, exponents, bedload, windows, top_method
     )

@@ -137,7 +137,7 @@ def analyze_run(folder, config):
     metrics.to_csv(folder / "armor.csv")
     bed = bed_grains(frames)
     late_start = float(bed.loc[bed["frame"] == bed["frame"].max() // 2, "t"].iloc[0])
-    result = dem_kinematics(bed, top, config, profile_start=late_start)
+    result = dem_kinematics(bed, top, config, profile_start=late_start, msd_window=msd_window_of(bed))
     result.top_method = field.attrs.get("top_method", result.top_method)  # the field's top, given on
     write_kinematics(result, folder / "kinematics")
     dense = write_dense_msd(folder, top, config)
@@ -216,20 +216,32 @@ def msd_exponents_or_nan(msd):
         return dict.fromkeys(kin.EXPONENT_KEYS, np.nan)
 
 
-def dem_kinematics(bed, z_s, config, profile_start=None, q_window=None):
+MSD_SPAN = 12.0  # s of shear: a DEM run's MSD and bed-load kinematics window, its first 12 s
+
+
+def msd_window_of(bed):
+    """(t0, t0 + MSD_SPAN) of a DEM record longer than MSD_SPAN [s], else None (all of it): every run,
+    measured whole or in legs (whose first leg ends at MSD_SPAN), reads its MSD over the same span."""
+    t0, t1 = float(bed["t"].min()), float(bed["t"].max())
+    return (t0, t0 + MSD_SPAN) if t1 - t0 > MSD_SPAN else None
+
+
+def dem_kinematics(bed, z_s, config, profile_start=None, q_window=None, msd_window=None):
     """`kinematics.analyze` of DEM bed grains: profiles in d_s/2 bins from the floor, MSD in d_s depth
-    bins up to a third of the record's frames, the profile from profile_start [s] on, Pe with the
+    bins up to a third of the MSD window's frames, the profile from profile_start [s] on, Pe with the
     run's d_l."""
+    early = bed if msd_window is None else bed[bed["t"].between(*msd_window)]
     return kin.analyze(
         bed,
         z_s,
         dz=config.d_small / 2,
         depth_step=config.d_small,
-        max_lag=max(bed["frame"].nunique() // 3, 2),
+        max_lag=max(early["frame"].nunique() // 3, 2),
         z_bottom=0.0,
         profile_start=profile_start,
         q_window=q_window,
         d_large=config.d_large,
+        msd_window=msd_window,
     )
 
 

@@ -264,7 +264,7 @@ def pooled_msd(datasets):
     return out
 
 
-MSD_SPAN = 12.0  # s: the MSD pools the legs that start within the first 12 s (the first run's leg 1)
+MSD_SPAN = report_dem.MSD_SPAN  # s: the MSD pools the legs that start within the first 12 s (leg 1)
 
 
 def leg_msds(case_dir, name):
