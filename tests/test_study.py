@@ -210,3 +210,47 @@ def test_a_runs_first_leg_ends_at_the_msd_span_whatever_the_budget_and_the_call_
     legs = json.loads((out / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text())
     assert [round(leg["t1"], 6) for leg in legs] == [0.3, 0.6]  # one call, two legs, the first to 0.3 s
     assert legs[1]["first_frame"] == legs[0]["last_frame"] + 1 and (out / "numbers.csv").exists()
+
+
+def test_no_leg_straddles_the_msd_span(tmp_path):
+    from bedarmor.dem.settings import dem_config
+    from bedarmor.report.study import msd_span_stop
+
+    column = dem_config({"shear_time": 60.0}, preset_name="tiny")
+    kept = tmp_path / "run"
+    kept.mkdir()
+    assert msd_span_stop(kept, column) == 12.0  # no leg yet
+    for reached, stop in [(8.0, 12.0), (11.9, 12.0), (12.0, None), (30.0, None)]:
+        (kept / "legs.json").write_text(json.dumps([{"leg": 1, "t0": 0.0, "t1": reached}]))
+        assert msd_span_stop(kept, column) == stop
+    (kept / "legs.json").unlink()
+    assert msd_span_stop(kept, dem_config({"shear_time": 5.0}, preset_name="tiny")) is None
+
+
+def test_several_early_legs_give_the_bedload_of_their_pooled_samples(tmp_path):
+    from types import SimpleNamespace
+
+    from bedarmor.dem.settings import dem_config
+    from bedarmor.measure import kinematics as kin
+    from bedarmor.measure.synthetic import random_walk_tracks
+    from bedarmor.report.legs import joined_bedload, pooled_msd
+
+    config = dem_config({}, preset_name="tiny")
+    top, z_c, D = 0.02, 0.015, 2e-7
+    legs, msds = [], []
+    for k, (n_above, u_above) in enumerate([(100, 1e-4), (300, 3e-4)]):
+        folder = tmp_path / f"leg-{k + 1:02d}"
+        folder.mkdir()
+        pd.DataFrame(
+            {"z": [0.010, 0.016, 0.018], "n_u_z_l": [50, n_above, n_above], "u_z_l": [9.0, u_above, u_above]}
+        ).to_csv(folder / "profiles_blocks.csv", index=False)
+        legs.append(folder)
+        walks = random_walk_tracks(300, 120, 1 / 20, D=D, z0=0.0175, seed=k)  # all in the bed-load zone
+        msds.append(kin.msd_by_depth(walks, np.arange(0.0, top + 1e-3, 1e-3), max_lag=30, z_s=top))
+    fit = SimpleNamespace(z_c=z_c, beta_hat=30.0)
+    bedload = joined_bedload(pooled_msd(msds), legs, fit, top, config)
+    assert bedload.u_z == pytest.approx((2 * 100 * 1e-4 + 2 * 300 * 3e-4) / 800)  # the bins above z_c only
+    assert bedload.D_z == pytest.approx(D, rel=0.1)
+    assert bedload.Pe == pytest.approx(kin.peclet(bedload.u_z, bedload.D_z, config.d_large))
+    assert bedload.ratio == pytest.approx(kin.bedload_ratio(bedload.Pe, 30.0, top, config.d_large))
+    assert joined_bedload(pooled_msd(msds), legs, None, top, config) is None  # no accepted fit

@@ -744,11 +744,20 @@ def bedload_kinematics(tracks, msd, fit, z_s, lag_range=None, d_large=D_LARGE):
     the large grains' diameter d_large [m]."""
     bedload = tracks[tracks["z"] > fit.z_c]
     mean_rise = velocity_profiles(bedload, z_s - fit.z_c, (fit.z_c, z_s))["u_z_l"].iloc[0]
-    in_bedload = msd["depth"].values < z_s - fit.z_c
+    return bedload_of(float(mean_rise), bedload_diffusivity(msd, fit.z_c, z_s, lag_range), fit, z_s, d_large)
+
+
+def bedload_diffusivity(msd, z_c, z_s, lag_range=None):
+    """D_z [m^2/s] of the MSD averaged over the populated depth bins above z_c [m] (below z_s [m])."""
+    in_bedload = msd["depth"].values < z_s - z_c
     pooled = msd["msd"].where(msd["n_tracks"] > 0).isel(depth=np.flatnonzero(in_bedload)).mean("depth")
-    msd_fit = fit_msd(msd["lag"].values, pooled.values, lag_range)
-    pe = peclet(mean_rise, msd_fit.D_z, d_large)
-    return BedloadKinematics(float(mean_rise), msd_fit.D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s, d_large))
+    return fit_msd(msd["lag"].values, pooled.values, lag_range).D_z
+
+
+def bedload_of(u_z, D_z, fit, z_s, d_large=D_LARGE):
+    """BedloadKinematics from the zone's mean large-grain rise u_z [m/s] and D_z [m^2/s]."""
+    pe = peclet(u_z, D_z, d_large)
+    return BedloadKinematics(u_z, D_z, pe, bedload_ratio(pe, fit.beta_hat, z_s, d_large))
 
 
 @dataclass

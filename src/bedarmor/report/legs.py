@@ -28,7 +28,7 @@ from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics
 from bedarmor.measure.top import DRIVING_BASE
 from bedarmor.report import dem as report_dem
-from bedarmor.report.kinematics import read_kinematics, write_kinematics
+from bedarmor.report.kinematics import write_kinematics
 
 BLOCK = 5.0  # s, the span of one velocity-profile block
 CARRIED = ("config.toml", "provenance.json", "settle.json", "state.json", "thermo.csv")
@@ -274,26 +274,39 @@ def leg_msds(case_dir, name):
     return [xr.load_dataset(case_dir / leg / name) for leg in early if (case_dir / leg / name).exists()]
 
 
+def joined_bedload(msd, early_legs, fit, top, config):
+    """The bed-load kinematics over the MSD window (the legs in early_legs, those of the first
+    MSD_SPAN s), in the zone above the run's z_c (its velocity fit): u_z the large grains'
+    sample-weighted mean rise in those legs' profile blocks above z_c, D_z of the pooled MSD's bins
+    above it. None without an accepted fit or an MSD bin there."""
+    if fit is None:
+        return None
+    blocks = pd.concat([pd.read_csv(leg / "profiles_blocks.csv", index_col="z") for leg in early_legs])
+    above = blocks[blocks.index > fit.z_c]
+    n = above["n_u_z_l"].fillna(0)
+    u_z = float((n * above["u_z_l"].fillna(0)).sum() / n.sum())
+    try:
+        D_z = kin.bedload_diffusivity(msd, fit.z_c, top)
+    except InputError:
+        return None
+    return kin.bedload_of(u_z, D_z, fit, top, config.d_large)
+
+
 def joined_kinematics(case_dir, com, profile, top, config):
     """The run's KinematicsResult from its legs: the MSD pooled over the legs of the first MSD_SPAN s
     (`pooled_msd`; Pe from the first leg), the centre of mass of all legs with q over the first
     quarter, the u_x profile of the second half (as `analyze_run` takes it) with its velocity fit
     (None with too few moving bins), each window recorded."""
-    first = read_kinematics(case_dir / "leg-01" / "kinematics")
     msds = leg_msds(case_dir, "kinematics/msd.nc")
     msd = pooled_msd(msds)
+    early = [case_dir / f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir)[: len(msds)]]
     q = kin.segregation_velocity(com)
     fit = profile_fit(profile, top)
     legs = legs_of(case_dir)[: len(msds)]
     msd_window = (float(legs[0]["t0"]), float(legs[-1]["t1"]))
     msd_fits = kin.msd_fits_by_depth(msd, profile, top, d_large=config.d_large)
     accepted = fit if fit is not None and fit.accepted else None
-    bedload = first.bedload
-    if accepted is not None and first.bedload is not None:
-        pe = first.bedload.Pe
-        bedload = kin.BedloadKinematics(
-            first.bedload.u_z, first.bedload.D_z, pe, kin.bedload_ratio(pe, fit.beta_hat, top, config.d_large)
-        )
+    bedload = joined_bedload(msd, early, accepted, top, config)
     t_end = float(com.index.max())
     windows = {"q": (q.t_start, q.t_end), "profile": (0.5 * t_end, t_end), "msd": msd_window}
     exponents = report_dem.msd_exponents_or_nan(msd)

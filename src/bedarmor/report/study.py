@@ -6,9 +6,9 @@ folder is gone, e.g. on another machine), the runs are sheared side by side (one
 one after another on all ranks of mpirun) until they end or the budget's deadline passes (a run
 stops at its first restart file after it), the new frames of each run are measured as its next
 leg (`report.legs.measure_leg`), and what `--resume` needs is carried; a call goes on leg after
-leg until its budget is spent. A run's first leg ends at 12 s of shear (`report.legs.MSD_SPAN`),
-whatever the budget: the MSD and the bed-load kinematics are measured on the first leg, so every
-run of every study reads them over the same 0-12 s. When every run has ended the
+leg until its budget is spent. No leg straddles 12 s of shear (`report.dem.MSD_SPAN`): a leg that
+starts before it ends at it, so the legs whose MSD and bed-load kinematics the join pools cover
+0-12 s exactly, as a run measured whole does, whatever the budgets. When every run has ended the
 legs are joined and measured (`report.legs.case_numbers`) and the ensemble over seeds is written
 (mean and standard error per speed).
 
@@ -230,10 +230,14 @@ def unfinished(runs, out):
     return todo
 
 
-def first_leg_stop(kept, config):
-    """Where a run's first leg ends [s of shear]: at MSD_SPAN, so that every run's MSD and bed-load
-    kinematics (the first leg's) cover the same 0-12 s whatever the budgets; later legs: no stop."""
-    return MSD_SPAN if not legs_of(kept) and config.shear_time > MSD_SPAN else None
+def msd_span_stop(kept, config):
+    """Where a run's next leg ends [s of shear]: at MSD_SPAN while its legs have not reached it, so
+    that no leg straddles it and the legs of the first 12 s (whose MSD and bed-load kinematics the join
+    pools) cover 0-12 s exactly, whatever the budgets; after it: no stop."""
+    legs = legs_of(kept)
+    reached = legs[-1]["t1"] if legs else 0.0
+    short = reached < MSD_SPAN - 0.5 * config.output_interval
+    return MSD_SPAN if short and config.shear_time > MSD_SPAN else None
 
 
 def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
@@ -241,7 +245,7 @@ def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
     how many legs were measured."""
     print(f"study {out}: {len(todo)} of {n_runs} runs to shear ({', '.join(todo)})", flush=True)
     jobs = [(config, scratch) for config, _, scratch in todo.values()]
-    stops = [first_leg_stop(kept, config) for config, kept, _ in todo.values()]
+    stops = [msd_span_stop(kept, config) for config, kept, _ in todo.values()]
     started = time.time()
     run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline, stops)
     wall = time.time() - started  # side by side (or alone), each run had the whole of it
