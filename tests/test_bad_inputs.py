@@ -93,6 +93,14 @@ def test_max_lag_zero(tmp_path):
     )
 
 
+@pytest.mark.parametrize("window", [("0.1", "0.0"), ("5", "6")])
+def test_an_msd_window_backwards_or_outside_the_record(tmp_path, window):
+    argv = ["analyze", "kinematics", particles(tmp_path), "-o", tmp_path / "k", "--msd-window", *window]
+    code, err = run(argv)
+    assert_one_sentence(code, err)
+    assert "MSD window" in err
+
+
 def test_detect_chunk_zero(tmp_path):
     frame = tmp_path / "f.tif"
     frame.write_bytes(b"")

@@ -145,6 +145,7 @@ def cmd_analyze_kinematics(args):
         q_window=tuple(args.q_window) if args.q_window else None,
         profile_start=args.profile_start,
         d_large=args.d_large,
+        msd_window=tuple(args.msd_window) if args.msd_window else None,
     )
     write_kinematics(result, args.output)
     summary = result.summary()
@@ -565,6 +566,14 @@ def build_parser():
         type=float,
         help="velocity profiles from this time on [s] (default: the whole record; the reproduction "
         "takes a DEM run's second half)",
+    )
+    p.add_argument(
+        "--msd-window",
+        type=float,
+        nargs=2,
+        metavar=("T0", "T1"),
+        help="time window of the MSD by depth and the bed-load Pe [s] (default: the whole record; the "
+        "reproduction takes a DEM run's first 12 s)",
     )
     p.add_argument("--threshold", type=positive, help="assign species by diameter: large above this [m]")
     add_grain_diameters(p)

@@ -892,6 +892,11 @@ def analyze(
     if z_s is None:
         z_s, top_method = bed_top(tracks, dz)
     tracks = bed_grains(tracks)
+    if msd_window is not None and not msd_window[0] < msd_window[1]:
+        raise InputError(f"the MSD window {tuple(msd_window)} s must run from an earlier to a later time.")
+    early = tracks if msd_window is None else tracks[tracks["t"].between(*msd_window)]
+    if early.empty:
+        raise InputError(f"no track sample lies in the MSD window {tuple(msd_window)} s.")
     z_bottom = float(tracks["z"].min()) if z_bottom is None else z_bottom
     later = tracks if profile_start is None else tracks[tracks["t"] >= profile_start]
     if later.empty:
@@ -905,9 +910,6 @@ def analyze(
         )
     except InputError:
         fit = None
-    early = tracks if msd_window is None else tracks[tracks["t"].between(*msd_window)]
-    if early.empty:
-        raise InputError(f"no track sample lies in the MSD window {msd_window} s.")
     edges = np.arange(0.0, z_s - z_bottom + depth_step, depth_step)
     msd = msd_by_depth(early, edges, max_lag=max_lag, z_s=z_s)
     msd.attrs["depth_edges"] = list(edges)
