@@ -7,7 +7,7 @@ package's functions (`sheet_field` with the z range fixed at the first leg, `cen
 `msd_by_depth`) into CASE/leg-NN/; what `--resume` needs (config, provenance, settle.json,
 state.json, the newest restart file, thermo.csv) is copied to CASE/carry/, so the run continues
 on another machine from the kept folder alone (`restore`). `case_numbers` joins the legs (phi_l and
-Z_CM in time; the u_x blocks of the second half; the MSD of the legs of the first MSD_SPAN s) and
+Z_CM in time; the u_x blocks of the second half; the MSD of the legs of the first report.dem.MSD_SPAN s) and
 measures them as `report.dem.analyze_run` measures a run, below one top.
 """
 
@@ -264,13 +264,10 @@ def pooled_msd(datasets):
     return out
 
 
-MSD_SPAN = report_dem.MSD_SPAN  # s: the MSD pools the legs that start within the first 12 s (leg 1)
-
-
 def leg_msds(case_dir, name):
     """The MSD datasets (name: kinematics/msd.nc or msd_dense.nc) of the legs that start within
     MSD_SPAN, so that a run measured in short legs is read over the same span as one long first leg."""
-    early = [f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir) if leg["t0"] < MSD_SPAN]
+    early = [f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir) if leg["t0"] < report_dem.MSD_SPAN]
     return [xr.load_dataset(case_dir / leg / name) for leg in early if (case_dir / leg / name).exists()]
 
 
@@ -294,15 +291,15 @@ def joined_bedload(msd, early_legs, fit, top, config):
 
 def joined_kinematics(case_dir, com, profile, top, config):
     """The run's KinematicsResult from its legs: the MSD pooled over the legs of the first MSD_SPAN s
-    (`pooled_msd`; Pe from the first leg), the centre of mass of all legs with q over the first
-    quarter, the u_x profile of the second half (as `analyze_run` takes it) with its velocity fit
-    (None with too few moving bins), each window recorded."""
+    (`pooled_msd`) and the bed-load kinematics over them (`joined_bedload`), the centre of mass of
+    all legs with q over the first quarter, the u_x profile of the second half (as `analyze_run`
+    takes it) with its velocity fit (None with too few moving bins), each window recorded."""
     msds = leg_msds(case_dir, "kinematics/msd.nc")
     msd = pooled_msd(msds)
-    early = [case_dir / f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir)[: len(msds)]]
+    legs = legs_of(case_dir)[: len(msds)]
+    early = [case_dir / f"leg-{leg['leg']:02d}" for leg in legs]
     q = kin.segregation_velocity(com)
     fit = profile_fit(profile, top)
-    legs = legs_of(case_dir)[: len(msds)]
     msd_window = (float(legs[0]["t0"]), float(legs[-1]["t1"]))
     msd_fits = kin.msd_fits_by_depth(msd, profile, top, d_large=config.d_large)
     accepted = fit if fit is not None and fit.accepted else None

@@ -43,7 +43,8 @@ from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_text_atomic
-from bedarmor.report.legs import MSD_SPAN, case_numbers, legs_of, measure_leg, restore
+from bedarmor.report.dem import MSD_SPAN
+from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
 
