@@ -11,6 +11,7 @@ import pytest
 
 from bedarmor.cli import main
 from bedarmor.errors import InputError
+from bedarmor.report import study
 from bedarmor.report.study import ensemble_claims, load_study, parse_budget
 
 SPEC = '[study]\npreset = "tiny"\nspeeds = [0.08]\nseeds = [3]\n[dem]\nrestart_interval = 0.1\n'
@@ -101,8 +102,23 @@ def test_bad_budgets(text):
         parse_budget(text)
 
 
-def write_run(folder, thickness, model):
-    folder.mkdir(parents=True)
+TOP, Z_C = 0.030, 0.022  # m: the synthetic runs' top and bed-load/creep breakpoint
+
+
+def two_zone_profile(rng, gamma=150.0):
+    """u_x(z) [m/s]: exponential bed load (beta 1250 /m) above Z_C, a decay of rate gamma [1/m] below;
+    2 % scatter a seed."""
+    z = np.arange(0.000375, TOP, 0.00075)
+    u = 0.04 * np.exp(-1250 * (TOP - z))
+    below = z < Z_C
+    u[below] = 0.04 * np.exp(-1250 * (TOP - Z_C)) * np.exp(-gamma * (Z_C - z[below]))
+    u = u * (1 + 0.02 * rng.normal(size=z.size))
+    return pd.DataFrame({"z": z, "u_x": u, "u_x_se": 0.01 * u})
+
+
+def write_run(folder, thickness, model, profile):
+    (folder / "kinematics").mkdir(parents=True)
+    profile.to_csv(folder / "kinematics" / "profiles.csv", index=False)
     t = np.arange(0.0, 60.0, 0.5)
     pd.DataFrame({"t": t, "thickness": thickness(t), "thickness_solid": thickness(t)}).to_csv(
         folder / "armor.csv", index=False
@@ -112,7 +128,7 @@ def write_run(folder, thickness, model):
     )
 
 
-def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path):
+def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path, monkeypatch):
     """Six synthetic runs, three seeds a speed: rapid-then-slow armor the model follows; claims 3a,
     3c, 3d, 4b hold at both speeds; with two seeds a speed nothing is judged."""
     rows = []
@@ -122,12 +138,19 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path):
             name = f"u_top_{speed:g}-seed_{seed}"
             noise = rng.normal(0, 1e-5, 120)
             h = lambda t, s=scale, n=noise: s * np.where(t < 10, 2e-4 * t, 2e-3 + 1e-5 * (t - 10)) + n
-            write_run(tmp_path / "runs" / name / "joined", h, h)
+            write_run(
+                tmp_path / "runs" / name / "joined",
+                h,
+                h,
+                two_zone_profile(rng, gamma=150.0 if speed > 0.06 else 3000.0),
+            )
             rows.append(
                 {
                     "run": name,
                     "u_top": speed,
                     "seed": seed,
+                    "z_s": TOP,
+                    "z_c": Z_C,
                     "q": 2e-4 + 1e-5 * seed,
                     "separation_end": 1e-3,
                     "phi_below_start": 0.35,
@@ -143,7 +166,23 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path):
             )
     numbers = pd.DataFrame(rows)
     claims = ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id")
-    assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6", "4"], "verdict"] == "yes").all(), claims
+    assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6"], "verdict"] == "yes").all(), claims
+    # 4: thicker at the higher drive by far more than 2 SE, but the paper's model (Table S1) has no
+    # armor at 59.5 s at 2.7 tau*_cs: NO; with a model within a factor 2 of both means: yes
+    assert claims.loc["4", "verdict"] == "NO" and "the model has no armor" in claims.loc["4", "why"]
+    assert claims.loc["4", "measured"].startswith("the paper's model at the runs' end: 0.00 / ")
+    monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 2.0e-3 if speed < 0.06 else 2.5e-3)
+    assert ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id").loc["4", "verdict"] == "yes"
+    monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 1.0e-3 if speed < 0.06 else 2.5e-3)
+    far = ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id").loc["4"]
+    assert far["verdict"] == "NO" and "factor 2" in far["why"]  # 2.52 mm against 1.0: 2.5x
+    # 3b: the mean profile's two zones at 0.08; at 0.05 "creep" decays faster than the bed load: NO
+    why = claims.loc["3b", "why"]
+    assert claims.loc["3b", "verdict"] == "NO" and why.startswith("u_top 0.05: the velocity fit did not find")
+    mean_fit = claims.loc["3b", "measured"].split("u_top 0.08: the seeds' mean profile: ")[1]
+    z_c = float(mean_fit.split("z_c ")[1].split(" ")[0])
+    assert z_c == pytest.approx(Z_C * 1e3, abs=0.75)  # within a bin of the truth
+    assert "seed 1 0.21, seed 2 0.22, seed 3 0.23; mean 0.22 +- 0.0058 mm/s" in claims.loc["3a", "per_seed"]
     few = ensemble_claims(numbers[numbers["seed"] < 3], tmp_path, "column", 1.5e-3).set_index("id")
     assert (few["verdict"] == "not judged").all() and "fewer than 3 seeds" in few.loc["3a", "why"]
 

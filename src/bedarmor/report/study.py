@@ -43,8 +43,9 @@ from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_text_atomic
+from bedarmor.measure import kinematics as kin
 from bedarmor.report.dem import MSD_SPAN
-from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
+from bedarmor.report.legs import case_numbers, legs_of, measure_leg, profile_fit, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
 
@@ -59,6 +60,17 @@ ENSEMBLE_KEYS = (
     "stage_ratio",
     "bic_margin",
 )
+ENSEMBLE_CLAIMS = ("3a", "3b", "3c", "3d", "4b", "5", "6")  # judged at each speed; 4 compares the speeds
+PER_SEED = {  # claim: the numbers.csv column shown per seed beside its verdict, its factor and unit
+    "3a": ("q", 1e3, "mm/s"),
+    "3b": ("z_c", 1e3, "mm"),
+    "3c": ("phi_below_end", 1.0, ""),
+    "3d": ("stage_ratio", 1.0, ""),
+    "4b": ("calibrated_rms", 1.0, "d_s"),
+    "5": ("alpha_deep_rise", 1.0, ""),
+    "6": ("ratio", 1.0, ""),
+    "4": ("thickness_end", 1e3, "mm"),
+}
 
 
 @dataclass(frozen=True)
@@ -422,17 +434,62 @@ def mean_series(folders, name, column):
     )
 
 
-def speed_verdicts(rows, folders, scale, d_small):
-    """{claim: Verdict} at one speed over its seeds (docs/parameters.md, ensemble rules)."""
+def mean_profile(folders):
+    """The seeds' mean u_x profile [m/s] on the heights z [m] every seed has (each joined run's
+    kinematics/profiles.csv), with u_x_se the standard error across the seeds (SD / sqrt(n))."""
+    columns = []
+    for folder in folders:
+        profile = pd.read_csv(Path(folder) / "kinematics" / "profiles.csv", index_col="z")["u_x"]
+        profile.index = np.round(profile.index.to_numpy(float), 9)  # one bin grid, whatever the last bits
+        columns.append(profile)
+    table = pd.concat(columns, axis=1).dropna()
+    spread = table.std(axis=1, ddof=1) / np.sqrt(table.shape[1])
+    return pd.DataFrame({"u_x": table.mean(axis=1), "u_x_se": spread}).rename_axis("z")
+
+
+def mean_profile_fit(rows, folders):
+    """3b over seeds: the two-zone fit of the seeds' mean u_x profile (errors: their scatter) below
+    their mean top, with creep's mean u_x below its z_c, as the dict `verdicts.exponential_then_creep`
+    takes (None with too few moving bins), and that top [m]."""
+    profile = mean_profile(folders)
+    top = float(np.mean(rows["z_s"]))
+    fit = profile_fit(profile, top)
+    if fit is None:
+        return None, top
+    creep = kin.creep_velocity(profile, fit.z_c) if fit.accepted else (np.nan, np.nan)
+    return {
+        **fit.as_dict(),
+        "fit_accepted": fit.accepted,
+        "fit_why": fit.why,
+        "u_creep": creep[0],
+        "u_creep_se": creep[1],
+    }, top
+
+
+def fit_text(fit):
+    """The mean profile's fit (form, beta H, z_c, creep u_x) as text."""
+    if fit is None:
+        return "no velocity fit of the seeds' mean profile (too few moving bins)"
+    return (
+        f"the seeds' mean profile: {fit['form']} fit, beta H {fit['beta_hat']:.1f}, "
+        f"z_c {fit['z_c'] * 1e3:.1f} +- {fit['z_c_stderr'] * 1e3:.1f} mm, "
+        f"creep u_x {fit['u_creep'] * 1e3:.4f} +- {fit['u_creep_se'] * 1e3:.4f} mm/s"
+    )
+
+
+def speed_verdicts(rows, folders, scale, d_small, fit, top):
+    """({claim: Verdict}, {claim: what the ensemble measured, as text}) at one speed over its seeds
+    (docs/parameters.md, ensemble rules); fit, top: `mean_profile_fit` of the seeds."""
     from bedarmor.continuum.paper import estimates
     from bedarmor.report import verdicts as v
     from bedarmor.report.dem import end_mean, stages_of, two_stage_numbers
 
     short = v.enough_seeds(len(rows))
     if short is not None:
-        return dict.fromkeys(("3a", "3c", "3d", "4b", "5", "6"), short)
+        return dict.fromkeys(ENSEMBLE_CLAIMS, short), {}
     m = lambda key: mean_se(rows[key]) if key in rows else (np.nan, np.nan, 0)
     out = {"3a": v.rise(m("q")[0], m("q")[1], m("separation_end")[0])}
+    out["3b"] = v.exponential_then_creep([fit], [top])
     out["3c"] = v.depletion_over_seeds(m("phi_below_start")[0], m("phi_below_end")[0], m("phi_below_end")[1])
     thickness = mean_series(folders, "armor.csv", "thickness")
     stages = two_stage_numbers(pd.DataFrame({"h": thickness}), "h")
@@ -464,7 +521,15 @@ def speed_verdicts(rows, folders, scale, d_small):
         m("alpha_shallow_short")[0], m("alpha_deep_short")[0], m("alpha_deep_long")[0], mean_se(rise)[1]
     )
     out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], estimates()["ratio"])
-    return out
+    measured = {
+        "3b": fit_text(fit),
+        "3d": (
+            f"the mean phi_l series: rapid/slow {stages['stage_ratio']:.2f}, "
+            f"BIC margin {stages['bic_margin']:.1f}"
+        ),
+        "4b": f"the mean solid-equivalent series: RMS {rms:.2f} d_s, end gap {gap:+.2f} d_s",
+    }
+    return out, measured
 
 
 def ensemble_claims(numbers, out, scale, d_small):
@@ -472,13 +537,17 @@ def ensemble_claims(numbers, out, scale, d_small):
     the verdict at each speed and overall; `numbers` is numbers.csv (one row per run)."""
     from bedarmor.report import verdicts as v
 
-    per_speed, ends = {}, {}
+    per_speed, measured, ends = {}, {}, {}
     for speed, rows in numbers.groupby("u_top"):
         folders = [Path(out) / "runs" / name / "joined" for name in rows["run"]]
-        per_speed[f"u_top {speed:g}"] = speed_verdicts(rows, folders, scale, d_small)
-        ends[speed] = mean_se(rows["thickness_end"]) + (len(rows),)
+        label = f"u_top {speed:g}"
+        per_speed[label], measured[label] = speed_verdicts(
+            rows, folders, scale, d_small, *mean_profile_fit(rows, folders)
+        )
+        t_end = float(mean_series(folders, "armor.csv", "thickness").index.max())
+        ends[speed] = (*mean_se(rows["thickness_end"]), len(rows), t_end)
     table = []
-    for claim in ("3a", "3c", "3d", "4b", "5", "6"):
+    for claim in ENSEMBLE_CLAIMS:
         verdict = v.each_speed({k: verdicts[claim] for k, verdicts in per_speed.items()})
         table.append(
             {
@@ -486,16 +555,80 @@ def ensemble_claims(numbers, out, scale, d_small):
                 "verdict": verdict.text,
                 "why": verdict.why,
                 "seeds": ", ".join(f"u_top {speed:g}: {end[3]}" for speed, end in ends.items()),
+                "measured": " | ".join(
+                    f"{k}: {texts[claim]}" for k, texts in measured.items() if claim in texts
+                ),
+                "per_seed": seed_values(numbers, claim),
             }
         )
     if len(ends) == 2:
-        (slow, slow_se, _, n_slow), (fast, fast_se, _, n_fast) = (ends[s] for s in sorted(ends))
+        (slow, slow_se, _, n_slow, t_slow), (fast, fast_se, _, n_fast, t_fast) = (
+            ends[s] for s in sorted(ends)
+        )
         short = v.enough_seeds(min(n_slow, n_fast))
-        verdict = short or v.thicker_at_higher_drive(slow, slow_se, fast, fast_se)
+        models = (
+            (np.nan, np.nan)
+            if short
+            else (model_thickness_at(min(ends), t_slow), model_thickness_at(max(ends), t_fast))
+        )
+        verdict = short or thicker_than_model(scale, slow, slow_se, fast, fast_se, *models)
         table.append(
-            {"id": "4", "verdict": verdict.text, "why": verdict.why, "seeds": f"{n_slow} / {n_fast}"}
+            {
+                "id": "4",
+                "verdict": verdict.text,
+                "why": verdict.why,
+                "seeds": f"{n_slow} / {n_fast}",
+                "measured": "the paper's model at the runs' end: "
+                + " / ".join(f"{m * 1e3:.2f}" for m in models)
+                + " mm",
+                "per_seed": seed_values(numbers, "4"),
+            }
         )
     return pd.DataFrame(table)
+
+
+def model_thickness_at(speed, t_end):
+    """The paper's model (the Table S1 run of the DEM case at this speed [m/s]) armor thickness [m] at
+    t_end [s]; NaN where the paper has no case at this speed."""
+    from bedarmor.report.dem import CASES, model_at_dem_times
+
+    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
+    if case is None:
+        return np.nan
+    model = model_at_dem_times(case, np.array([t_end]))
+    return float(np.interp(t_end, model.index.to_numpy(float), model["thickness"].to_numpy(float)))
+
+
+def thicker_than_model(scale, slow, slow_se, fast, fast_se, model_slow, model_fast):
+    """4 over seeds: the mean end thickness [m] at the higher drive exceeds the lower's by more than 2
+    combined SE, and each mean is within a factor 2 of the Table S1 model at the same time."""
+    from bedarmor.report import verdicts as v
+
+    ordered = v.thicker_at_higher_drive(slow, slow_se, fast, fast_se)
+    if ordered.holds is not True:
+        return ordered
+    if not np.isfinite([model_slow, model_fast]).all():
+        return v.Verdict(None, "the paper's model has no run at these speeds (Table S1: 0.05 and 0.08 m/s)")
+    return v.thickness_vs_model(scale, slow, fast, model_slow, model_fast)
+
+
+def seed_values(numbers, claim):
+    """The claim's number (PER_SEED) for each seed and its mean +- standard error, per speed, as text;
+    numbers: numbers.csv (one row per run)."""
+    column, factor, unit = PER_SEED[claim]
+    numbers = numbers.assign(
+        alpha_deep_rise=pd.to_numeric(numbers.get("alpha_deep_long", np.nan), errors="coerce")
+        - pd.to_numeric(numbers.get("alpha_deep_short", np.nan), errors="coerce")
+    )
+    parts = []
+    for speed, rows in numbers.groupby("u_top"):
+        values = (
+            pd.to_numeric(rows[column], errors="coerce") * factor if column in rows else rows["seed"] * np.nan
+        )
+        mean, se, _ = mean_se(values)
+        each = ", ".join(f"seed {seed} {value:.3g}" for seed, value in zip(rows["seed"], values))
+        parts.append(f"u_top {speed:g}: {column} {each}; mean {mean:.3g} +- {se:.2g} {unit}".rstrip())
+    return " | ".join(parts)
 
 
 def figure_seeds(numbers, out, d_small, path):
