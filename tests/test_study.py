@@ -82,6 +82,8 @@ def test_a_study_folder_refuses_another_spec(tmp_path):
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[dem]\nu_top = 0.1\n', "may not set u_top"),
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[dem]\nn_grains = 10\n', "too shallow"),
         ("[dem]\nu_top = 0.05\n", r"needs a \[study\] table"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [1.5]\n', "whole numbers"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [0]\n', "seed"),
     ],
 )
 def test_a_bad_spec_is_one_sentence(tmp_path, text, message):

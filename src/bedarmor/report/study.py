@@ -97,6 +97,8 @@ def _numbers(values, name, kind, where):
         raise InputError(f"{where} [study] {name} must be a non-empty list of numbers.")
     if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
         raise InputError(f"{where} [study] {name} must be a list of numbers (got {values!r}).")
+    if kind is int and any(v != int(v) for v in values):
+        raise InputError(f"{where} [study] {name} must be whole numbers (got {values!r}).")
     if len(set(values)) != len(values):
         raise InputError(f"{where} [study] {name} lists a value twice.")
     return tuple(kind(v) for v in values)
