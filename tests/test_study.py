@@ -172,7 +172,7 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path, monkeypatch):
     # 4: thicker at the higher drive by far more than 2 SE, but the paper's model (Table S1) has no
     # armor at 59.5 s at 2.7 tau*_cs: NO; with a model within a factor 2 of both means: yes
     assert claims.loc["4", "verdict"] == "NO" and "the model has no armor" in claims.loc["4", "why"]
-    assert claims.loc["4", "measured"].startswith("the paper's model at the runs' end: 0.00 / ")
+    assert claims.loc["4", "measured"].startswith("the paper's model at the runs' end: 0.00 mm / ")
     monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 2.0e-3 if speed < 0.06 else 2.5e-3)
     assert ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id").loc["4", "verdict"] == "yes"
     monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 1.0e-3 if speed < 0.06 else 2.5e-3)
@@ -295,3 +295,14 @@ def test_several_early_legs_give_the_bedload_of_their_pooled_samples(tmp_path):
     assert bedload.Pe == pytest.approx(kin.peclet(bedload.u_z, bedload.D_z, config.d_large))
     assert bedload.ratio == pytest.approx(kin.bedload_ratio(bedload.Pe, 30.0, top, config.d_large))
     assert joined_bedload(pooled_msd(msds), legs, None, top, config) is None  # no accepted fit
+
+
+def test_each_seeds_number_is_shown_with_the_mean_and_its_standard_error():
+    numbers = pd.DataFrame(
+        {"u_top": [0.05, 0.05, 0.05, 0.08], "seed": [1, 2, 3, 1], "q": [1e-5, 2e-5, 3e-5, 4e-5]}
+    )
+    text = study.seed_values(numbers, "3a")
+    # the mean of 0.01, 0.02, 0.03 mm/s is 0.02, SD 0.01, SE 0.01 / sqrt(3) = 0.0058
+    assert "u_top 0.05: q seed 1 0.01, seed 2 0.02, seed 3 0.03; mean 0.02 +- 0.0058 mm/s" in text
+    assert "u_top 0.08: q seed 1 0.04; mean 0.04 (no scatter from one seed) mm/s" in text
+    assert "nan" not in text

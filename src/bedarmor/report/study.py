@@ -568,11 +568,7 @@ def ensemble_claims(numbers, out, scale, d_small):
             ends[s] for s in sorted(ends)
         )
         short = v.enough_seeds(min(n_slow, n_fast))
-        models = (
-            (np.nan, np.nan)
-            if short
-            else (model_thickness_at(min(ends), t_slow), model_thickness_at(max(ends), t_fast))
-        )
+        models = (model_thickness_at(min(ends), t_slow), model_thickness_at(max(ends), t_fast))
         verdict = short or thicker_than_model(scale, slow, slow_se, fast, fast_se, *models)
         table.append(
             {
@@ -581,8 +577,7 @@ def ensemble_claims(numbers, out, scale, d_small):
                 "why": verdict.why,
                 "seeds": f"{n_slow} / {n_fast}",
                 "measured": "the paper's model at the runs' end: "
-                + " / ".join(f"{m * 1e3:.2f}" for m in models)
-                + " mm",
+                + " / ".join("no Table S1 run" if np.isnan(m) else f"{m * 1e3:.2f} mm" for m in models),
                 "per_seed": seed_values(numbers, "4"),
             }
         )
@@ -629,7 +624,8 @@ def seed_values(numbers, claim):
         )
         mean, se, _ = mean_se(values)
         each = ", ".join(f"seed {seed} {value:.3g}" for seed, value in zip(rows["seed"], values))
-        parts.append(f"u_top {speed:g}: {column} {each}; mean {mean:.3g} +- {se:.2g} {unit}".rstrip())
+        spread = f"+- {se:.2g}" if np.isfinite(se) else "(no scatter from one seed)"
+        parts.append(f"u_top {speed:g}: {column} {each}; mean {mean:.3g} {spread} {unit}".rstrip())
     return " | ".join(parts)
 
 
