@@ -280,3 +280,11 @@ def test_thicker_at_the_higher_drive_by_two_combined_errors(fast, holds):
 @pytest.mark.parametrize("rise_se, holds", [(0.19, True), (0.21, False)])
 def test_the_deep_rise_over_seeds_must_clear_two_errors(rise_se, holds):
     assert v.msd_rise_over_seeds(1.4, 0.4, 0.8, rise_se).holds is holds  # rise 0.4
+
+
+def test_creep_against_the_drive_is_not_creep_and_is_not_called_zero():
+    """Deep grains moving backwards at 4 standard errors are not the paper's creep (no yes), and the
+    reason does not call them zero."""
+    backwards = {**FIT, "u_creep": -4 * FIT["u_creep_se"]}
+    verdict = v.exponential_then_creep([backwards], [0.012])
+    assert verdict.holds is None and "not above 2 standard errors" in verdict.why

@@ -151,7 +151,7 @@ def exponential_then_creep(fits, z_s):
         if not fit["beta"] > fit["gamma"]:
             return Verdict(False, "the creep zone decays as fast as the bed load or faster")
     if unresolved:
-        return Verdict(None, "creep not resolved: the velocities below z_c are within 2 errors of zero")
+        return Verdict(None, "creep not resolved: u_x below z_c is not above 2 standard errors of zero")
     return Verdict(True)
 
 
