@@ -83,7 +83,7 @@ def test_a_study_folder_refuses_another_spec(tmp_path):
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[dem]\nn_grains = 10\n', "too shallow"),
         ("[dem]\nu_top = 0.05\n", r"needs a \[study\] table"),
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [1.5]\n', "whole numbers"),
-        ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [0]\n', "seed"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [0]\n', "seed = 0 is outside the allowed range"),
     ],
 )
 def test_a_bad_spec_is_one_sentence(tmp_path, text, message):
@@ -306,3 +306,13 @@ def test_each_seeds_number_is_shown_with_the_mean_and_its_standard_error():
     assert "u_top 0.05: q seed 1 0.01, seed 2 0.02, seed 3 0.03; mean 0.02 +- 0.0058 mm/s" in text
     assert "u_top 0.08: q seed 1 0.04; mean 0.04 (no scatter from one seed) mm/s" in text
     assert "nan" not in text
+
+
+def test_claim_4_is_not_judged_where_the_paper_has_no_model_run():
+    """Thicker at the higher drive (2.5 against 1.5 mm, 1 mm at 0.1 mm errors): the factor-2 half needs
+    the Table S1 model; at speeds the paper did not run it says so instead of yes; a thinner fast bed
+    fails before it."""
+    kept = study.thicker_than_model("column", 1.5e-3, 1e-4, 2.5e-3, 1e-4, np.nan, np.nan)
+    assert kept.holds is None and "Table S1" in kept.why
+    assert study.thicker_than_model("column", 2.5e-3, 1e-4, 1.5e-3, 1e-4, np.nan, np.nan).holds is False
+    assert np.isnan(study.model_thickness_at(0.065, 60.0))

@@ -479,9 +479,16 @@ def fit_text(fit):
     )
 
 
-def speed_verdicts(rows, folders, scale, d_small, fit, top):
+def deep_rise(rows):
+    """Each run's deep MSD exponent rise, alpha_deep_long - alpha_deep_short (NaN where absent)."""
+    column = lambda name: pd.to_numeric(rows.get(name, np.nan), errors="coerce")
+    return column("alpha_deep_long") - column("alpha_deep_short")
+
+
+def speed_verdicts(rows, folders, scale, d_small, fit, top, thickness):
     """({claim: Verdict}, {claim: what the ensemble measured, as text}) at one speed over its seeds
-    (docs/parameters.md, ensemble rules); fit, top: `mean_profile_fit` of the seeds."""
+    (docs/parameters.md, ensemble rules); fit, top: `mean_profile_fit` of the seeds; thickness: the
+    seeds' mean phi_l thickness series [m] (`mean_series` of armor.csv)."""
     from bedarmor.continuum.paper import estimates
     from bedarmor.report import verdicts as v
     from bedarmor.report.dem import end_mean, stages_of, two_stage_numbers
@@ -493,7 +500,6 @@ def speed_verdicts(rows, folders, scale, d_small, fit, top):
     out = {"3a": v.rise(m("q")[0], m("q")[1], m("separation_end")[0])}
     out["3b"] = v.exponential_then_creep([fit], [top])
     out["3c"] = v.depletion_over_seeds(m("phi_below_start")[0], m("phi_below_end")[0], m("phi_below_end")[1])
-    thickness = mean_series(folders, "armor.csv", "thickness")
     stages = two_stage_numbers(pd.DataFrame({"h": thickness}), "h")
     out["3d"] = v.two_stage(
         scale,
@@ -516,11 +522,11 @@ def speed_verdicts(rows, folders, scale, d_small, fit, top):
     out["4b"] = v.calibrated_prediction(
         scale, rms, gap, stages_of(numbers, "source_solid_", scale), stages_of(numbers, "calibrated_", scale)
     )
-    rise = pd.to_numeric(rows["alpha_deep_long"], errors="coerce") - pd.to_numeric(
-        rows["alpha_deep_short"], errors="coerce"
-    )
     out["5"] = v.msd_rise_over_seeds(
-        m("alpha_shallow_short")[0], m("alpha_deep_short")[0], m("alpha_deep_long")[0], mean_se(rise)[1]
+        m("alpha_shallow_short")[0],
+        m("alpha_deep_short")[0],
+        m("alpha_deep_long")[0],
+        mean_se(deep_rise(rows))[1],
     )
     out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], estimates()["ratio"])
     measured = {
@@ -543,11 +549,11 @@ def ensemble_claims(numbers, out, scale, d_small):
     for speed, rows in numbers.groupby("u_top"):
         folders = [Path(out) / "runs" / name / "joined" for name in rows["run"]]
         label = f"u_top {speed:g}"
+        thickness = mean_series(folders, "armor.csv", "thickness")
         per_speed[label], measured[label] = speed_verdicts(
-            rows, folders, scale, d_small, *mean_profile_fit(rows, folders)
+            rows, folders, scale, d_small, *mean_profile_fit(rows, folders), thickness
         )
-        t_end = float(mean_series(folders, "armor.csv", "thickness").index.max())
-        ends[speed] = (*mean_se(rows["thickness_end"]), len(rows), t_end)
+        ends[speed] = (*mean_se(rows["thickness_end"]), len(rows), float(thickness.index.max()))
     table = []
     for claim in ENSEMBLE_CLAIMS:
         verdict = v.each_speed({k: verdicts[claim] for k, verdicts in per_speed.items()})
@@ -613,10 +619,7 @@ def seed_values(numbers, claim):
     """The claim's number (PER_SEED) for each seed and its mean +- standard error, per speed, as text;
     numbers: numbers.csv (one row per run)."""
     column, factor, unit = PER_SEED[claim]
-    numbers = numbers.assign(
-        alpha_deep_rise=pd.to_numeric(numbers.get("alpha_deep_long", np.nan), errors="coerce")
-        - pd.to_numeric(numbers.get("alpha_deep_short", np.nan), errors="coerce")
-    )
+    numbers = numbers.assign(alpha_deep_rise=deep_rise(numbers))
     parts = []
     for speed, rows in numbers.groupby("u_top"):
         values = (
