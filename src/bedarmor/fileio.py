@@ -2,8 +2,11 @@
 
 import contextlib
 import errno
+import json
 import os
 from pathlib import Path
+
+from bedarmor.errors import InputError, brief
 
 
 def write_text_atomic(path, text):
@@ -14,6 +17,19 @@ def write_text_atomic(path, text):
     partial.write_text(text)
     os.replace(partial, path)
     return path
+
+
+def read_json(path, kind=dict, what="a bedarmor record"):
+    """The JSON value in path, which must be a `kind` (dict or list); InputError in one sentence
+    when it is missing, torn, or of another shape."""
+    path = Path(path)
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise InputError(f"{str(path)!r} is not {what} ({brief(err)}).") from None
+    if not isinstance(value, kind):
+        raise InputError(f"{str(path)!r} is not {what} (it holds a {type(value).__name__}).")
+    return value
 
 
 def write_netcdf(layout, path):

@@ -84,21 +84,20 @@ def read_toml(path):
         raise InputError(f"config file {str(path)!r} is not valid TOML ({brief(err)}).") from None
 
 
-def to_toml(values, prefix=""):
-    """A nested dict of numbers, strings and booleans as TOML text (tables for nested dicts)."""
-    scalars = {k: v for k, v in values.items() if not isinstance(v, dict)}
-    lines = [f"[{prefix}]"] if prefix and scalars else []
-    for key, value in scalars.items():
-        text = (
-            ("true" if value else "false")
-            if isinstance(value, bool)
-            else repr(value)
-            if isinstance(value, (int, float))
-            else f'"{value}"'
-        )
-        lines.append(f"{key} = {text}")
-    for key, value in values.items():
+def toml_comment(text):
+    """A TOML comment line of text: control characters (a newline would end the comment and start
+    a key) become spaces."""
+    return "# " + "".join(c if c.isprintable() else " " for c in str(text)) + "\n"
+
+
+def to_toml(values):
+    """A nested dict of numbers, strings and booleans as TOML text (tables for nested dicts), every
+    string escaped (tomli-w): a value never writes a key of its own."""
+    import tomli_w
+
+    def plain(value):
         if isinstance(value, dict):
-            lines.append("")
-            lines.append(to_toml(value, f"{prefix}.{key}" if prefix else key))
-    return "\n".join(lines) + "\n"
+            return {str(k): plain(v) for k, v in value.items()}
+        return value.item() if hasattr(value, "item") and not isinstance(value, (str, bytes)) else value
+
+    return tomli_w.dumps(plain(values))

@@ -34,7 +34,7 @@ from bedarmor.continuum.profiles import diffusivity_from_ratio
 from bedarmor.continuum.settings import DepthProfile, RunConfig, config_from_dict, depth_profile
 from bedarmor.errors import InputError
 from bedarmor.measure.field import read_field
-from bedarmor.settings import to_toml
+from bedarmor.settings import to_toml, toml_comment
 
 DIFFUSIVITY_SOURCES = ("ratio", "msd")
 MIN_TRACKS = 5
@@ -248,7 +248,7 @@ def write_calibrated(config, path):
         if isinstance(value, DepthProfile):
             values["model"][key] = profile_csv(value, path.with_name(f"{path.stem}.{suffix}.csv"))
     config_from_dict(values, base_dir=path.parent)
-    comments = "".join(f"# {key}: {value}\n" for key, value in config.notes.items())
+    comments = "".join(toml_comment(f"{key}: {value}") for key, value in config.notes.items())
     path.write_text(
         "# bedarmor model calibrate (docs/parameters.md, continuum/calibrate.py)\n"
         + comments

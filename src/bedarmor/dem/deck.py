@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from bedarmor.dem.contact import contact_model, pair_commands, wall_fixes
+from bedarmor.dem.engine import lammps_path
 from bedarmor.errors import InputError
 
 SMALL, LARGE, DRIVEN = 1, 2, 3
@@ -158,7 +159,7 @@ def setup_commands(config, data_file):
         "newton off",
         "comm_modify vel yes",
         "processors * 1 1",
-        f"read_data {data_file}",
+        f"read_data {lammps_path(data_file)}",
         f"neighbor {config.skin!r} bin",
         f"neigh_modify delay 0 every {config.neigh_every} check yes",
         *pair_commands(config, bed_walls(config)),
@@ -176,7 +177,7 @@ def restart_commands(config, restart_file):
     return [
         "atom_modify map array",
         "processors * 1 1",
-        f"read_restart {restart_file}",
+        f"read_restart {lammps_path(restart_file)}",
         "comm_modify vel yes",
         f"neighbor {config.skin!r} bin",
         f"neigh_modify delay 0 every {config.neigh_every} check yes",
@@ -325,7 +326,8 @@ def write_deck(config, out_dir, dump_dir: str = "dumps") -> Path:
         *deposit_commands(config),
         *top_layer_commands(config),
         "reset_timestep 0",
-        f"dump frames all custom {every} {dump_dir}/frame.*.dump id type radius xu y z vx vz",
+        f"dump frames all custom {every} {lammps_path(f'{dump_dir}/frame.*.dump', wildcard=True)} "
+        "id type radius xu y z vx vz",
         "dump_modify frames sort id",
         f"run {config.steps(config.shear_time)}",
         "write_restart final.restart",

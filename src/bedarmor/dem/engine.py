@@ -51,3 +51,32 @@ def new_lammps(log_file=None):
             "this LAMMPS build lacks the GRANULAR package; install the wheel: pip install 'lammps[mpi]'"
         )
     return instance
+
+
+# Characters a path may hold bare in a LAMMPS command; any other printable one is protected by
+# double quotes (LAMMPS then neither substitutes $ nor starts a comment at #).
+_BARE = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./+=,:@~")
+# Refused whatever the quoting: a double quote would end the quoted word; * and % are LAMMPS's own
+# file-name wildcards (a time step, a rank) in restart and dump names.
+_REFUSED = frozenset('"*%')
+
+
+def lammps_path(path, wildcard=False) -> str:
+    """A file or folder name as one word of a LAMMPS command, read back as exactly that name.
+
+    A name of plain characters is given bare (so a deck's text does not change); one with spaces,
+    $, #, quotes of the other kind or other printable characters is given in double quotes. A name
+    with a control character (newline, tab, ...), a non-ASCII character (LAMMPS mangles them), a
+    double quote, * or % is refused in one sentence: nothing in a path reaches LAMMPS as a command.
+    wildcard=True lets a * through, for a dump's per-step file names.
+    """
+    text = str(path)
+    refused = _REFUSED - {"*"} if wildcard else _REFUSED
+    bad = sorted({c for c in text if c in refused or not (c.isascii() and c.isprintable())})
+    if bad or not text:
+        shown = ", ".join(repr(c) for c in bad) or "nothing"
+        raise InputError(
+            f"the path {text!r} cannot be given to LAMMPS (it holds {shown}); choose a folder name "
+            "of printable ASCII without double quotes, * or %."
+        )
+    return text if set(text) <= _BARE | ({"*"} if wildcard else set()) else f'"{text}"'

@@ -26,10 +26,10 @@ from tqdm.auto import tqdm
 from bedarmor._version import __version__
 from bedarmor.dem import deck
 from bedarmor.dem.contact import contact_model, lean_coefficients
-from bedarmor.dem.engine import new_lammps
+from bedarmor.dem.engine import lammps_path, new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_text_atomic
+from bedarmor.fileio import read_json, write_text_atomic
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
 
@@ -103,6 +103,9 @@ def bed_packing(table, config):
     return float(field["packing"].isel(t=0).where(interior).mean()), float(z_s)
 
 
+PROVENANCE = "a bedarmor run's provenance record"
+
+
 class Outputs:
     """Where one run writes; only rank 0 writes files."""
 
@@ -131,12 +134,27 @@ class Outputs:
             pd.DataFrame(rows).to_csv(self.thermo, mode="a", header=not self.thermo.exists(), index=False)
 
     def latest_restart(self):
-        """(step, path) of the newest complete restart file, or None."""
+        """(step, path) of the newest complete restart file, or None.
+
+        state.json is read as data: a whole step >= 0 and the file name that step's restart has
+        (`restart_name`), which must exist in restart/; anything else is refused in one sentence."""
         state = self.root / "state.json"
         if not state.exists():
             return None
-        saved = json.loads(state.read_text())
-        return saved["step"], self.restarts / saved["file"]
+        where = f"{str(state)!r}"
+        saved = read_json(state, what="a bedarmor run's state file")
+        step = saved.get("step")
+        if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+            raise InputError(f"{where} gives no whole step >= 0 (got {step!r}); the run cannot resume.")
+        if set(saved) != {"step", "file"} or saved["file"] != restart_name(step):
+            raise InputError(
+                f"{where} names the restart file {saved.get('file')!r}, not {restart_name(step)!r} "
+                "of its step; the run cannot resume from it."
+            )
+        path = self.restarts / restart_name(step)
+        if not path.is_file():
+            raise InputError(f"{where} names {str(path)!r}, which is missing; the run cannot resume.")
+        return step, path
 
     def mark_restart(self, step, name):
         if self.rank == 0:
@@ -240,9 +258,14 @@ def restore(lmp, config, restart_file):
     )
 
 
+def restart_name(step):
+    """The name of the restart file written at time step `step`."""
+    return f"shear-{step:010d}.restart"
+
+
 def write_restart(lmp, outputs, step):
-    name = f"shear-{step:010d}.restart"
-    lmp.command(f"write_restart {outputs.restarts / name}")
+    name = restart_name(step)
+    lmp.command(f"write_restart {lammps_path(outputs.restarts / name)}")
     outputs.mark_restart(step, name)
 
 
@@ -299,7 +322,7 @@ def provenance_of(lmp, config, out, saved):
     (the step it resumed from, when, by which bedarmor): a resumed run is not bit-identical to an
     uninterrupted one, since the granular contact history does not restart exactly (docs/dem.md)."""
     previous = Path(out) / "provenance.json"
-    resumes = json.loads(previous.read_text()).get("resumes", []) if saved and previous.exists() else []
+    resumes = read_json(previous, what=PROVENANCE).get("resumes", []) if saved and previous.exists() else []
     if saved:
         resumes.append(
             {
@@ -338,7 +361,7 @@ def check_same_config(out_dir, config):
             f"{new.get(key)!r}); choose another folder or remove it."
         )
     provenance = Path(out_dir) / "provenance.json"
-    made = json.loads(provenance.read_text()) if provenance.exists() else {}
+    made = read_json(provenance, what=PROVENANCE) if provenance.exists() else {}
     if made.get("engine") == "lean" and config.contact_engine == "granular":
         raise InputError(
             f"{str(out_dir)!r} holds a DEM run on bedarmor's lean contact style; pair granular cannot take "
@@ -387,6 +410,7 @@ def run_dem(
         The output folder.
     """
     out = Path(out_dir)
+    lammps_path(out.absolute())  # a folder LAMMPS cannot be given is refused before anything is made
     out.mkdir(parents=True, exist_ok=True)
     lmp = new_lammps(out / "log.lammps")
     rank = lmp.extract_setting("world_rank")

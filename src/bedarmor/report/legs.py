@@ -23,7 +23,7 @@ import xarray as xr
 from bedarmor.dem.run import Outputs, read_frames
 from bedarmor.dem.sheets import sheet_field
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_text_atomic
+from bedarmor.fileio import read_json, write_text_atomic
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics
 from bedarmor.measure.top import DRIVING_BASE
@@ -37,7 +37,7 @@ CARRIED = ("config.toml", "provenance.json", "settle.json", "state.json", "therm
 def legs_of(case_dir):
     """The legs measured so far (legs.json): a list of dicts, first leg first."""
     path = case_dir / "legs.json"
-    return json.loads(path.read_text()) if path.exists() else []
+    return read_json(path, kind=list, what="a study run's leg record") if path.exists() else []
 
 
 def frames_to_measure(folder, config, after_frame):

@@ -357,7 +357,7 @@ def write_html(out_dir, table, scale, elapsed):
         else ""
     )
     figures = "\n".join(
-        f"<figure><img alt='{name}' "
+        f"<figure><img alt='{html.escape(name)}' "
         f"src='data:image/png;base64,{base64.b64encode((Path(out_dir) / name).read_bytes()).decode()}'>"
         f"<figcaption>{html.escape(name)}</figcaption></figure>"
         for name in figure_list(out_dir)

@@ -16,6 +16,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
+from bedarmor.dem.engine import lammps_path
 from bedarmor.errors import InputError
 
 SOURCE = Path(__file__).with_name("bedarmor_granular.cpp")
@@ -101,4 +102,4 @@ def build(force: bool = False) -> Path:
 
 def load_commands() -> list[str]:
     """The LAMMPS command that loads the plugin (built first if needed)."""
-    return [f"plugin load {build()}"]
+    return [f"plugin load {lammps_path(build())}"]
