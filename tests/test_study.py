@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import xarray as xr
 
 from bedarmor.cli import main
 from bedarmor.errors import InputError
@@ -27,6 +28,8 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     assert len(first) == 1 and first[0]["t1"] < 0.6  # stopped at a restart after the budget
     assert first[0]["particle_steps_per_s"] > 1e4 and first[0]["wall_s"] > 0  # the leg's own rate
     assert (kept / "carry" / "state.json").exists() and not (out / "numbers.csv").exists()
+    volume = xr.load_dataset(kept / "leg-01" / "phi_l_volume.nc")  # every bed grain, whole cell
+    assert volume.attrs["mode"] == "3-D sphere volumes" and volume.attrs["z_s"] == first[0]["z_s"]
     assert main(["dem", "study", str(spec), "--out", str(out), "--measure"]) == 0  # nothing new: no leg
     assert len(json.loads((kept / "legs.json").read_text())) == 1
     shutil.rmtree(out / "scratch")  # what another machine would not have

@@ -51,3 +51,19 @@ def sheet_field(frames, config, n_sheets=N_SHEETS, z_range=None):
             "reaches half its saturated value."
         )
     return field
+
+
+def volume_field(frames, config, z_range=None):
+    """phi_l(t, z) and packing of the bed grains from their exact sphere volumes in slabs of d_s/2
+    over the whole cell: the least noisy measure of the DEM's armor (every grain counts, none is
+    cut), beside the sheets that show what a camera sees. z_s, z_range: as `sheet_field`."""
+    z_range = z_range or (0.0, float(frames["z"].max()) + config.d_large)
+    return concentration_field(
+        bed_grains(frames),
+        config.d_small / 2,
+        z_range=z_range,
+        width=config.length_x,
+        depth=config.width_y,
+        volumetric=True,
+        top=driving_layer_base(frames),
+    )

@@ -21,7 +21,7 @@ import pandas as pd
 import xarray as xr
 
 from bedarmor.dem.run import Outputs, read_frames
-from bedarmor.dem.sheets import sheet_field
+from bedarmor.dem.sheets import sheet_field, volume_field
 from bedarmor.errors import InputError
 from bedarmor.fileio import read_json, write_text_atomic
 from bedarmor.measure import kinematics as kin
@@ -31,6 +31,7 @@ from bedarmor.report import dem as report_dem
 from bedarmor.report.kinematics import write_kinematics
 
 BLOCK = 5.0  # s, the span of one velocity-profile block
+VOLUME_FIELD = "phi_l_volume.nc"  # every bed grain's volume over the cell (legs measured since 2026-12-21)
 CARRIED = ("config.toml", "provenance.json", "settle.json", "state.json", "thermo.csv")
 
 
@@ -91,6 +92,9 @@ def measure_leg(folder, case_dir, config, wall_s=None):
     leg_dir.mkdir(parents=True, exist_ok=True)
     field.attrs["z_s"] = z_s
     field.to_netcdf(leg_dir / "phi_l.nc")
+    volume = volume_field(frames, config, z_range=(0.0, ceiling))
+    volume.attrs["z_s"] = z_s
+    volume.to_netcdf(leg_dir / VOLUME_FIELD)
     bed = frames[~frames["driven"]]
     kin.center_of_mass(bed).to_csv(leg_dir / "com.csv")
     block_profiles(bed, config, z_top).to_csv(leg_dir / "profiles_blocks.csv")
