@@ -93,6 +93,63 @@ def cmd_analyze_armor(args):
     print(f"wrote {args.output}: {len(metrics)} times; final thickness {metrics['thickness'].iloc[-1]:.4g}")
 
 
+def write_json(result, path):
+    """A command's result as JSON (NaN and inf as null), written whole or not at all."""
+    import json
+
+    from bedarmor.fileio import write_text_atomic
+
+    def plain(value):
+        if isinstance(value, dict):
+            return {str(k): plain(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        if isinstance(value, float) or hasattr(value, "item"):
+            value = float(value)
+            return value if math.isfinite(value) else None
+        return value
+
+    write_text_atomic(path, json.dumps(plain(result), indent=2) + "\n")
+
+
+def cmd_analyze_stages(args):
+    from bedarmor.measure.stages import read_armor_series, stage_test
+
+    series = read_armor_series(args.armor, args.column)
+    result = stage_test(series.index, series.to_numpy(), seed=args.seed, n_sim=args.simulations)
+    print(
+        f"two stages: {result.verdict}{' (' + result.why + ')' if result.why else ''}; "
+        f"onset {result.onset:.4g}, "
+        f"rapid {result.rapid:.4g}, slow {result.slow:.4g} per unit of t, p = {result.p_value:.3f}, "
+        f"power {result.power:.2f}"
+    )
+    if args.output:
+        write_json(result.to_dict(), args.output)
+        print(f"wrote {args.output}")
+
+
+def cmd_model_score(args):
+    from bedarmor.measure.score import score_prediction
+    from bedarmor.measure.stages import read_armor_series
+
+    predicted = read_armor_series(args.predicted, args.column)
+    measured = read_armor_series(args.measured, args.column)
+    references = {str(path): read_armor_series(path, args.column) for path in args.reference or []}
+    score = score_prediction(predicted, measured, references, scale=args.unit, seed=args.seed)
+    skills = ", ".join(
+        f"{name} {s['skill']:.2f} ({s['lower']:.2f} to {s['upper']:.2f})"
+        for name, s in score["skill"].items()
+    )
+    print(
+        f"score: {score['verdict']}{' (' + score['why'] + ')' if score['why'] else ''}; "
+        f"RMS {score['rms']:.3g}, "
+        f"end gap {score['end_gap']:+.3g} (units of {args.unit:g}); skill against {skills}"
+    )
+    if args.output:
+        write_json(score, args.output)
+        print(f"wrote {args.output}")
+
+
 def cmd_analyze_concentration(args):
     from bedarmor.measure.concentration import concentration_field
     from bedarmor.measure.particles import read_particles
@@ -499,6 +556,24 @@ def build_parser():
     p.add_argument("--duration", type=positive, help="t_end [s] (default: the field's span, else 60)")
     p.set_defaults(func=cmd_model_calibrate)
 
+    p = model.add_parser(
+        "score",
+        help="a predicted armor series against the measured one: RMS, skill against trivial references",
+        description="skill = 1 - MSE(prediction) / MSE(reference) against no armor, straight growth to the "
+        "measured end and every --reference, with one-sided 95 %% bounds (Diebold-Mariano, Newey-West); "
+        "the verdict (docs/parameters.md, round 4) is yes, NO or not judged.",
+    )
+    p.add_argument("predicted", type=Path, help="CSV with columns t and the thickness (the prediction)")
+    p.add_argument("measured", type=Path, help="CSV with columns t and the thickness (the source)")
+    p.add_argument("--column", default="thickness", help="the thickness column of both (default thickness)")
+    p.add_argument("--reference", type=Path, action="append", help="another prediction to beat (repeatable)")
+    p.add_argument(
+        "--unit", type=positive, default=D_SMALL, help="unit of RMS and end gap (default d_s in m)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the power's simulations (default 0)")
+    p.add_argument("-o", "--output", type=Path, help="JSON of the score and its verdict")
+    p.set_defaults(func=cmd_model_score)
+
     analyze = sub.add_parser(
         "analyze", help="measurements on any source: concentration, armor, kinematics"
     ).add_subparsers(dest="action", required=True)
@@ -510,6 +585,22 @@ def build_parser():
     p.add_argument("--t-adv", type=positive, help="advection time h_bl/(a U_sf) for t/t_adv (units of t)")
     p.set_defaults(func=cmd_analyze_armor)
 
+    p = analyze.add_parser(
+        "stages",
+        help="does an armor series grow in two stages? (onset-aware test with its p-value and power)",
+        description="The two-stage rule of docs/parameters.md (round 4) on any armor series: two joined "
+        "lines after an onset against a relaxation, a power law and a line (each with an onset), its "
+        "p-value simulated at the series' own noise, and its power on the paper's shape; the verdict is "
+        "yes, NO or not judged (with the seeds or run length that would decide it).",
+    )
+    p.add_argument(
+        "armor", type=Path, help="CSV with columns t and the thickness (as `analyze armor` writes)"
+    )
+    p.add_argument("--column", default="thickness", help="the column to test (default thickness)")
+    p.add_argument("-o", "--output", type=Path, help="JSON of the result (verdict, rates, p-value, power)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulations (default 0)")
+    p.add_argument("--simulations", type=positive_int, default=200, help="simulations each for p and power")
+    p.set_defaults(func=cmd_analyze_stages)
     p = analyze.add_parser("concentration", help="phi_l(t, z) and packing C(t, z) of a ParticleTable")
     p.add_argument("particles", type=Path, help="ParticleTable (Parquet or CSV)")
     p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF ConcentrationField")
