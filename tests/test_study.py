@@ -11,6 +11,7 @@ import pytest
 import xarray as xr
 
 from bedarmor.cli import main
+from bedarmor.dem.settings import dem_config
 from bedarmor.errors import InputError
 from bedarmor.report import study
 from bedarmor.report.study import ensemble_claims, load_study, parse_budget
@@ -121,33 +122,46 @@ def two_zone_profile(rng, gamma=150.0):
     return pd.DataFrame({"z": z, "u_x": u, "u_x_se": 0.01 * u})
 
 
-def write_run(folder, thickness, model, profile):
+D_SMALL, D_LARGE = 1.5e-3, 3e-3
+
+
+def write_run(folder, thickness, model, profile, depleted=True):
+    """A joined run: its u_x profile, armor series (with z_i) and calibrated model series, and a phi_l
+    field whose large grains leave the zone below the armor (depleted) or every depth alike."""
     (folder / "kinematics").mkdir(parents=True)
     profile.to_csv(folder / "kinematics" / "profiles.csv", index=False)
     t = np.arange(0.0, 60.0, 0.5)
-    pd.DataFrame({"t": t, "thickness": thickness(t), "thickness_solid": thickness(t)}).to_csv(
+    z_i = np.where(thickness(t) > 0, TOP - thickness(t), np.nan)
+    pd.DataFrame({"t": t, "thickness": thickness(t), "thickness_solid": thickness(t), "z_i": z_i}).to_csv(
         folder / "armor.csv", index=False
     )
     pd.DataFrame({"t": t, "thickness_solid": model(t)}).to_csv(
         folder / "model_calibrated_armor.csv", index=False
     )
+    z = np.arange(0.000375, TOP, 0.00075)
+    kept = np.linspace(1.0, 0.05, t.size)[:, None]  # the share of large grains left, start to end
+    zone = (z > z_i[-1] - 2 * D_SMALL) & (z < z_i[-1])  # the 2 d_s below the last interface
+    loss = np.where(zone[None, :], kept, 1.0) if depleted else np.broadcast_to(kept, (t.size, z.size))
+    phi = 0.33 * loss
+    xr.Dataset({"phi_l": (("t", "z"), phi)}, coords={"t": t, "z": z}).to_netcdf(folder / "phi_l.nc")
 
 
-def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path, monkeypatch):
-    """Six synthetic runs, three seeds a speed: rapid-then-slow armor the model follows; claims 3a,
-    3c, 3d, 4b hold at both speeds; with two seeds a speed nothing is judged."""
+def synthetic_study(tmp_path, rng, depleted=True, noise=1e-5):
+    """Six synthetic runs, three seeds a speed: rapid-then-slow armor (three times faster at 0.08) that
+    the calibrated model follows exactly, large grains rising, a two-zone profile at 0.08."""
     rows = []
-    rng = np.random.default_rng(0)
     for speed, scale in ((0.05, 1.0), (0.08, 1.5)):
         for seed in (1, 2, 3):
             name = f"u_top_{speed:g}-seed_{seed}"
-            noise = rng.normal(0, 1e-5, 120)
-            h = lambda t, s=scale, n=noise: s * np.where(t < 10, 2e-4 * t, 2e-3 + 1e-5 * (t - 10)) + n
+            jitter = rng.normal(0, noise, 120)
+            truth = lambda t, s=scale: s * np.where(t < 10, 2e-4 * t, 2e-3 + 2e-5 * (t - 10))
+            h = lambda t, f=truth, n=jitter: np.maximum(f(t) + n, 0.0)
             write_run(
                 tmp_path / "runs" / name / "joined",
                 h,
-                h,
+                truth,
                 two_zone_profile(rng, gamma=150.0 if speed > 0.06 else 3000.0),
+                depleted,
             )
             rows.append(
                 {
@@ -157,39 +171,57 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds(tmp_path, monkeypatch):
                     "z_s": TOP,
                     "z_c": Z_C,
                     "q": 2e-4 + 1e-5 * seed,
-                    "separation_end": 1e-3,
-                    "phi_below_start": 0.35,
-                    "phi_below_end": 0.03 + 0.002 * seed,
-                    "stage_ratio": 20.0 + seed,
+                    "separation_end": 1e-3 + 1e-5 * seed,
                     "alpha_shallow_short": 1.5,
-                    "alpha_deep_short": 0.5,
-                    "alpha_deep_long": 0.9 + 0.01 * seed,
-                    "u_z_bedload": 2e-4,
-                    "ratio": 300.0 + seed,
-                    "thickness_end": scale * 2.5e-3 + 1e-5 * seed,
+                    "alpha_deep_short": 0.5 + 0.01 * seed,
+                    "alpha_deep_long": 0.95 + 0.02 * seed,
+                    "depth_deep": TOP - 2 * D_LARGE,
+                    "u_z_bedload": 2e-4 + 1e-5 * seed,
+                    "ratio": 300.0 + 10 * seed,
+                    "thickness_end": float(h(np.array([59.5]))[0]),
                 }
             )
-    numbers = pd.DataFrame(rows)
-    claims = ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id")
-    assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6"], "verdict"] == "yes").all(), claims
-    # 4: thicker at the higher drive by far more than 2 SE, but the paper's model (Table S1) has no
-    # armor at 59.5 s at 2.7 tau*_cs: NO; with a model within a factor 2 of both means: yes
-    assert claims.loc["4", "verdict"] == "NO" and "the model has no armor" in claims.loc["4", "why"]
-    assert claims.loc["4", "measured"].startswith("the paper's model at the runs' end: 0.00 mm / ")
-    monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 2.0e-3 if speed < 0.06 else 2.5e-3)
-    assert ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id").loc["4", "verdict"] == "yes"
-    monkeypatch.setattr(study, "model_thickness_at", lambda speed, t: 1.0e-3 if speed < 0.06 else 2.5e-3)
-    far = ensemble_claims(numbers, tmp_path, "column", 1.5e-3).set_index("id").loc["4"]
-    assert far["verdict"] == "NO" and "factor 2" in far["why"]  # 2.52 mm against 1.0: 2.5x
-    # 3b: the mean profile's two zones at 0.08; at 0.05 "creep" decays faster than the bed load: NO
+    return pd.DataFrame(rows)
+
+
+CONFIG = dem_config(preset_name="column")
+
+
+def test_ensemble_claims_judge_each_speed_over_its_seeds_by_their_intervals(tmp_path):
+    """Round 4 on synthetic truth: every claim the synthetic runs satisfy is yes at both speeds (3b
+    fails at 0.05, whose 'creep' decays faster than its bed load); claim 4 is NO, the Table S1 model
+    at 0.08 m/s predicting the armor worse than straight growth (at 0.05 it has none, not judged);
+    with two seeds a speed nothing is judged."""
+    numbers = synthetic_study(tmp_path, np.random.default_rng(0))
+    claims = ensemble_claims(numbers, tmp_path, "column", CONFIG).set_index("id")
+    assert (claims.loc[["3a", "3c", "3d", "4b", "5", "6"], "verdict"] == "yes").all(), claims.to_dict()
+    assert "the virtual sheets" in claims.loc["3d", "measured"]
+    four = claims.loc["4"]  # thicker at 0.08, but the Table S1 model there is worse than straight growth
+    assert four["verdict"] == "NO" and "u_top 0.08: no better than straight growth" in four["why"]
+    assert "u_top 0.05: the Table S1 model has no armor by 60 s" in four["measured"]
     why = claims.loc["3b", "why"]
     assert claims.loc["3b", "verdict"] == "NO" and why.startswith("u_top 0.05: the velocity fit did not find")
     mean_fit = claims.loc["3b", "measured"].split("u_top 0.08: the seeds' mean profile: ")[1]
-    z_c = float(mean_fit.split("z_c ")[1].split(" ")[0])
-    assert z_c == pytest.approx(Z_C * 1e3, abs=0.75)  # within a bin of the truth
+    assert float(mean_fit.split("z_c ")[1].split(" ")[0]) == pytest.approx(Z_C * 1e3, abs=0.75)
     assert "seed 1 0.21, seed 2 0.22, seed 3 0.23; mean 0.22 +- 0.0058 mm/s" in claims.loc["3a", "per_seed"]
-    few = ensemble_claims(numbers[numbers["seed"] < 3], tmp_path, "column", 1.5e-3).set_index("id")
+    few = ensemble_claims(numbers[numbers["seed"] < 3], tmp_path, "column", CONFIG).set_index("id")
     assert (few["verdict"] == "not judged").all() and "fewer than 3 seeds" in few.loc["3a", "why"]
+
+
+def test_look_alikes_of_the_ensemble_claims_are_never_yes(tmp_path):
+    """Large grains lost at every depth alike (3c), u_z within its scatter of zero (6), a deep MSD bin
+    on the floor (5), a model that predicts no armor (4b): none is yes."""
+    numbers = synthetic_study(tmp_path, np.random.default_rng(1), depleted=False)
+    numbers["u_z_bedload"] = [3e-5, -4e-5, 2e-5] * 2
+    numbers["depth_deep"] = TOP - 1e-3
+    for folder in (tmp_path / "runs").glob("*/joined"):
+        model = pd.read_csv(folder / "model_calibrated_armor.csv")
+        model.assign(thickness_solid=0.0).to_csv(folder / "model_calibrated_armor.csv", index=False)
+    claims = ensemble_claims(numbers, tmp_path, "column", CONFIG).set_index("id")
+    assert claims.loc["3c", "verdict"] == "NO" and "deep minus zone" in claims.loc["3c", "why"]
+    assert claims.loc["6", "verdict"] == "not judged" and "u_z,l" in claims.loc["6", "why"]
+    assert claims.loc["5", "verdict"] == "not judged" and "floor" in claims.loc["5", "why"]
+    assert claims.loc["4b", "verdict"] == "NO" and "no armor" in claims.loc["4b", "why"]
 
 
 @pytest.mark.slow
@@ -311,11 +343,13 @@ def test_each_seeds_number_is_shown_with_the_mean_and_its_standard_error():
     assert "nan" not in text
 
 
-def test_claim_4_is_not_judged_where_the_paper_has_no_model_run():
-    """Thicker at the higher drive (2.5 against 1.5 mm, 1 mm at 0.1 mm errors): the factor-2 half needs
-    the Table S1 model; at speeds the paper did not run it says so instead of yes; a thinner fast bed
-    fails before it."""
-    kept = study.thicker_than_model("column", 1.5e-3, 1e-4, 2.5e-3, 1e-4, np.nan, np.nan)
-    assert kept.holds is None and "Table S1" in kept.why
-    assert study.thicker_than_model("column", 2.5e-3, 1e-4, 1.5e-3, 1e-4, np.nan, np.nan).holds is False
-    assert np.isnan(study.model_thickness_at(0.065, 60.0))
+def test_claim_4_orders_the_drives_by_welchs_interval():
+    """Thicker at the higher drive (2.5 against 1.5 mm, seeds scattered by 0.1 mm): yes; a thinner fast
+    bed: NO; an overlap of the two: not judged."""
+    from bedarmor.report import verdicts as v
+
+    slow, fast = 1.5e-3 + 1e-4 * np.array([-1, 0, 1]), 2.5e-3 + 1e-4 * np.array([-1, 0, 1])
+    assert v.thicker_round4(slow, fast).holds is True
+    assert v.thicker_round4(fast, slow).holds is False
+    assert v.thicker_round4(slow, slow + 1e-4).holds is None
+    assert study.paper_model_series(0.065, np.arange(0.0, 60.0, 1.0)) is None

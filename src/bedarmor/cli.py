@@ -146,7 +146,7 @@ def cmd_model_score(args):
         f"end gap {score['end_gap']:+.3g} (units of {args.unit:g}); skill against {skills}"
     )
     if args.output:
-        write_json(score, args.output)
+        write_json({k: v for k, v in score.items() if k != "simulated"}, args.output)
         print(f"wrote {args.output}")
 
 

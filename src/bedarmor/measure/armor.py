@@ -215,6 +215,27 @@ def depletion_below(field, metrics, layer):
     }
 
 
+def depletion_zones(field, metrics, layer, floor):
+    """Large grains kept below the armor and deeper (round 4, 3c): phi_l at the end over its value at
+    the start (means of the first and last three times) in the `layer` just below the last z_i
+    (the zone) and in the bed beneath it down to `floor` [units of z] (the deep bed, above the layer
+    on the floor): {zone_retained, deep_retained} (NaN without an interface or a deep bed)."""
+    z_i = metrics["z_i"].dropna()
+    if z_i.empty:
+        return {"zone_retained": np.nan, "deep_retained": np.nan}
+    z, phi = field["z"].values, field["phi_l"].values
+    top = z_i.iloc[-1]
+    shares = {}
+    for name, inside in (
+        ("zone_retained", (z < top) & (z > top - layer)),
+        ("deep_retained", (z <= top - layer) & (z > floor)),
+    ):
+        start = np.nanmean(phi[:3, inside]) if inside.any() else np.nan
+        end = np.nanmean(phi[-3:, inside]) if inside.any() else np.nan
+        shares[name] = float(end / start) if start > 0 else np.nan
+    return shares
+
+
 @dataclass
 class TwoStageFit:
     """Armor thickness h(t) as two joined lines: rapid rate [units of h per unit of t] before

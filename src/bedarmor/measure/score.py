@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.errors import InputError
+from bedarmor.measure.intervals import MIN_SEEDS, interval_text, mean_interval
 from bedarmor.measure.kinematics import long_run_sum_variance
 from bedarmor.measure.stages import POWER, binned, curve, fit_forms, residual_noise, simulate
 
@@ -96,14 +97,19 @@ def skills(predicted, measured, fixed):
     return out
 
 
-def perfect_power(t, truth, fixed, sd, rho, seed=0, n_sim=N_SIMULATIONS):
-    """The share of simulated sources (truth plus the measured noise) whose perfect prediction (truth
-    itself) the rule passes: whether this source's noise lets a right prediction be recognised."""
+def perfect_skills(t, truth, fixed, sd, rho, seed=0, n_sim=N_SIMULATIONS):
+    """The skills of a perfect prediction (truth itself) on simulated sources (truth plus the
+    measured noise): a list of n_sim `skills` dicts."""
     rng = np.random.default_rng(seed)
     floor = 0.0 if np.min(truth) >= 0 else None
     series = simulate(rng, n_sim, truth, t[0], t, sd, rho, floor)
-    passed = [skill_verdict(skills(truth, m, fixed), np.inf)[0] == "yes" for m in series]
-    return float(np.mean(passed))
+    return [skills(truth, m, fixed) for m in series]
+
+
+def perfect_power(simulated):
+    """The share of the simulated sources whose perfect prediction the rule passes: whether this
+    source's noise lets a right prediction be recognised."""
+    return float(np.mean([skill_verdict(s, np.inf)[0] == "yes" for s in simulated]))
 
 
 def score_prediction(predicted, measured, references=None, scale=1.0, seed=0):
@@ -148,7 +154,9 @@ def score_prediction(predicted, measured, references=None, scale=1.0, seed=0):
         "snr": float(snr),
         "skill": skills(pred_b, meas_b, fixed_b),
     }
-    out["power"] = perfect_power(bins, smooth, fixed_b, sd, rho, seed) if sd > 0 else np.nan
+    simulated = perfect_skills(bins, smooth, fixed_b, sd, rho, seed) if sd > 0 else []
+    out["power"] = perfect_power(simulated) if simulated else np.nan
+    out["simulated"] = {name: [s[name]["skill"] for s in simulated] for name in out["skill"]}
     out["verdict"], out["why"] = skill_verdict(out["skill"], snr, out["power"])
     return out
 
@@ -186,3 +194,47 @@ def skill_verdict(skills, snr, power=1.0):
             f"{s['lower']:.2f} to {s['upper']:.2f})",
         )
     return "yes", ""
+
+
+def interval_rule(per_reference):
+    """(verdict, why) of {reference: per-seed skills}: yes where, against every reference, the mean
+    skill is >= MIN_SKILL and the lower bound of its interval (report.verdicts.LEVEL) above 0; NO where
+    any interval's upper bound is at or below 0 or below MIN_SKILL; else not judged."""
+    intervals = {name: mean_interval(values) for name, values in per_reference.items()}
+    if min(i[3] for i in intervals.values()) < MIN_SEEDS:
+        return "not judged", f"fewer than {MIN_SEEDS} seeds with armor above their noise"
+    for name, (_, _, high, _) in intervals.items():
+        if high <= 0 or high < MIN_SKILL:
+            return "NO", f"no better than {name} over seeds (skill {interval_text(intervals[name])})"
+    for name, (mean, low, _, _) in intervals.items():
+        if not (mean >= MIN_SKILL and low > 0):
+            return (
+                "not judged",
+                f"the skill against {name} over seeds, {interval_text(intervals[name])}, is unsure",
+            )
+    return "yes", "; ".join(f"skill against {k} {interval_text(v)}" for k, v in intervals.items())
+
+
+def ensemble_skill(scores):
+    """The skill rule over seeds (docs/parameters.md, round 4): each seed's `score_prediction` (seeds
+    whose armor is not MIN_SNR above its noise left out); the per-seed skills' interval against every
+    reference, and the rule's power for perfect predictions (each seed's simulated skills, trial by
+    trial), not judged below POWER. Returns {verdict, why, power, seeds, skill {ref: interval}}."""
+    kept = [s for s in scores if s["snr"] >= MIN_SNR and s.get("simulated")]
+    names = list(scores[0]["skill"]) if scores else []
+    per_reference = {name: [s["skill"][name]["skill"] for s in kept] for name in names}
+    out = {"seeds": len(kept), "skill": {k: mean_interval(v) for k, v in per_reference.items()}}
+    trials = min((len(s["simulated"][names[0]]) for s in kept), default=0)
+    passed = [
+        interval_rule({name: [s["simulated"][name][k] for s in kept] for name in names})[0] == "yes"
+        for k in range(trials)
+    ]
+    out["power"] = float(np.mean(passed)) if passed else np.nan
+    verdict, why = interval_rule(per_reference) if names else ("not judged", "no seeds")
+    if verdict != "not judged" and not out["power"] >= POWER:
+        verdict, why = (
+            "not judged",
+            f"over these seeds a perfect prediction would pass with power {out['power']:.2f}",
+        )
+    out["verdict"], out["why"] = verdict, why
+    return out

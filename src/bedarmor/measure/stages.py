@@ -260,13 +260,35 @@ def paper_shape(fit, t):
     return curve("two stages", (h0, t0, PAPER_RATIO * slow, t_break, slow), t)
 
 
+def refined(form, params, t, h):
+    """A form's grid-fitted parameters refined by continuous least squares (scipy), so that the
+    curves the null is simulated from lie off the grid, as a real series' truth does: simulated
+    from on-grid curves, the one-stage forms would fit the null better than they fit the data."""
+    from scipy import optimize
+
+    params = np.asarray(params, float)
+    width = (t[-1] - t[0]) / max(t.size - 1, 1)
+    low, high = np.full(params.size, -np.inf), np.full(params.size, np.inf)
+    low[1], high[1] = params[1] - width, params[1] + width  # the onset within a bin of the grid's
+    if form in ("relaxation", "power law"):
+        low[3], high[3] = params[3] / 2, params[3] * 2
+    start = np.clip(params, low + 1e-12, high - 1e-12)
+    try:
+        solution = optimize.least_squares(lambda p: curve(form, p, t) - h, start, bounds=(low, high))
+    except ValueError:
+        return tuple(params)
+    return (
+        tuple(solution.x) if solution.cost * 2 <= np.sum((curve(form, params, t) - h) ** 2) else tuple(params)
+    )
+
+
 def operating_point(fit, t, sd, rho, floor, rng, n_sim=N_SIMULATIONS):
     """(null statistics, p-value of the fit, power on the paper's shape) at noise (sd, rho) on times t.
 
-    The null is the fit's best one-stage form (continued over t); the p-value is only meaningful
-    where t is the fit's own times."""
+    The null is the fit's best one-stage form, refined off the grid (`refined`) and continued over
+    t; the p-value is only meaningful where t is the fit's own times."""
     null_form = fit.best_one_stage
-    null_params = fit.params[null_form]
+    null_params = refined(null_form, fit.params[null_form], fit.t, fit.h)
     null = simulate(rng, n_sim, curve(null_form, null_params, t), null_params[1], t, sd, rho, floor)
     null_d = np.array([f.statistic for f in fit_forms(t, null)])
     onset = fit.params["two stages"][1]

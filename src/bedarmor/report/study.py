@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import xarray as xr
 
 from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.settings import PRESETS, dem_config
@@ -362,7 +363,7 @@ def join_study(spec, out):
     ensemble = ensemble_table(table)
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
     config = next(iter(spec.runs().values()))
-    ensemble_claims(table, out, spec.preset, config.d_small).to_csv(Path(out) / "claims.csv", index=False)
+    ensemble_claims(table, out, spec.preset, config).to_csv(Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
     return table, ensemble
 
@@ -485,62 +486,100 @@ def deep_rise(rows):
     return column("alpha_deep_long") - column("alpha_deep_short")
 
 
-def speed_verdicts(rows, folders, scale, d_small, fit, top, thickness):
-    """({claim: Verdict}, {claim: what the ensemble measured, as text}) at one speed over its seeds
-    (docs/parameters.md, ensemble rules); fit, top: `mean_profile_fit` of the seeds; thickness: the
-    seeds' mean phi_l thickness series [m] (`mean_series` of armor.csv)."""
+def armor_source(folders):
+    """(armor CSV name, what it measures) that every seed's joined folder has: armor_volume.csv (every
+    bed grain over the whole cell, round 4's least noisy signal) where all have it, else armor.csv
+    (the virtual sheets, all that the seeds sheared before 2026-12-21 kept)."""
+    if all((Path(f) / "armor_volume.csv").exists() for f in folders):
+        return "armor_volume.csv", "phi_l_volume.nc", "every bed grain over the cell"
+    return "armor.csv", "phi_l.nc", "the virtual sheets"
+
+
+def paper_model_series(speed, times):
+    """The paper's model (Table S1 run of the DEM case at this speed) armor metrics at the DEM's times,
+    or None where the paper has no case at this speed."""
+    from bedarmor.report.dem import CASES, model_at_dem_times
+
+    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
+    return None if case is None else model_at_dem_times(case, np.asarray(times, float))
+
+
+def seed_scores(folders, armor_name, speed, d_small):
+    """Each seed's `score_prediction` of the model calibrated from its own kinematics against its
+    solid-equivalent armor (references: no armor, straight growth and the paper's model at the drive)."""
+    from bedarmor.measure.score import score_prediction
+
+    scores = []
+    for k, folder in enumerate(folders):
+        source = pd.read_csv(Path(folder) / armor_name, index_col="t")["thickness_solid"]
+        model = pd.read_csv(Path(folder) / "model_calibrated_armor.csv", index_col="t")["thickness_solid"]
+        paper = paper_model_series(speed, source.index)
+        references = {} if paper is None else {"the paper's model": paper["thickness_solid"]}
+        scores.append(score_prediction(model, source, references, scale=d_small, seed=k))
+    return scores
+
+
+def speed_verdicts(rows, folders, scale, config, fit, top, speed):
+    """({claim: Verdict}, {claim: what the ensemble measured, as text}) at one speed over its seeds,
+    by the round-4 rules (docs/parameters.md); fit, top: `mean_profile_fit` of the seeds."""
     from bedarmor.continuum.paper import estimates
+    from bedarmor.measure.armor import depletion_zones
+    from bedarmor.measure.score import ensemble_skill
+    from bedarmor.measure.stages import stage_test
     from bedarmor.report import verdicts as v
-    from bedarmor.report.dem import end_mean, stages_of, two_stage_numbers
 
     short = v.enough_seeds(len(rows))
     if short is not None:
         return dict.fromkeys(ENSEMBLE_CLAIMS, short), {}
-    m = lambda key: mean_se(rows[key]) if key in rows else (np.nan, np.nan, 0)
-    out = {"3a": v.rise(m("q")[0], m("q")[1], m("separation_end")[0])}
+    column = lambda key: pd.to_numeric(rows[key], errors="coerce") if key in rows else rows["seed"] * np.nan
+    armor_name, field_name, signal = armor_source(folders)
+    out = {"3a": v.rise_round4(column("q"), column("separation_end"))}
     out["3b"] = v.exponential_then_creep([fit], [top])
-    out["3c"] = v.depletion_over_seeds(m("phi_below_start")[0], m("phi_below_end")[0], m("phi_below_end")[1])
-    stages = two_stage_numbers(pd.DataFrame({"h": thickness}), "h")
-    out["3d"] = v.two_stage(
-        scale,
-        stages["rapid_rate"],
-        stages["slow_rate"],
-        stages["stage_ratio"],
-        m("stage_ratio")[1],
-        stages["bic_margin"],
+    zones = pd.DataFrame(
+        [
+            depletion_zones(
+                xr.load_dataset(Path(f) / field_name),
+                pd.read_csv(Path(f) / armor_name, index_col="t"),
+                2 * config.d_small,
+                config.d_large,
+            )
+            for f in folders
+        ]
     )
-    source = mean_series(folders, "armor.csv", "thickness_solid")
-    model = mean_series(folders, "model_calibrated_armor.csv", "thickness_solid")
-    model = pd.Series(np.interp(source.index, model.index, model.to_numpy()), index=source.index)
-    rms = float(np.sqrt(np.mean((model - source) ** 2)) / d_small)
-    gap = (end_mean(model) - end_mean(source)) / d_small
-    both = {
-        "source_solid_": two_stage_numbers(pd.DataFrame({"h": source}), "h", "source_solid_"),
-        "calibrated_": two_stage_numbers(pd.DataFrame({"h": model}), "h", "calibrated_"),
-    }
-    numbers = {**both["source_solid_"], **both["calibrated_"]}
-    out["4b"] = v.calibrated_prediction(
-        scale, rms, gap, stages_of(numbers, "source_solid_", scale), stages_of(numbers, "calibrated_", scale)
+    out["3c"] = v.depletion_round4(zones["zone_retained"], zones["deep_retained"] - zones["zone_retained"])
+    thickness = mean_series(folders, armor_name, "thickness")
+    stages = stage_test(thickness.index, thickness.to_numpy() / config.d_small)
+    out["3d"] = (
+        v.stage_verdict(stages)
+        if scale in v.JUDGING_SCALES
+        else v.Verdict(None, f"a slow stage cannot show in the {scale} scale's few seconds")
     )
-    out["5"] = v.msd_rise_over_seeds(
-        m("alpha_shallow_short")[0],
-        m("alpha_deep_short")[0],
-        m("alpha_deep_long")[0],
-        mean_se(deep_rise(rows))[1],
+    skill = ensemble_skill(seed_scores(folders, armor_name, speed, config.d_small))
+    out["4b"] = v.skill_verdict(skill)
+    out["5"] = v.msd_round4(
+        column("alpha_shallow_short"),
+        column("alpha_deep_short"),
+        column("alpha_deep_long"),
+        column("depth_deep"),
+        column("z_s"),
+        config.d_large,
     )
-    out["6"] = v.ratio_vs_model(m("u_z_bedload")[0], m("ratio")[0], estimates()["ratio"])
+    out["6"] = v.ratio_round4(column("u_z_bedload"), column("ratio"), estimates()["ratio"])
     measured = {
         "3b": fit_text(fit),
-        "3d": (
-            f"the mean phi_l series: rapid/slow {stages['stage_ratio']:.2f}, "
-            f"BIC margin {stages['bic_margin']:.1f}"
-        ),
-        "4b": f"the mean solid-equivalent series: RMS {rms:.2f} d_s, end gap {gap:+.2f} d_s",
+        "3c": f"retained share below the armor {v.interval_text(v.mean_interval(zones['zone_retained']))}, "
+        f"in the bed beneath {v.interval_text(v.mean_interval(zones['deep_retained']))} ({signal})",
+        "3d": f"the seeds' mean phi_l thickness ({signal}): onset {stages.onset:.3g} s, rapid/slow "
+        f"{stages.ratio:.3g}, p = {stages.p_value:.3f}, power {stages.power:.2f}, noise SD "
+        f"{stages.noise_sd:.2f} d_s (lag-1 {stages.noise_rho:.2f})",
+        "4b": f"skill of each seed's calibrated model ({signal}, solid-equivalent), power "
+        f"{skill['power']:.2f}: "
+        + "; ".join(f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items()),
     }
     return out, measured
 
 
-def ensemble_claims(numbers, out, scale, d_small):
+def ensemble_claims(numbers, out, scale, config):
     """The column claims over seeds (docs/parameters.md, "Ensemble rules"), one row per claim with
     the verdict at each speed and overall; `numbers` is numbers.csv (one row per run)."""
     from bedarmor.report import verdicts as v
@@ -549,11 +588,10 @@ def ensemble_claims(numbers, out, scale, d_small):
     for speed, rows in numbers.groupby("u_top"):
         folders = [Path(out) / "runs" / name / "joined" for name in rows["run"]]
         label = f"u_top {speed:g}"
-        thickness = mean_series(folders, "armor.csv", "thickness")
         per_speed[label], measured[label] = speed_verdicts(
-            rows, folders, scale, d_small, *mean_profile_fit(rows, folders), thickness
+            rows, folders, scale, config, *mean_profile_fit(rows, folders), speed
         )
-        ends[speed] = (*mean_se(rows["thickness_end"]), len(rows), float(thickness.index.max()))
+        ends[speed] = (rows, folders)
     table = []
     for claim in ENSEMBLE_CLAIMS:
         verdict = v.each_speed({k: verdicts[claim] for k, verdicts in per_speed.items()})
@@ -562,7 +600,7 @@ def ensemble_claims(numbers, out, scale, d_small):
                 "id": claim,
                 "verdict": verdict.text,
                 "why": verdict.why,
-                "seeds": ", ".join(f"u_top {speed:g}: {end[3]}" for speed, end in ends.items()),
+                "seeds": ", ".join(f"u_top {speed:g}: {len(end[0])}" for speed, end in ends.items()),
                 "measured": " | ".join(
                     f"{k}: {texts[claim]}" for k, texts in measured.items() if claim in texts
                 ),
@@ -570,49 +608,64 @@ def ensemble_claims(numbers, out, scale, d_small):
             }
         )
     if len(ends) == 2:
-        (slow, slow_se, _, n_slow, t_slow), (fast, fast_se, _, n_fast, t_fast) = (
-            ends[s] for s in sorted(ends)
-        )
-        short = v.enough_seeds(min(n_slow, n_fast))
-        models = (model_thickness_at(min(ends), t_slow), model_thickness_at(max(ends), t_fast))
-        verdict = short or thicker_than_model(scale, slow, slow_se, fast, fast_se, *models)
+        verdict, text = claim_4(*(ends[speed] for speed in sorted(ends)), sorted(ends), config)
         table.append(
             {
                 "id": "4",
                 "verdict": verdict.text,
                 "why": verdict.why,
-                "seeds": f"{n_slow} / {n_fast}",
-                "measured": "the paper's model at the runs' end: "
-                + " / ".join("no Table S1 run" if np.isnan(m) else f"{m * 1e3:.2f} mm" for m in models),
+                "seeds": " / ".join(str(len(ends[speed][0])) for speed in sorted(ends)),
+                "measured": text,
                 "per_seed": seed_values(numbers, "4"),
             }
         )
     return pd.DataFrame(table)
 
 
-def model_thickness_at(speed, t_end):
-    """The paper's model (the Table S1 run of the DEM case at this speed [m/s]) armor thickness [m] at
-    t_end [s]; NaN where the paper has no case at this speed."""
-    from bedarmor.report.dem import CASES, model_at_dem_times
-
-    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
-    if case is None:
-        return np.nan
-    model = model_at_dem_times(case, np.array([t_end]))
-    return float(np.interp(t_end, model.index.to_numpy(float), model["thickness"].to_numpy(float)))
-
-
-def thicker_than_model(scale, slow, slow_se, fast, fast_se, model_slow, model_fast):
-    """4 over seeds: the mean end thickness [m] at the higher drive exceeds the lower's by more than 2
-    combined SE, and each mean is within a factor 2 of the Table S1 model at the same time."""
+def paper_model_skill(rows, folders, speed, config):
+    """(Verdict, text) of the paper's model (the Table S1 run at this drive) as a prediction of each
+    seed's phi_l armor (`ensemble_skill`); not judged where it has no run or no armor at this drive."""
+    from bedarmor.measure.score import ensemble_skill, score_prediction
     from bedarmor.report import verdicts as v
 
-    ordered = v.thicker_at_higher_drive(slow, slow_se, fast, fast_se)
-    if ordered.holds is not True:
-        return ordered
-    if not np.isfinite([model_slow, model_fast]).all():
-        return v.Verdict(None, "the paper's model has no run at these speeds (Table S1: 0.05 and 0.08 m/s)")
-    return v.thickness_vs_model(scale, slow, fast, model_slow, model_fast)
+    armor_name = armor_source(folders)[0]
+    sources = [pd.read_csv(Path(f) / armor_name, index_col="t")["thickness"] for f in folders]
+    paper = paper_model_series(speed, sources[0].index)
+    label = f"u_top {speed:g}"
+    if paper is None:
+        return v.Verdict(
+            None, f"{label}: the paper has no model run at this drive"
+        ), f"{label}: no Table S1 run"
+    end = float(paper["thickness"].iloc[-1])
+    if not paper["thickness"].max() > 0:
+        return (
+            v.Verdict(None, f"{label}: the paper's model has no armor in this span (not judged)"),
+            f"{label}: the Table S1 model has no armor by {paper.index[-1]:.0f} s",
+        )  # fmt: skip
+    skill = ensemble_skill(
+        [score_prediction(paper["thickness"], s, scale=config.d_small, seed=k) for k, s in enumerate(sources)]
+    )
+    text = f"{label}: the Table S1 model ends at {end * 1e3:.2f} mm; skill " + "; ".join(
+        f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items()
+    )
+    return v.Verdict(v.skill_verdict(skill).holds, f"{label}: {skill['why']}"), text
+
+
+def claim_4(slow, fast, speeds, config):
+    """4 over seeds (round 4): the DEM against the model reconstructed from Table S1 (the paper's
+    experiments' series are not published): thicker at the higher drive (`thicker_round4`), and the
+    Table S1 model's skill as a prediction of the seeds' armor at each drive; (Verdict, text)."""
+    from bedarmor.report import verdicts as v
+
+    ordering = v.thicker_round4(slow[0]["thickness_end"], fast[0]["thickness_end"])
+    parts = [
+        paper_model_skill(rows, folders, speed, config)
+        for (rows, folders), speed in zip((slow, fast), speeds)
+    ]
+    verdict = ordering if ordering.holds is False else v.all_of([ordering, *(p[0] for p in parts)])
+    return verdict, "the DEM against the model reconstructed from Table S1: " + " | ".join(
+        p[1] for p in parts
+    )
 
 
 def seed_values(numbers, claim):

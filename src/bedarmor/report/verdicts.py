@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bedarmor.measure.intervals import LEVEL, MIN_SEEDS, interval_text, mean_interval  # noqa: F401
+
 RAPID_WINDOW = (1e2, 1e3)  # s, the paper's rapid stage
 SLOW_WINDOW = (2e4, 8.64e4)  # s, late in the 24-h runs
 SLOW_SPREAD = 1.5  # slow-stage rates "insensitive to Shields": max/min below this
@@ -321,9 +323,6 @@ def field_scale(low_hours, high_hours):
     return judged(ok, "an end-point is more than a factor 1.5 from the paper's 1-2 h")
 
 
-MIN_SEEDS = 3  # the column claims over seeds need at least this many per speed (issue 22 part 3)
-
-
 def enough_seeds(n):
     """None where n seeds suffice, else the not-judged Verdict."""
     return None if n >= MIN_SEEDS else Verdict(None, f"fewer than {MIN_SEEDS} seeds ({n})")
@@ -359,3 +358,125 @@ def msd_rise_over_seeds(alpha_shallow_short, alpha_deep_short, alpha_deep_long, 
         return verdict
     rise = alpha_deep_long - alpha_deep_short
     return judged(rise - 2 * rise_se > 0, f"the deep rise {rise:.2f} +- {rise_se:.2f} is within 2 SE of 0")
+
+
+# Round 4 (issue 31; docs/parameters.md, "Round 4"): ensemble verdicts by confidence interval.
+RETAINED = 0.2  # 3c: at most this share of the zone's large grains left ("almost entirely depleted")
+RATIO_BAND = (1 / RATIO_FACTOR, RATIO_FACTOR)  # 6: S_rn/D_rn within a factor 3 of the model's
+
+
+def interval_verdict(values, above=None, below=None, what="the mean", factor=1.0, unit=""):
+    """Three-way verdict of a mean over seeds by its interval (LEVEL): yes where the interval lies
+    above `above` (and below `below`), NO where it lies wholly on the wrong side of either, not
+    judged where it straddles one or fewer than MIN_SEEDS values are finite."""
+    interval = mean_interval(values)
+    text = f"{what} {interval_text(interval, factor, unit)}"
+    if interval[3] < MIN_SEEDS:
+        return Verdict(None, f"fewer than {MIN_SEEDS} seeds with a finite value ({interval[3]})")
+    _, low, high, _ = interval
+    if (above is not None and high <= above) or (below is not None and low >= below):
+        return Verdict(False, text)
+    if (above is None or low > above) and (below is None or high < below):
+        return Verdict(True, text)
+    return Verdict(None, f"{text} straddles its threshold")
+
+
+def all_of(verdicts):
+    """NO where any is NO, yes where all are yes, else not judged; the reasons joined."""
+    verdicts = list(verdicts)
+    for holds in (False, None):
+        found = [v for v in verdicts if v.holds is holds]
+        if found:
+            return Verdict(holds, "; ".join(v.why for v in found if v.why))
+    return Verdict(True, "; ".join(v.why for v in verdicts if v.why))
+
+
+def rise_round4(q, separation_end):
+    """3a over seeds: q and the Z_CM separation at the end, each with its interval above 0."""
+    return all_of(
+        [
+            interval_verdict(q, above=0.0, what="q", factor=1e3, unit="mm/s"),
+            interval_verdict(separation_end, above=0.0, what="separation at the end", factor=1e3, unit="mm"),
+        ]
+    )
+
+
+def depletion_round4(zone_retained, deep_minus_zone):
+    """3c over seeds: the zone below the armor keeps at most RETAINED of its large grains (interval
+    below it) and keeps fewer than the bed beneath it (the deep bed's retained share minus the
+    zone's, interval above 0): a depleted zone, not a bed that lost its large grains everywhere."""
+    return all_of(
+        [
+            interval_verdict(zone_retained, below=RETAINED, what="the zone's retained share"),
+            interval_verdict(deep_minus_zone, above=0.0, what="deep minus zone retained share"),
+        ]
+    )
+
+
+def stage_verdict(result):
+    """A `measure.stages.StageResult` as a Verdict."""
+    holds = {"yes": True, "NO": False, "not judged": None}[result.verdict]
+    detail = (
+        f"onset {result.onset:.3g} s, rapid/slow {result.ratio:.3g}, p = {result.p_value:.3f}, "
+        f"power {result.power:.2f}"
+    )
+    return Verdict(holds, f"{result.why} ({detail})" if result.why else detail)
+
+
+def skill_verdict(score):
+    """A `measure.score` result (or `ensemble_skill`) as a Verdict."""
+    holds = {"yes": True, "NO": False, "not judged": None}[score["verdict"]]
+    return Verdict(holds, score["why"])
+
+
+def msd_round4(shallow_short, deep_short, deep_long, depth_deep, top, d_large):
+    """5 over seeds: not judged where the deepest bin is the floor layer (its depth within d_l of the
+    top's height above the floor); else the mean exponents (shallow short >= 1.3, deep short <= 0.8)
+    and the deep rise (long - short) with its interval above EXPONENT_RISE."""
+    depth = np.nanmean(np.asarray(depth_deep, float))
+    if np.isfinite(depth) and depth > np.nanmean(np.asarray(top, float)) - d_large:
+        return Verdict(None, f"the deepest MSD bin ({depth * 1e3:.1f} mm deep) is the layer on the floor")
+    shallow, deep = np.nanmean(shallow_short), np.nanmean(deep_short)
+    if not np.isfinite([shallow, deep]).all():
+        return Verdict(None, "no MSD depth bin holds enough tracks")
+    shape = all_of(
+        [
+            judged(
+                shallow >= ADVECTIVE_EXPONENT, f"near-surface exponent {shallow:.2f} < {ADVECTIVE_EXPONENT}"
+            ),
+            judged(deep <= CAGED_EXPONENT, f"deep short-lag exponent {deep:.2f} > {CAGED_EXPONENT}"),
+        ]
+    )
+    rise = np.asarray(deep_long, float) - np.asarray(deep_short, float)
+    return all_of([shape, interval_verdict(rise, above=EXPONENT_RISE, what="the deep rise")])
+
+
+def ratio_round4(u_z, ratio, model_ratio):
+    """6 over seeds: the bed-load u_z,l interval above 0 and the S_rn/D_rn interval inside a factor
+    3 of the model's."""
+    low, high = (model_ratio * f for f in RATIO_BAND)
+    return all_of(
+        [
+            interval_verdict(u_z, above=0.0, what="bed-load u_z,l", factor=1e3, unit="mm/s"),
+            interval_verdict(ratio, above=low, below=high, what="S_rn/D_rn"),
+        ]
+    )
+
+
+def thicker_round4(slow, fast):
+    """4 (ordering) over seeds: the end thickness at the higher drive minus the lower's, by Welch's
+    interval (LEVEL) above 0 [m]."""
+    from scipy import stats
+
+    slow, fast = (np.asarray(v, float)[np.isfinite(v)] for v in (slow, fast))
+    if min(slow.size, fast.size) < MIN_SEEDS:
+        return Verdict(None, f"fewer than {MIN_SEEDS} seeds with a thickness at a speed")
+    va, vb = slow.var(ddof=1) / slow.size, fast.var(ddof=1) / fast.size
+    dof = (va + vb) ** 2 / (va**2 / (slow.size - 1) + vb**2 / (fast.size - 1)) if va + vb > 0 else np.inf
+    gap = float(fast.mean() - slow.mean())
+    half = stats.t.ppf(0.5 + LEVEL / 2, dof) * np.sqrt(va + vb)
+    low, high = (gap - half) * 1e3, (gap + half) * 1e3
+    text = f"thicker at the higher drive by {gap * 1e3:.3g} [{low:.3g}, {high:.3g}] mm"
+    if gap + half <= 0:
+        return Verdict(False, text)
+    return Verdict(True, text) if gap - half > 0 else Verdict(None, f"{text} straddles 0")
