@@ -40,6 +40,8 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     assert legs[-1]["t1"] == pytest.approx(0.6)
     numbers = pd.read_csv(out / "numbers.csv")
     assert list(numbers["run"]) == ["u_top_0.08-seed_3"] and numbers["z_s"].iloc[0] > 0
+    every_grain = pd.read_csv(kept / "joined" / "armor_volume.csv", index_col="t")  # both legs, joined
+    assert every_grain.index.equals(pd.read_csv(kept / "joined" / "armor.csv", index_col="t").index)
     ensemble = pd.read_csv(out / "ensemble.csv")
     assert ensemble["seeds"].tolist() == [1] and ensemble["q_se"].isna().all()  # one seed: no spread
     assert "2 legs, t = 0.60 of 0.6 s" in capsys.readouterr().out

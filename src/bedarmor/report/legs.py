@@ -180,6 +180,16 @@ def joined(case_dir):
     return field, com, blocks
 
 
+def joined_volume(case_dir):
+    """The legs' every-grain fields (VOLUME_FIELD) joined in time order, or None where a leg has none
+    (legs measured before 2026-12-21)."""
+    legs = [case_dir / f"leg-{leg['leg']:02d}" / VOLUME_FIELD for leg in legs_of(case_dir)]
+    if not legs or not all(path.exists() for path in legs):
+        return None
+    fields = [xr.load_dataset(path) for path in legs]
+    return xr.concat(fields, "t", join="exact", combine_attrs="override")
+
+
 def pooled_profile(blocks, t_start):
     """The u_x, u_z,l, u_z,s profiles [m/s] of the blocks from t_start on, sample-weighted, with errors
     combined as independent blocks."""
@@ -329,6 +339,11 @@ def case_numbers(case_dir, config):
     field.to_netcdf(out / "phi_l.nc")
     metrics = armor_metrics(field, z_s=top, smooth=report_dem.ARMOR_SMOOTH)
     metrics.to_csv(out / "armor.csv")
+    volume = joined_volume(case_dir)
+    if volume is not None:  # every bed grain over the cell: the armor the round-4 rules judge
+        volume.attrs.update(z_s=top, top_method=DRIVING_BASE)
+        volume.to_netcdf(out / VOLUME_FIELD)
+        armor_metrics(volume, z_s=top, smooth=report_dem.ARMOR_SMOOTH).to_csv(out / "armor_volume.csv")
     t_end = float(com.index.max())
     profile = pooled_profile(blocks, 0.5 * t_end)
     result = joined_kinematics(case_dir, com, profile, top, config)
