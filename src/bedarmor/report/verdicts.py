@@ -378,7 +378,24 @@ def interval_verdict(values, above=None, below=None, what="the mean", factor=1.0
         return Verdict(False, text)
     if (above is None or low > above) and (below is None or high < below):
         return Verdict(True, text)
-    return Verdict(None, f"{text} straddles its threshold")
+    return Verdict(None, f"{text} straddles its threshold; {seeds_to_decide(values, above, below)}")
+
+
+def seeds_to_decide(values, above=None, below=None):
+    """How many seeds would put the interval wholly on one side of the nearer threshold, at the
+    present mean and scatter (a text)."""
+    from scipy import stats
+
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    mean, sd = values.mean(), values.std(ddof=1)
+    gaps = [abs(mean - x) for x in (above, below) if x is not None]
+    if not gaps or min(gaps) == 0:
+        return "no number of seeds would decide it at this mean"
+    n = MIN_SEEDS
+    while n < 1000 and stats.t.ppf(0.5 + LEVEL / 2, n - 1) * sd / np.sqrt(n) >= min(gaps):
+        n += 1
+    return f"about {n} seeds would decide it at this scatter" if n < 1000 else "over 1000 seeds would"
 
 
 def all_of(verdicts):
