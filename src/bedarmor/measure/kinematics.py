@@ -667,18 +667,41 @@ def fit_velocity_profile(z, u, z_s, sigma=None, H=None, forms=FORMS):
 EXPONENT_KEYS = ("alpha_shallow_short", "alpha_deep_short", "alpha_deep_long", "depth_shallow", "depth_deep")
 
 
-def msd_exponents(msd, min_tracks=5):
-    """Local MSD exponents at the shortest and longest lags (mean of the last three) in the shallowest
-    and deepest depth bins holding at least min_tracks tracks, with those depths [m]."""
+def long_lag_exponent(msd, k):
+    """The MSD exponent of depth bin k at its long lags: the least-squares slope of log MSD against
+    log lag over the last decade of its finite lags (round 4; the mean local exponent of the last
+    three lags amplified their noise many times)."""
+    lag, value = msd["lag"].values, msd["msd"].values[k]
+    keep = np.isfinite(value) & (value > 0)
+    if keep.sum() < 3:
+        return np.nan
+    lag, value = lag[keep], value[keep]
+    last = lag >= lag[-1] / 10
+    return float(np.polyfit(np.log(lag[last]), np.log(value[last]), 1)[0]) if last.sum() >= 3 else np.nan
+
+
+def msd_exponents(msd, min_tracks=5, max_depth=None, min_rms=None):
+    """MSD exponents at the shortest lag (local) and the long lags (`long_lag_exponent`) in the
+    shallowest and deepest depth bins holding at least min_tracks tracks, with those depths [m].
+
+    max_depth [m] leaves out deeper bins (the layer lying on the floor: `report.dem` gives d_l above
+    it); min_rms [m] leaves out bins whose grains move less than that by the longest lag (frozen:
+    their exponents would be round-off)."""
     alpha = msd["local_exponent"].where(msd["n_tracks"] >= min_tracks)
-    populated = np.flatnonzero(np.isfinite(alpha.values[:, 0]))
+    usable = np.isfinite(alpha.values[:, 0])
+    if max_depth is not None:
+        usable &= msd["depth"].values <= max_depth
+    if min_rms is not None:
+        longest = [v[np.isfinite(v)][-1] if np.isfinite(v).any() else np.nan for v in msd["msd"].values]
+        usable &= np.sqrt(np.asarray(longest)) >= min_rms
+    populated = np.flatnonzero(usable)
     if populated.size == 0:
-        raise InputError(f"no MSD depth bin holds {min_tracks} or more tracks.")
+        raise InputError(f"no MSD depth bin holds {min_tracks} or more tracks that move.")
     shallow, deep = alpha.isel(depth=populated[0]), alpha.isel(depth=populated[-1])
     return {
         "alpha_shallow_short": float(shallow[0]),
         "alpha_deep_short": float(deep[0]),
-        "alpha_deep_long": float(np.nanmean(deep.values[-3:])),
+        "alpha_deep_long": long_lag_exponent(msd, populated[-1]),
         "depth_shallow": float(msd["depth"][populated[0]]),
         "depth_deep": float(msd["depth"][populated[-1]]),
     }

@@ -20,7 +20,6 @@ skill is >= MIN_SKILL and its one-sided 95 % lower bound above 0; **NO** when th
 or below 0 (no better than that reference) or below MIN_SKILL against any; otherwise not judged."""
 
 import numpy as np
-import pandas as pd
 
 from bedarmor.errors import InputError
 from bedarmor.measure.intervals import MIN_SEEDS, interval_text, mean_interval
@@ -49,6 +48,16 @@ def aligned(predicted, measured):
         )
     values = np.interp(t[inside], predicted.index.to_numpy(float), predicted.to_numpy(float))
     return t[inside], values, measured.to_numpy(float)[inside]
+
+
+def on_times(series, t, name):
+    """A reference Series interpolated onto the times t, which it must span (to a part in 1e6)."""
+    series = series.dropna().sort_index()
+    index = series.index.to_numpy(float)
+    slack = 1e-6 * max(t[-1] - t[0], 1e-300)
+    if series.size < 2 or index[0] > t[0] + slack or index[-1] < t[-1] - slack:
+        raise InputError(f"the reference '{name}' does not span the measured times {t[0]:g}-{t[-1]:g}.")
+    return np.interp(t, index, series.to_numpy(float))
 
 
 def skill(predicted, measured, reference):
@@ -134,9 +143,7 @@ def score_prediction(predicted, measured, references=None, scale=1.0, seed=0):
         lower, upper, mse, mse_reference}}, verdict ("yes", "NO", "not judged"), why.
     """
     t, pred, meas = aligned(predicted, measured)
-    fixed = {
-        name: aligned(series, pd.Series(meas, index=t))[1] for name, series in (references or {}).items()
-    }
+    fixed = {name: on_times(series, t, name) for name, series in (references or {}).items()}
     bins, meas_b = binned(t, meas)
     pred_b = binned(t, pred)[1]
     fixed_b = {name: binned(t, values)[1] for name, values in fixed.items()}

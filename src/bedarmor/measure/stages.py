@@ -314,7 +314,7 @@ def what_would_decide(fit, sd, rho, floor, rng, n_sim=N_SIMULATIONS // 2):
     return decide
 
 
-def stage_test(t, h, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True) -> StageResult:
+def stage_test(t, h, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True, seeds=1) -> StageResult:
     """The two-stage rule on one armor series h(t), with its p-value and power at its own noise.
 
     Parameters
@@ -329,6 +329,8 @@ def stage_test(t, h, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True) ->
         Time bins the series is averaged into.
     decide : bool
         Where not judged, also find the seeds and run length that would decide it.
+    seeds : int
+        Realisations the series is the mean of (the seeds that would decide it count them).
 
     Returns
     -------
@@ -353,6 +355,8 @@ def stage_test(t, h, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True) ->
     null_d, p, power = operating_point(fit, times, sd, rho, floor, rng, n_sim)
     if not power >= POWER:
         wanted = what_would_decide(fit, sd, rho, floor, rng) if decide else {}
+        if wanted.get("seeds"):
+            wanted["seeds"] *= seeds
         return StageResult(
             "not judged",
             f"at this noise (SD {sd:.3g}, lag-1 correlation {rho:.2f}) the test finds the paper's two "
@@ -377,7 +381,7 @@ def decision_text(decide):
     seeds = (
         f"the mean of {decide['seeds']} seeds"
         if decide.get("seeds")
-        else f"no mean of up to {SEEDS_TRIED[-1]} seeds"
+        else "no mean of up to 24 times as many seeds"
     )
     span = (
         f"a run {decide['span_factor']:g}x as long"

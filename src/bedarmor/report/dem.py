@@ -115,15 +115,68 @@ def end_mean(series, share=0.05):
     return float(series.to_numpy(float)[late].mean())
 
 
+def stage_numbers(series, d_small, prefix="stage_"):
+    """Round 4's stage test (`measure.stages.stage_test`, without the seeds-to-decide search) of a
+    thickness series [m] as flat numbers: verdict, why, p, power, onset [s], rapid/slow."""
+    from bedarmor.measure.stages import stage_test
+
+    try:
+        result = stage_test(series.index.to_numpy(float), series.to_numpy(float) / d_small, decide=False)
+    except InputError as err:
+        return {f"{prefix}verdict": "not judged", f"{prefix}why": str(err)}
+    return {
+        f"{prefix}verdict": result.verdict,
+        f"{prefix}why": result.why,
+        f"{prefix}p": result.p_value,
+        f"{prefix}power": result.power,
+        f"{prefix}onset": result.onset,
+        f"{prefix}rapid_slow": result.ratio,
+    }
+
+
 def armor_numbers(field, metrics, config):
     """The armor numbers of one source: end thicknesses (phi_l and solid-equivalent, mean of the last
-    5 % of the span), the depletion below the armor and the two-stage fit of the phi_l thickness."""
+    5 % of the span), the depletion below the armor, the two-stage fit of the phi_l thickness (round
+    3's numbers) and round 4's stage test of it."""
     return {
         "thickness_end": end_mean(metrics["thickness"]),
         "thickness_solid_end": end_mean(metrics["thickness_solid"]),
         **depletion_below(field, metrics, 2 * config.d_small),
         **two_stage_numbers(metrics),
+        **stage_numbers(metrics["thickness"], config.d_small),
     }
+
+
+def paper_model_series(speed, times):
+    """The paper's model (Table S1 run of the DEM case at this speed [m/s]) armor metrics at the
+    DEM's times, or None where the paper has no case at this speed."""
+    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
+    return None if case is None else model_at_dem_times(case, np.asarray(times, float))
+
+
+def score_numbers(predicted, source, speed, d_small, prefix="calibrated_"):
+    """Round 4's skill score (`measure.score.score_prediction`) of a predicted solid-equivalent series
+    against the source's (references: no armor, straight growth, the paper's model at the drive) as
+    flat numbers: each skill and its lower bound, the power, verdict and why."""
+    from bedarmor.measure.score import score_prediction
+
+    paper = paper_model_series(speed, source.index)
+    references = {} if paper is None else {"the paper's model": paper["thickness_solid"]}
+    try:
+        score = score_prediction(predicted, source, references, scale=d_small)
+    except InputError as err:
+        return {f"{prefix}verdict": "not judged", f"{prefix}why": str(err)}
+    names = {"no armor": "none", "straight growth": "straight", "the paper's model": "paper"}
+    out = {
+        f"{prefix}verdict": score["verdict"],
+        f"{prefix}why": score["why"],
+        f"{prefix}power": score["power"],
+    }
+    out[f"{prefix}snr"] = score["snr"]
+    for name, skill in score["skill"].items():
+        out[f"{prefix}skill_{names[name]}"] = skill["skill"]
+        out[f"{prefix}skill_{names[name]}_lower"] = skill["lower"]
+    return out
 
 
 def analyze_run(folder, config):
@@ -143,7 +196,7 @@ def analyze_run(folder, config):
     dense = write_dense_msd(folder, top, config)
     numbers = {
         **result.summary(),
-        **msd_record_numbers(result.msd, dense, config),
+        **msd_record_numbers(result.msd, dense, config, top),
         **armor_numbers(field, metrics, config),
         **calibrated_model_numbers(result, field, metrics, folder, config),
     }
@@ -179,14 +232,19 @@ def write_dense_msd(folder, z_s, config):
     return msd
 
 
-def msd_record_numbers(msd, dense, config):
-    """The MSD exponents claim 5 is judged on (round 3): the short lags from the densest record (the
-    dense one where the run has one; else the frames), the long lags from the frames, read at the
-    short record's deepest populated bin (`long_exponent_at`). With the rate [Hz] and depths [m] of
-    each, and the frames' own shortest-lag exponents beside (frames_alpha_shallow_short and
-    _deep_short)."""
-    frames = msd_exponents_or_nan(msd)
-    short = frames if dense is None else msd_exponents_or_nan(dense)
+MOVING = 0.01  # d_s: a depth bin whose grains move less than this by the longest lag is frozen
+
+
+def msd_record_numbers(msd, dense, config, top=None):
+    """The MSD exponents claim 5 is judged on: the short lags from the densest record (the dense one
+    where the run has one; else the frames), the long lags from the frames, read at the short
+    record's deepest populated bin (`long_exponent_at`). Round 4: with the top [m], bins whose centre
+    lies within d_l of the floor (the layer lying on it) are left out, and so are bins whose grains
+    move less than MOVING d_s by the longest lag. With the rate [Hz] and depths [m] of each, and the
+    frames' own shortest-lag exponents beside (frames_alpha_shallow_short and _deep_short)."""
+    limits = {"max_depth": None if top is None else top - config.d_large, "min_rms": MOVING * config.d_small}
+    frames = msd_exponents_or_nan(msd, **limits)
+    short = frames if dense is None else msd_exponents_or_nan(dense, **limits)
     return {
         **short,
         "alpha_deep_long": long_exponent_at(msd, short["depth_deep"]),
@@ -198,20 +256,20 @@ def msd_record_numbers(msd, dense, config):
 
 
 def long_exponent_at(msd, depth, min_tracks=5):
-    """Mean local exponent of the last three lags in the depth bin nearest `depth` [m] (NaN where
-    that bin holds fewer than min_tracks tracks, or depth is NaN)."""
+    """The long-lag exponent (`kinematics.long_lag_exponent`) of the depth bin nearest `depth` [m]
+    (NaN where that bin holds fewer than min_tracks tracks, or depth is NaN)."""
     if not np.isfinite(depth):
         return np.nan
     k = int(np.argmin(np.abs(msd["depth"].values - depth)))
     if msd["n_tracks"].values[k] < min_tracks:
         return np.nan
-    return float(np.nanmean(msd["local_exponent"].values[k, -3:]))
+    return kin.long_lag_exponent(msd, k)
 
 
-def msd_exponents_or_nan(msd):
+def msd_exponents_or_nan(msd, **limits):
     """`kinematics.msd_exponents`, NaN where no depth bin holds enough tracks (claim 5: not judged)."""
     try:
-        return kin.msd_exponents(msd)
+        return kin.msd_exponents(msd, **limits)
     except InputError:
         return dict.fromkeys(kin.EXPONENT_KEYS, np.nan)
 
@@ -260,7 +318,12 @@ def calibrated_model_numbers(kinematics, field, metrics, folder, config):
     try:
         model_config = calibrate(kinematics, field=field)
     except InputError as err:
-        return {**missing, "calibration_why": str(err)}
+        return {
+            **missing,
+            "calibrated_verdict": "not judged",
+            "calibrated_why": str(err),
+            "calibration_why": str(err),
+        }
     write_calibrated(model_config, Path(folder) / "model_calibrated.toml")
     model = run_model(model_config)
     start = float(metrics.index[0])
@@ -279,6 +342,7 @@ def calibrated_model_numbers(kinematics, field, metrics, folder, config):
         "calibrated_end_gap": (end_mean(predicted) - end_mean(source)) / d_s,
         **two_stage_numbers(pd.DataFrame({"h": source}), "h", "source_solid_"),
         **two_stage_numbers(pd.DataFrame({"h": predicted}), "h", "calibrated_"),
+        **score_numbers(predicted, source, config.u_top, d_s),
         "calibration_why": "",
     }
 
@@ -441,6 +505,39 @@ def stage_text(numbers, prefix=""):
     )
 
 
+def stage_claim(n, scale):
+    """3d for one run (round 4): the stage test's verdict on its phi_l thickness (column and paper
+    scales; a few seconds cannot show a slow stage)."""
+    if scale not in verdicts.JUDGING_SCALES:
+        return verdicts.Verdict(None, f"a slow stage cannot show in the {scale} scale's few seconds")
+    found = {"yes": True, "NO": False}.get(n.get("stage_verdict"))
+    detail = (
+        f"p = {n.get('stage_p', np.nan):.3f}, power {n.get('stage_power', np.nan):.2f}, rapid/slow "
+        f"{n.get('stage_rapid_slow', np.nan):.3g}"
+    )
+    why = n.get("stage_why") if isinstance(n.get("stage_why"), str) else ""
+    return verdicts.Verdict(found, f"{why} ({detail})" if why else detail)
+
+
+def skill_claim(n, scale):
+    """4b for one run (round 4): the calibrated model's skill score against no armor, straight growth
+    and the paper's model (not judged at the tiny scale: no armor to predict)."""
+    if scale == "tiny":
+        return verdicts.Verdict(None, "the tiny scale's few seconds hold no armor to predict")
+    found = {"yes": True, "NO": False}.get(n.get("calibrated_verdict"))
+    why = n.get("calibrated_why") if isinstance(n.get("calibrated_why"), str) else ""
+    skills = ", ".join(
+        f"{label} {n[key]:.2f}"
+        for label, key in (
+            ("no armor", "calibrated_skill_none"),
+            ("straight growth", "calibrated_skill_straight"),
+        )
+        if np.isfinite(n.get(key, np.nan))
+    )
+    detail = f"skill against {skills}, power {n.get('calibrated_power', np.nan):.2f}" if skills else ""
+    return verdicts.Verdict(found, "; ".join(t for t in (why, detail) if t))
+
+
 def claims(numbers, model_metrics, results, scale, config):
     """Claims 3-6 of the reproduction, each judged at both speeds by its rule in `verdicts`
     (docs/parameters.md, round 3)."""
@@ -508,8 +605,9 @@ def claims(numbers, model_metrics, results, scale, config):
             "3d",
             "DEM: two-stage armoring, a rapid then a slow growth of the armor (Fig. 4D)",
             each(lambda n: "phi_l thickness from the one top: " + stage_text(n)),
-            "fast segregation, then a slow stage driven by creep; two stages beat one (BIC >= 6)",
-            per_speed(lambda n: stages_of(n, "", scale)["verdict"]),
+            "fast segregation, then a slow stage driven by creep; two stages beat one at the series' noise "
+            "(round 4: p < 0.02 with power >= 0.8 on the paper's shape)",
+            per_speed(lambda n: stage_claim(n, scale)),
             scale,
             source,
         ),
@@ -545,15 +643,7 @@ def claims(numbers, model_metrics, results, scale, config):
             ),
             "the kinematics of a source, fed to the model, predict its armor (Fig. 3A: good agreement, "
             "fast and slow stages)",
-            per_speed(
-                lambda n: verdicts.calibrated_prediction(
-                    scale,
-                    n["calibrated_rms"],
-                    n["calibrated_end_gap"],
-                    stages_of(n, "source_solid_", scale),
-                    stages_of(n, "calibrated_", scale),
-                )
-            ),
+            per_speed(lambda n: skill_claim(n, scale)),
             scale,
             source
             + "; model: continuum.calibrate of each run (D_r from S_rn/D_rn = 318, D_creep(z) from its MSD)",

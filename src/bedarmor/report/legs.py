@@ -352,7 +352,7 @@ def case_numbers(case_dir, config):
     dense = leg_msds(case_dir, "msd_dense.nc")
     numbers = {
         **result.summary(),
-        **report_dem.msd_record_numbers(result.msd, pooled_msd(dense) if dense else None, config),
+        **report_dem.msd_record_numbers(result.msd, pooled_msd(dense) if dense else None, config, top),
         **report_dem.armor_numbers(field, metrics, config),
         **report_dem.calibrated_model_numbers(result, field, metrics, out, config),
         "t_end": t_end,

@@ -45,7 +45,7 @@ from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_text_atomic
 from bedarmor.measure import kinematics as kin
-from bedarmor.report.dem import MSD_SPAN
+from bedarmor.report.dem import MSD_SPAN, paper_model_series
 from bedarmor.report.legs import case_numbers, legs_of, measure_leg, profile_fit, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
@@ -495,15 +495,6 @@ def armor_source(folders):
     return "armor.csv", "phi_l.nc", "the virtual sheets"
 
 
-def paper_model_series(speed, times):
-    """The paper's model (Table S1 run of the DEM case at this speed) armor metrics at the DEM's times,
-    or None where the paper has no case at this speed."""
-    from bedarmor.report.dem import CASES, model_at_dem_times
-
-    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
-    return None if case is None else model_at_dem_times(case, np.asarray(times, float))
-
-
 def seed_scores(folders, armor_name, speed, d_small):
     """Each seed's `score_prediction` of the model calibrated from its own kinematics against its
     solid-equivalent armor (references: no armor, straight growth and the paper's model at the drive)."""
@@ -548,7 +539,7 @@ def speed_verdicts(rows, folders, scale, config, fit, top, speed):
     )
     out["3c"] = v.depletion_round4(zones["zone_retained"], zones["deep_retained"] - zones["zone_retained"])
     thickness = mean_series(folders, armor_name, "thickness")
-    stages = stage_test(thickness.index, thickness.to_numpy() / config.d_small)
+    stages = stage_test(thickness.index, thickness.to_numpy() / config.d_small, seeds=len(folders))
     out["3d"] = (
         v.stage_verdict(stages)
         if scale in v.JUDGING_SCALES
@@ -663,9 +654,8 @@ def claim_4(slow, fast, speeds, config):
         for (rows, folders), speed in zip((slow, fast), speeds)
     ]
     verdict = ordering if ordering.holds is False else v.all_of([ordering, *(p[0] for p in parts)])
-    return verdict, "the DEM against the model reconstructed from Table S1: " + " | ".join(
-        p[1] for p in parts
-    )
+    text = " | ".join([ordering.why, *(p[1] for p in parts)])
+    return verdict, "the DEM against the model reconstructed from Table S1: " + text
 
 
 def seed_values(numbers, claim):

@@ -392,10 +392,13 @@ def seeds_to_decide(values, above=None, below=None):
     gaps = [abs(mean - x) for x in (above, below) if x is not None]
     if not gaps or min(gaps) == 0:
         return "no number of seeds would decide it at this mean"
-    n = MIN_SEEDS
-    while n < 1000 and stats.t.ppf(0.5 + LEVEL / 2, n - 1) * sd / np.sqrt(n) >= min(gaps):
+    z = stats.norm.ppf(0.5 + LEVEL / 2)
+    n = max(MIN_SEEDS, int(np.ceil((z * sd / min(gaps)) ** 2)))  # t > z: at least the normal's count
+    if n >= 1000:
+        return "over 1000 seeds would decide it at this scatter"
+    while stats.t.ppf(0.5 + LEVEL / 2, n - 1) * sd / np.sqrt(n) >= min(gaps):
         n += 1
-    return f"about {n} seeds would decide it at this scatter" if n < 1000 else "over 1000 seeds would"
+    return f"about {n} seeds would decide it at this scatter"
 
 
 def all_of(verdicts):
