@@ -65,3 +65,29 @@ def test_long_runs_reach_the_closed_form_steady_state():
     steady = logistic_steady_state(S / D, 0.4, fine)
     cell_means = np.add.reduceat(steady[:-1], np.arange(0, 100 * n, 100)) / 100
     np.testing.assert_allclose(phi, cell_means, atol=5e-4)
+
+
+def test_a_failed_integration_is_one_sentence_not_a_field_of_zeros():
+    """Tolerances the integrator cannot meet (issue 34: a field of zeros, exit 0, before)."""
+    from bedarmor.continuum.solver import solve
+    from bedarmor.errors import InputError
+
+    n = 50
+    phi0 = np.full(n, 1 / 3)
+    faces = np.linspace(0, 1, n + 1)
+    with pytest.raises(InputError, match="integrator failed"):
+        solve(phi0, 5.0 * np.exp(faces), np.full(n + 1, 0.01), np.linspace(0, 1, 5), rtol=1e-14, atol=1e-14)
+
+
+def test_a_solve_that_loses_large_grains_is_refused():
+    from bedarmor.continuum.solver import check_solution
+    from bedarmor.errors import InputError
+
+    phi0 = np.full(10, 0.3)
+    with pytest.raises(InputError, match="lost its large grains"):
+        check_solution(np.vstack([phi0, phi0 * 0.99]), phi0, "Integration successful.", 1e-8, 1e-10)
+    with pytest.raises(InputError, match=r"left \[0, 1\]"):
+        check_solution(
+            np.vstack([phi0, phi0 + np.r_[0.9, -0.9, [0] * 8]]), phi0, "Integration successful.", 1e-8, 1e-10
+        )
+    check_solution(np.vstack([phi0, phi0]), phi0, "Integration successful.", 1e-8, 1e-10)  # conserved: fine

@@ -6,9 +6,13 @@ total flux through the bottom and surface faces, so the large-grain content is c
 round-off. Time: LSODA (scipy ``odeint``) with a banded (5-diagonal) Jacobian.
 """
 
+import warnings
+
 import numpy as np
 from numba import njit
-from scipy.integrate import odeint
+from scipy.integrate import ODEintWarning, odeint
+
+from bedarmor.errors import InputError
 
 JACOBIAN_HALF_BANDWIDTH = 2  # a cell's rate depends on two neighbours each side
 
@@ -74,14 +78,46 @@ def solve(phi0, S_faces, D_faces, t_out, rtol=1e-8, atol=1e-10):
     dz = 1.0 / phi0.size
     S_inner = np.asarray(S_faces, dtype=float)[1:-1]
     D_inner = np.asarray(D_faces, dtype=float)[1:-1]
-    solution = odeint(
-        lambda phi, _t: rate_of_change(phi, S_inner, D_inner, dz),
-        phi0,
-        np.asarray(t_out, dtype=float),
-        ml=JACOBIAN_HALF_BANDWIDTH,
-        mu=JACOBIAN_HALF_BANDWIDTH,
-        rtol=rtol,
-        atol=atol,
-        mxstep=200_000,
-    )
+    with warnings.catch_warnings():  # a failure is raised below in one sentence, not warned about
+        warnings.simplefilter("ignore", ODEintWarning)
+        solution, info = odeint(
+            lambda phi, _t: rate_of_change(phi, S_inner, D_inner, dz),
+            phi0,
+            np.asarray(t_out, dtype=float),
+            ml=JACOBIAN_HALF_BANDWIDTH,
+            mu=JACOBIAN_HALF_BANDWIDTH,
+            rtol=rtol,
+            atol=atol,
+            mxstep=200_000,
+            full_output=True,
+        )
+    check_solution(solution, phi0, info.get("message", ""), rtol, atol)
     return solution
+
+
+CONSERVATION = 1e-6  # relative drift of the large-grain content a solve may show (round-off: ~1e-12)
+
+
+def check_solution(solution, phi0, message, rtol, atol):
+    """InputError in one sentence where the integrator failed, the large-grain content drifted by
+    more than CONSERVATION of itself, or phi left [0, 1] by more than the tolerances allow."""
+    if message != "Integration successful.":
+        advice = "loosen" if "Excess accuracy" in message else "change"
+        raise InputError(
+            f"the model's integrator failed ({message.strip().rstrip('.') or 'no message'}); {advice} "
+            f"[solver] rtol ({rtol:g}) and atol ({atol:g})."
+        )
+    content = solution.sum(axis=1)
+    start = float(np.sum(phi0))
+    drift = float(np.max(np.abs(content - start)))
+    if not np.all(np.isfinite(solution)) or drift > CONSERVATION * max(abs(start), 1e-12):
+        raise InputError(
+            f"the model's solve lost its large grains (content drift {drift / max(abs(start), 1e-12):.2g} "
+            f"of {start / phi0.size:.3g}); tighten [solver] rtol ({rtol:g}) and atol ({atol:g})."
+        )
+    slack = 1e-3 + 100 * atol
+    if solution.min() < -slack or solution.max() > 1 + slack:
+        raise InputError(
+            f"the model's phi_l left [0, 1] ({solution.min():.3g} to {solution.max():.3g}); tighten "
+            f"[solver] rtol ({rtol:g}) and atol ({atol:g}) or give more cells."
+        )
