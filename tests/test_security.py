@@ -144,3 +144,22 @@ def test_a_figure_name_is_escaped_in_report_html(tmp_path):
     write_html(tmp_path, table, "tiny", 1.0)
     page = (tmp_path / "report.html").read_text()
     assert "<script>alert" not in page and html.escape(evil) in page
+
+
+@pytest.mark.parametrize("values", [{"d_small": 3e-3, "d_large": 3e-3}, {"d_small": 4e-3, "d_large": 3e-3}])
+def test_grain_diameters_that_do_not_make_a_bidisperse_bed_are_one_sentence(values):
+    from bedarmor.dem.settings import dem_config
+
+    with pytest.raises(InputError, match="d_small must be below d_large"):
+        dem_config(values, preset_name="tiny")
+
+
+def test_a_particle_twice_in_one_frame_is_one_sentence():
+    import pandas as pd
+
+    from bedarmor.measure.particles import particle_table
+
+    rows = {"frame": [0, 0, 0], "t": 0.0, "x": [0.0, 1e-3, 2e-3], "z": 1e-3, "d": 3e-3, "species": "large"}
+    particle_table(pd.DataFrame({**rows, "particle": [1, 2, 3]}))
+    with pytest.raises(InputError, match="particle 2 appears twice in frame 0"):
+        particle_table(pd.DataFrame({**rows, "particle": [1, 2, 2]}))

@@ -221,6 +221,11 @@ def dem_config(values: dict | None = None, preset_name: str | None = None) -> De
     if checked["dt"] is not None and checked["dt_fraction"] is not None:
         raise InputError("[dem] give dt or dt_fraction, not both.")
     config = DemConfig(**{k: v for k, v in checked.items()})
+    if not config.d_small < config.d_large:  # a bidisperse bed: equal sizes do not segregate
+        raise InputError(
+            f"[dem] d_small must be below d_large (got {config.d_small:g} and {config.d_large:g} m): the "
+            "bed is bidisperse."
+        )
     if config.timestep > 0.2 * config.rayleigh_time:
         raise InputError(
             f"[dem] the time step {config.timestep:.3g} s exceeds 0.2 x the Rayleigh time "

@@ -82,6 +82,13 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
     )
     if "particle" in table:
         out["particle"] = _integers(table, "particle", name)
+        repeated = out.duplicated(["frame", "particle"])
+        if repeated.any():  # a frame's packing would count such grains twice
+            row = out[repeated].iloc[0]
+            raise InputError(
+                f"{name}: particle {int(row['particle'])} appears twice in frame {int(row['frame'])} "
+                f"({int(repeated.sum())} repeated (frame, particle) rows)."
+            )
     if "driven" in table:
         out["driven"] = _flags(table["driven"], "driven", name)
     _check_time_order(out, name)
