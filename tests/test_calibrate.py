@@ -192,3 +192,43 @@ def test_the_peclet_number_uses_the_large_grains_diameter_it_is_given(measured):
     assert np.isfinite(paper.bedload.Pe)
     assert doubled.bedload.Pe == pytest.approx(2 * paper.bedload.Pe, rel=1e-12)  # Pe = u_z d_l / D_z
     assert doubled.bedload.ratio == pytest.approx(paper.bedload.ratio, rel=1e-12)  # Pe (H/d_l) beta_hat
+
+
+def test_a_pooled_calibration_takes_the_others_kinematics_and_only_the_top_and_start_of_its_own():
+    """Leave one out (issue 31 part 2): pooled from itself alone a calibration is itself; from two
+    others its beta, z_c, q and <u_x> are their means in SI, whatever their tops, and its phi0, top
+    and span stay its own."""
+    import dataclasses
+
+    from bedarmor.continuum.calibrate import dimensional_kinematics, pooled_calibration
+    from bedarmor.continuum.settings import config_from_dict
+
+    def source(H, beta, z_c, q, u):
+        L = 1.0
+        return config_from_dict(
+            {
+                "model": {
+                    "beta_hat": beta * H,
+                    "S_r": L * q / (H * u),
+                    "D_r": 0.1,
+                    "z_c_hat": z_c / H,
+                    "phi0": 0.3,
+                },
+                "solver": {"t_end": 60.0 * u / L},
+                "scales": {"H": H, "L": L, "u_mean": u},
+            }
+        )
+
+    own = dataclasses.replace(source(0.030, 1400.0, 0.024, 3e-5, 2.5e-3))
+    alone = pooled_calibration([own], own)
+    assert alone.model.beta_hat == pytest.approx(own.model.beta_hat)
+    assert alone.model.S_r == pytest.approx(own.model.S_r) and alone.scales == own.scales
+    others = [source(0.029, 1200.0, 0.022, 2e-5, 2e-3), source(0.031, 1600.0, 0.026, 4e-5, 3e-3)]
+    pooled = dimensional_kinematics(pooled_calibration(others, own))
+    assert pooled["beta"] == pytest.approx(1400.0) and pooled["z_c"] == pytest.approx(0.024)
+    assert pooled["q"] == pytest.approx(3e-5) and pooled["u_mean"] == pytest.approx(2.5e-3)
+    made = pooled_calibration(others, own)
+    assert made.scales.H == own.scales.H and made.model.phi0 == own.model.phi0
+    assert made.solver.t_end * made.scales.T == pytest.approx(60.0)
+    with pytest.raises(InputError, match="at least one other source"):
+        pooled_calibration([], own)

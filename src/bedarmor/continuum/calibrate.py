@@ -255,3 +255,62 @@ def write_calibrated(config, path):
         + to_toml(values)
     )
     return path
+
+
+def dimensional_kinematics(config):
+    """The kinematics a calibrated RunConfig holds, in SI: beta [1/m], z_c [m], q [m/s], u_mean [m/s],
+    and its creep diffusivity as (depth below the top [m], D [m^2/s]) (None without one)."""
+    m, s = config.model, config.scales
+    creep = None
+    if isinstance(m.D_creep, DepthProfile):
+        z_hat, value = np.asarray(m.D_creep.z_hat, float), np.asarray(m.D_creep.value, float)
+        creep = ((1.0 - z_hat) * s.H, value * s.H**2 / s.T)
+    return {
+        "beta": m.beta_hat / s.H,
+        "z_c": m.z_c_hat * s.H,
+        "q": m.S_r * s.H * s.u_mean / s.L,
+        "u_mean": s.u_mean,
+        "creep": creep,
+    }
+
+
+def pooled_calibration(others, own, ratio=None):
+    """The model of one source (own: its calibrated RunConfig) from the kinematics of other sources
+    of the same drive (others: their calibrated RunConfigs): beta, z_c, q and <u_x> their means, the
+    creep diffusivity their log-mean at each depth all of them cover, D_r from S_rn/D_rn (the paper's
+    318 by default). Only own's top H, first profile phi0 and duration are its own: nothing of its
+    kinematics or its armor goes in (leave one out, issue 31 part 2)."""
+    if not others:
+        raise InputError("a pooled calibration needs the calibrations of at least one other source.")
+    measured = [dimensional_kinematics(c) for c in others]
+    mean = {k: float(np.mean([m[k] for m in measured])) for k in ("beta", "z_c", "q", "u_mean")}
+    H, L = own.scales.H, own.scales.L
+    T = L / mean["u_mean"]
+    beta_hat, z_c_hat = mean["beta"] * H, float(np.clip(mean["z_c"] / H, 0.0, 1.0))
+    S_r = L * mean["q"] / (H * mean["u_mean"])
+    used_ratio = estimates()["ratio"] if ratio is None else ratio
+    model = {
+        "beta_hat": beta_hat,
+        "S_r": S_r,
+        "D_r": diffusivity_from_ratio(S_r, beta_hat, used_ratio),
+        "z_c_hat": z_c_hat,
+        "phi0": own.model.phi0,
+    }
+    creeps = [m["creep"] for m in measured if m["creep"] is not None]
+    if len(creeps) == len(measured):
+        low, high = max(c[0].min() for c in creeps), min(c[0].max() for c in creeps)
+        depths = np.linspace(high, low, 12) if high > low else np.array([high])
+        logs = [np.interp(depths, c[0][::-1], np.log(c[1][::-1])) for c in creeps]
+        D = np.exp(np.mean(logs, axis=0))
+        model["D_creep"] = depth_profile(1.0 - depths / H, D * T / H**2, "D_rn", (0.0, None), "pooled creep")
+    duration = own.solver.t_end * own.scales.T
+    config = config_from_dict(
+        {
+            "model": model,
+            "solver": {"t_end": duration / T, "n_cells": own.solver.n_cells, "n_out": own.solver.n_out},
+            "scales": {"H": H, "L": L, "u_mean": mean["u_mean"]},
+        },
+        name="pooled",
+    )
+    notes = {"pooled": f"kinematics of {len(others)} other sources (means), own H, phi0 and span"}
+    return dataclasses.replace(config, notes=notes)

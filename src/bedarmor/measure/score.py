@@ -237,7 +237,7 @@ def ensemble_skill(scores):
         for k in range(trials)
     ]
     out["power"] = float(np.mean(passed)) if passed else np.nan
-    verdict, why = interval_rule(per_reference) if names else ("not judged", "no seeds")
+    verdict, why = interval_rule(per_reference) if names else ("not judged", "no seed has a prediction")
     if verdict != "not judged" and not out["power"] >= POWER:
         verdict, why = (
             "not judged",

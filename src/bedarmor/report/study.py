@@ -61,13 +61,15 @@ ENSEMBLE_KEYS = (
     "stage_ratio",
     "bic_margin",
 )
-ENSEMBLE_CLAIMS = ("3a", "3b", "3c", "3d", "4b", "5", "6")  # judged at each speed; 4 compares the speeds
+# judged at each speed (4 compares the speeds); 4b-out: each seed predicted from the others' kinematics
+ENSEMBLE_CLAIMS = ("3a", "3b", "3c", "3d", "4b", "4b-out", "5", "6")
 PER_SEED = {  # claim: the numbers.csv column shown per seed beside its verdict, its factor and unit
     "3a": ("q", 1e3, "mm/s"),
     "3b": ("z_c", 1e3, "mm"),
     "3c": ("phi_below_end", 1.0, ""),
     "3d": ("stage_ratio", 1.0, ""),
     "4b": ("calibrated_rms", 1.0, "d_s"),
+    "4b-out": ("calibrated_rms", 1.0, "d_s"),
     "5": ("alpha_deep_rise", 1.0, ""),
     "6": ("ratio", 1.0, ""),
     "4": ("thickness_end", 1e3, "mm"),
@@ -510,6 +512,33 @@ def seed_scores(folders, armor_name, speed, d_small):
     return scores
 
 
+def out_of_sample_scores(folders, armor_name, speed, d_small):
+    """Leave one seed out (issue 31 part 2): each seed's armor predicted by the model calibrated from
+    the other seeds' kinematics (`continuum.calibrate.pooled_calibration`: their means, with this
+    seed's own top, first profile and span), run and scored as `seed_scores`; the predicted series
+    is written beside the seed's (joined/model_left_out_armor.csv)."""
+    from bedarmor.continuum.calibrate import pooled_calibration
+    from bedarmor.continuum.model import run as run_model
+    from bedarmor.continuum.settings import load_config
+    from bedarmor.measure.armor import armor_metrics
+    from bedarmor.measure.score import score_prediction
+
+    if not all((Path(f) / "model_calibrated.toml").exists() for f in folders):
+        return []  # a seed without a calibration (no accepted velocity fit): not judged
+    configs = [load_config(Path(f) / "model_calibrated.toml") for f in folders]
+    scores = []
+    for k, folder in enumerate(folders):
+        source = pd.read_csv(Path(folder) / armor_name, index_col="t")["thickness_solid"]
+        model = run_model(pooled_calibration(configs[:k] + configs[k + 1 :], configs[k]))
+        metrics = armor_metrics(model, z_s=model.attrs.get("z_s", float(model["z"].max())))
+        metrics.index = metrics.index + float(source.index[0])
+        metrics.to_csv(Path(folder) / "model_left_out_armor.csv")
+        paper = paper_model_series(speed, source.index)
+        references = {} if paper is None else {"the paper's model": paper["thickness_solid"]}
+        scores.append(score_prediction(metrics["thickness_solid"], source, references, scale=d_small, seed=k))
+    return scores
+
+
 def speed_verdicts(rows, folders, scale, config, fit, top, speed):
     """({claim: Verdict}, {claim: what the ensemble measured, as text}) at one speed over its seeds,
     by the round-4 rules (docs/parameters.md); fit, top: `mean_profile_fit` of the seeds."""
@@ -547,6 +576,8 @@ def speed_verdicts(rows, folders, scale, config, fit, top, speed):
     )
     skill = ensemble_skill(seed_scores(folders, armor_name, speed, config.d_small))
     out["4b"] = v.skill_verdict(skill)
+    left_out = ensemble_skill(out_of_sample_scores(folders, armor_name, speed, config.d_small))
+    out["4b-out"] = v.skill_verdict(left_out)
     out["5"] = v.msd_round4(
         column("alpha_shallow_short"),
         column("alpha_deep_short"),
@@ -566,6 +597,9 @@ def speed_verdicts(rows, folders, scale, config, fit, top, speed):
         "4b": f"skill of each seed's calibrated model ({signal}, solid-equivalent), power "
         f"{skill['power']:.2f}: "
         + "; ".join(f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items()),
+        "4b-out": f"skill of the model calibrated from the other seeds' kinematics, each seed left out "
+        f"({signal}, solid-equivalent), power {left_out['power']:.2f}: "
+        + "; ".join(f"against {k} {v.interval_text(i)}" for k, i in left_out["skill"].items()),
     }
     return out, measured
 
