@@ -25,6 +25,9 @@ _API = {
     "exact_profile": ("bedarmor.continuum.exact", "exact_profile"),
     "fit_diffusivity": ("bedarmor.continuum.fit", "fit_diffusivity"),
     "calibrate_model": ("bedarmor.continuum.calibrate", "calibrate"),
+    "predict_model": ("bedarmor.continuum.predict", "predict_model"),
+    "stage_test": ("bedarmor.measure.stages", "stage_test"),
+    "score_prediction": ("bedarmor.measure.score", "score_prediction"),
     # DEM
     "dem_config": ("bedarmor.dem.settings", "dem_config"),
     "load_dem_config": ("bedarmor.dem.settings", "load_dem_config"),

@@ -150,6 +150,25 @@ def cmd_model_score(args):
         print(f"wrote {args.output}")
 
 
+def cmd_model_predict(args):
+    from bedarmor.continuum.calibrate import write_calibrated
+    from bedarmor.continuum.predict import predict_model
+
+    config, metrics, band = predict_model(
+        args.study, args.u_top, extrapolate=args.extrapolate, seed=args.seed
+    )
+    write_calibrated(config, args.output)
+    armor, band_path = args.output.with_suffix(".armor.csv"), args.output.with_suffix(".band.csv")
+    metrics.to_csv(armor)
+    band.to_csv(band_path)
+    note = " (extrapolated beyond the study's speeds)" if "extrapolated" in config.notes else ""
+    print(
+        f"wrote {args.output}, {armor.name} and {band_path.name}: u_top = {args.u_top:g} m/s{note}; armor "
+        f"{metrics['thickness'].iloc[-1] * 1e3:.3g} mm at {metrics.index[-1]:.0f} s (band "
+        f"{band['thickness_low'].iloc[-1] * 1e3:.3g}-{band['thickness_high'].iloc[-1] * 1e3:.3g} mm)"
+    )
+
+
 def cmd_analyze_concentration(args):
     from bedarmor.measure.concentration import concentration_field
     from bedarmor.measure.particles import read_particles
@@ -573,6 +592,23 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0, help="seed of the power's simulations (default 0)")
     p.add_argument("-o", "--output", type=Path, help="JSON of the score and its verdict")
     p.set_defaults(func=cmd_model_score)
+
+    p = model.add_parser(
+        "predict",
+        help="the model at a drive never run, from laws fitted to a study's kinematics",
+        description="Laws across a joined `bedarmor dem study` (q and <u_x> in proportion to u_top; beta and "
+        "z_c straight lines in u_top; creep diffusivity independent of the drive; the seeds' scatter their "
+        "error) give the model config at --u-top, its armor series (MODEL.armor.csv) and the band of the "
+        "laws' errors (MODEL.band.csv).",
+    )
+    p.add_argument("study", type=Path, help="a joined study folder (numbers.csv, runs/*/joined/)")
+    p.add_argument("--u-top", type=float, required=True, help="the drive: the top layer's speed [m/s]")
+    p.add_argument(
+        "-o", "--output", type=Path, required=True, help="model TOML (armor and band CSV beside it)"
+    )
+    p.add_argument("--extrapolate", action="store_true", help="allow a drive outside the study's speeds")
+    p.add_argument("--seed", type=int, default=0, help="seed of the band's parameter draws (default 0)")
+    p.set_defaults(func=cmd_model_predict)
 
     analyze = sub.add_parser(
         "analyze", help="measurements on any source: concentration, armor, kinematics"
