@@ -463,3 +463,45 @@ def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
     if where != "existing-file-for-a-folder":  # model run names the path given, never a partial file
         named = blocker if where == "under-a-file" else target
         assert str(named) in err and ".partial" not in err
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("", "could not be read"),
+        ("t,z_i\n0,0.01\n1,x\n", "not a number"),
+        ("t,z_i\n1,0.01\n0,0.02\n", "must increase"),
+        ("t,thickness\n0,0.01\n", "needs columns 't' and 'z_i'"),
+    ],
+    ids=["empty", "text", "backwards", "no column"],
+)
+def test_model_fit_on_a_bad_series_is_one_sentence(tmp_path, text, words):
+    """Issue 34: an empty series file or a non-numeric value ended in a traceback."""
+    (tmp_path / "run.toml").write_text(GOOD_MODEL)
+    (tmp_path / "s.csv").write_text(text)
+    code, err = run(["model", "fit", tmp_path / "run.toml", tmp_path / "s.csv", "--quantity", "z_i"])
+    assert_one_sentence(code, err)
+    assert words in err
+
+
+def test_a_truncated_tiff_stack_is_one_sentence_not_one_frame_read(tmp_path):
+    """Issue 34: a stack cut short was read as its first page, exit 0."""
+    stack = tmp_path / "stack.tif"
+    tifffile.imwrite(stack, (np.random.default_rng(0).random((5, 64, 64)) * 255).astype(np.uint8))
+    cut = tmp_path / "cut.tif"
+    cut.write_bytes(stack.read_bytes()[: stack.stat().st_size // 2])
+    code, err = run(["images", "detect", cut, "--px-per-mm", 20, "-o", tmp_path / "d.parquet"])
+    assert_one_sentence(code, err)
+    assert "truncated or damaged after 1 page" in err
+
+
+def test_frames_of_two_sizes_in_one_call_are_refused(tmp_path):
+    """Issue 34: z is counted in rows from the bottom, so a shorter frame put grains millimetres off."""
+    import imageio.v3 as iio
+
+    rng = np.random.default_rng(1)
+    iio.imwrite(tmp_path / "a.png", (rng.random((64, 64)) * 255).astype(np.uint8))
+    iio.imwrite(tmp_path / "b.png", (rng.random((60, 64)) * 255).astype(np.uint8))
+    frames = [tmp_path / "a.png", tmp_path / "b.png"]
+    code, err = run(["images", "detect", *frames, "--px-per-mm", 20, "-o", tmp_path / "d.parquet"])
+    assert code == 2 and "frame is 64 x 60 px, the record's first 64 x 64 px" in err

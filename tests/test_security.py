@@ -163,3 +163,32 @@ def test_a_particle_twice_in_one_frame_is_one_sentence():
     particle_table(pd.DataFrame({**rows, "particle": [1, 2, 3]}))
     with pytest.raises(InputError, match="particle 2 appears twice in frame 0"):
         particle_table(pd.DataFrame({**rows, "particle": [1, 2, 2]}))
+
+
+def test_one_writer_per_folder_and_a_killed_writer_leaves_no_stuck_lock(tmp_path, capsys):
+    """Two `dem run` into one folder interleaved their output (issue 34 part 5): the second is refused
+    in one sentence while the first holds the folder; once the first is killed the folder is free."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = tmp_path / "run"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", f"from bedarmor.fileio import one_writer\nwith one_writer({str(folder)!r}):\n"
+         "    print('held', flush=True)\n    import time; time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert holder.stdout.readline().strip() == "held"
+    try:
+        assert main(["dem", "run", "--preset", "tiny", "--out", str(folder), "--quiet"]) == 2
+        assert "being written by another bedarmor process" in capsys.readouterr().err
+        assert not (folder / "config.toml").exists()
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    from bedarmor.fileio import one_writer
+
+    deadline = time.time() + 10
+    with one_writer(folder):  # free again: the kernel dropped the killed process's lock
+        assert time.time() < deadline

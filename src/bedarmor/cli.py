@@ -11,6 +11,7 @@ from pathlib import Path
 
 from bedarmor.dem.settings import PRESETS
 from bedarmor.errors import InputError, brief
+from bedarmor.fileio import one_writer
 from bedarmor.physics import D_LARGE, D_SMALL
 
 
@@ -257,22 +258,22 @@ def cmd_dem_run(args):
 
 
 def cmd_dem_study(args):
-    from bedarmor.report.study import (
-        adopt_runs,
-        check_spec_file,
-        join_study,
-        load_study,
-        measure_study,
-        parse_budget,
-        run_study,
-        study_status,
-    )
+    from bedarmor.report.study import check_spec_file, load_study, study_status
 
     spec = load_study(args.spec)
     if args.list:
         print("\n".join(spec.runs()))
         return
     check_spec_file(args.spec, args.out)
+    with one_writer(args.out):
+        study_call(args, spec)
+    print("\n".join(study_status(spec, args.out)))
+
+
+def study_call(args, spec):
+    """What one `dem study` call does to its folder (adopt, measure, join or a leg), under its lock."""
+    from bedarmor.report.study import adopt_runs, join_study, measure_study, parse_budget, run_study
+
     if args.adopt:
         for name, folder in adopt_runs(spec, args.out, args.adopt).items():
             print(f"adopted {folder} as the study's run {name}")
@@ -285,7 +286,6 @@ def cmd_dem_study(args):
         run_study(
             spec, args.out, budget=budget, only=args.only, progress=not args.quiet, parallel=not args.serial
         )
-    print("\n".join(study_status(spec, args.out)))
 
 
 def cmd_dem_measure(args):
@@ -484,7 +484,8 @@ def cmd_experiment(args):
         ratio=args.ratio,
         workers=args.workers,
     )
-    summary = run_experiment(args.frames, args.output, settings, fresh=args.fresh, quiet=args.quiet)
+    with one_writer(args.output):
+        summary = run_experiment(args.frames, args.output, settings, fresh=args.fresh, quiet=args.quiet)
     print(
         f"wrote {args.output}/report.html: q = {summary['q'] * 1e3:.3g} mm/s, beta H = "
         f"{summary['beta_hat']:.3g}, Pe = {summary['Pe']:.3g}; model thickness RMS "
@@ -495,7 +496,8 @@ def cmd_experiment(args):
 def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
-    table = reproduce(args.out, args.scale, progress=not args.quiet, fresh=args.fresh)
+    with one_writer(args.out):
+        table = reproduce(args.out, args.scale, progress=not args.quiet, fresh=args.fresh)
     if table is not None:
         print(markdown_table(table))
         print(f"report: {Path(args.out) / 'report.html'} and report.md")

@@ -19,6 +19,51 @@ def write_text_atomic(path, text):
     return path
 
 
+def launcher_rank():
+    """This process's MPI rank from the launcher's environment (0 when not under mpirun)."""
+    for name in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        if name in os.environ:
+            return int(os.environ[name])
+    return 0
+
+
+@contextlib.contextmanager
+def one_writer(folder):
+    """Hold the folder's lock while a command writes into it: a second bedarmor process that asks
+    for it is refused in one sentence. The lock is the kernel's (flock on folder/.bedarmor.lock), so
+    a crash or a kill releases it: it is never left stuck. Under mpirun only rank 0 takes it."""
+    import fcntl
+
+    if launcher_rank() != 0:
+        yield
+        return
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    handle = open(folder / ".bedarmor.lock", "a")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise InputError(
+            f"{str(folder)!r} is being written by another bedarmor process; wait for it to end or choose "
+            "another folder."
+        ) from None
+    try:
+        yield
+    finally:
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        handle.close()
+
+
+def write_csv_atomic(table, path, **options):
+    """A DataFrame written as CSV whole or not at all (a kill never leaves a torn or empty table)."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    table.to_csv(partial, **options)
+    os.replace(partial, path)
+    return path
+
+
 def read_json(path, kind=dict, what="a bedarmor record"):
     """The JSON value in path, which must be a `kind` (dict or list); InputError in one sentence
     when it is missing, torn, or of another shape."""

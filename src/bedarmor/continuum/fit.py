@@ -8,12 +8,11 @@ s^2 (J^T J)^-1 of the residuals.
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pandas as pd
 from scipy.optimize import least_squares
 
 from bedarmor.continuum.model import run
 from bedarmor.continuum.profiles import bedload_ratio
-from bedarmor.errors import InputError, brief
+from bedarmor.errors import InputError
 from bedarmor.measure.armor import armor_metrics
 
 QUANTITIES = ("z_i", "thickness")
@@ -105,11 +104,10 @@ def fit_diffusivity(
 
 
 def read_series(path, quantity):
-    """(t, value) from a CSV file with columns t and the quantity (e.g. the output of `analyze armor`)."""
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"series file {str(path)!r} could not be read ({brief(err)}).") from None
-    if "t" not in table or quantity not in table:
-        raise InputError(f"series file {str(path)!r} needs columns 't' and {quantity!r}.")
-    return table["t"].to_numpy(float), table[quantity].to_numpy(float)
+    """(t, value) from a CSV file with columns t and the quantity (e.g. the output of `analyze armor`),
+    checked as `measure.stages.read_armor_series` checks it (one sentence for an empty file, text
+    where a number belongs, or times that do not increase)."""
+    from bedarmor.measure.stages import read_armor_series
+
+    series = read_armor_series(path, quantity)
+    return series.index.to_numpy(float), series.to_numpy(float)

@@ -29,7 +29,7 @@ from bedarmor.dem.contact import contact_model, lean_coefficients
 from bedarmor.dem.engine import lammps_path, new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import read_json, write_text_atomic
+from bedarmor.fileio import one_writer, read_json, write_text_atomic
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
 
@@ -411,7 +411,12 @@ def run_dem(
     """
     out = Path(out_dir)
     lammps_path(out.absolute())  # a folder LAMMPS cannot be given is refused before anything is made
-    out.mkdir(parents=True, exist_ok=True)
+    with one_writer(out):  # one run writes a folder at a time
+        return run_in(config, out, resume, progress, deadline, stop_time)
+
+
+def run_in(config, out, resume, progress, deadline, stop_time):
+    """`run_dem` once its folder is this process's alone."""
     lmp = new_lammps(out / "log.lammps")
     rank = lmp.extract_setting("world_rank")
     outputs = Outputs(out, rank)

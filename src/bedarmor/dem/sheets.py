@@ -17,11 +17,16 @@ N_SHEETS = 5
 
 
 def sheet_section(particles, config, n_sheets=N_SHEETS):
-    """The cuts of particles by n_sheets sheets across the cell width, side by side in x."""
+    """The cuts of particles by n_sheets sheets across the cell width, side by side in x; a grain cut
+    by several sheets is a separate disk in each (its id offset by the sheet's number times the
+    largest id plus one), as in a longer image."""
     positions = np.linspace(config.d_large, config.width_y - config.d_large, n_sheets)
+    stride = int(particles["particle"].max()) + 1 if "particle" in particles and len(particles) else 0
     return pd.concat(
         [
-            laser_sheet(particles, y0).assign(x=lambda t, k=k: t["x"] + k * config.length_x)
+            laser_sheet(particles, y0)
+            .assign(x=lambda t, k=k: t["x"] + k * config.length_x)
+            .pipe(lambda t, k=k: t.assign(particle=t["particle"] + k * stride) if stride else t)
             for k, y0 in enumerate(positions)
         ],
         ignore_index=True,

@@ -4,6 +4,7 @@ A source is opened anew in each worker process (it holds paths, not file handles
 is read at a time as float32 grey levels (colour frames are averaged over channels).
 """
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -46,13 +47,12 @@ class FrameSource:
         path = self.paths[0]
         try:
             if self.kind == "stack":
-                import tifffile
-
-                with tifffile.TiffFile(path) as tiff:
-                    return len(tiff.pages)
+                return stack_pages(path)
             import imageio.v3 as iio
 
             return iio.improps(path, plugin="pyav").shape[0]
+        except InputError:
+            raise
         except ImportError:
             raise InputError("reading video needs PyAV: pip install av") from None
         except Exception as err:  # the readers raise many kinds for a damaged file
@@ -99,6 +99,39 @@ class FrameSource:
         if image.ndim != 2 or image.size == 0:
             raise ValueError(f"frame has shape {image.shape}, not a 2-D image")
         return image
+
+
+class _Complaints(logging.Handler):
+    """The error records a library logs while it reads (tifffile says "invalid page offset" for a
+    truncated stack, and goes on with the pages before it)."""
+
+    def __init__(self):
+        super().__init__(logging.ERROR)
+        self.messages = []
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
+def stack_pages(path):
+    """The page count of a multi-page TIFF; InputError in one sentence where tifffile found it
+    truncated or damaged (before: the pages up to the damage were read, exit 0)."""
+    import tifffile
+
+    complaints = _Complaints()
+    logger = logging.getLogger("tifffile")
+    logger.addHandler(complaints)
+    try:
+        with tifffile.TiffFile(path) as tiff:
+            count = len(tiff.pages)
+    finally:
+        logger.removeHandler(complaints)
+    if complaints.messages:
+        raise InputError(
+            f"frame file {str(path)!r} is truncated or damaged after {count} page(s) "
+            f"(tifffile: {complaints.messages[0][:120]})."
+        )
+    return count
 
 
 def frame_times(n_frames, fps=None, times_file=None):

@@ -92,10 +92,14 @@ def process_chunk(paths, indices, times, calibration, settings, threshold, edge=
     block background; without them the chunk measures its own on its first frame with grains. Each
     frame's background estimate starts from the one before."""
     source = FrameSource(paths)
-    tables, errors = [], []
+    tables, errors, shape = [], [], None
     for index in indices:
         try:
             image = source[index]
+            shape = shape or source.first().shape  # one record, one frame size: z is rows from the bottom
+            if image.shape != shape:
+                raise ValueError(f"frame is {image.shape[1]} x {image.shape[0]} px, the record's first "
+                                 f"{shape[1]} x {shape[0]} px")  # fmt: skip
         except Exception as err:  # readers raise many kinds for damaged or truncated files
             errors.append((int(index), source.name(index), f"{type(err).__name__}: {err}"))
             continue

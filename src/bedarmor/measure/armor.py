@@ -125,6 +125,37 @@ def packing_weight(field):
     return packing / saturated
 
 
+PHI_SLACK = 1e-6  # phi_l may leave [0, 1] by round-off only
+
+
+def check_armor_field(phi, z, z_s):
+    """One sentence where the armor cannot be measured: a surface outside the field (below its lowest
+    or above its highest elevation by more than a bin), phi_l outside [0, 1], or no finite phi_l
+    below the surface in any frame (issue 34: such fields gave 0, or metres, of armor)."""
+    spacing = float(np.max(np.diff(z))) if z.size > 1 else 0.0
+    if not np.isfinite(z_s) or not z.min() < z_s <= z.max() + spacing:
+        raise InputError(
+            f"the surface z_s = {z_s:g} lies outside the field's elevations {z.min():g}-{z.max():g}; "
+            "give the surface in the units of z."
+        )
+    below = phi[:, z <= z_s]
+    finite = below[np.isfinite(below)]
+    if finite.size == 0:
+        raise InputError("phi_l is NaN everywhere below the surface: there is no field to measure armor in.")
+    if finite.min() < -PHI_SLACK or finite.max() > 1 + PHI_SLACK:
+        raise InputError(
+            f"phi_l must lie in [0, 1] (a share of the grains' volume); this field holds {finite.min():.3g} "
+            f"to {finite.max():.3g}."
+        )
+    gaps = ~np.isfinite(below)
+    if gaps.any():
+        rows = int(gaps.any(axis=1).sum())
+        raise InputError(
+            f"phi_l is NaN below the surface in {rows} of {below.shape[0]} frames; fill or cut those frames, "
+            "or give a surface z_s under the gaps."
+        )
+
+
 def armor_metrics(
     field: xr.Dataset,
     z_s: float | None = None,
@@ -162,11 +193,7 @@ def armor_metrics(
     t = field["t"].values
     if z_s is None:
         z_s = float(field.attrs.get("z_s", z.max()))
-    if not z_s > z.min():
-        raise InputError(
-            f"the surface z_s = {z_s:g} lies at or below the field's lowest elevation {z.min():g}; "
-            "give the surface in the units of z."
-        )
+    check_armor_field(phi, z, z_s)
     top = armor_top(phi, z, z_s, level)  # per frame; each frame's interface lies below its own top
     z_sa = running_mean(top, t, smooth)
     z_i = running_mean(armor_interface(phi, z, top), t, smooth)

@@ -24,7 +24,7 @@ from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.continuum.paper import estimates, table_s1
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_text_atomic
+from bedarmor.fileio import launcher_rank, write_csv_atomic, write_text_atomic
 from bedarmor.report import verdicts
 from bedarmor.report.continuum import reproduce_continuum
 from bedarmor.report.verdicts import claim_row
@@ -127,10 +127,7 @@ def first_difference(old, new, where=""):
 
 def mpi_rank():
     """This process's MPI rank from the launcher's environment (0 when not under mpirun)."""
-    for name in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
-        if name in os.environ:
-            return int(os.environ[name])
-    return 0
+    return launcher_rank()
 
 
 class Stages:
@@ -443,5 +440,5 @@ def reproduce(
     (out_dir / "settings.toml").write_text(to_toml(used_settings(scale)))
     write_markdown(out_dir, table, scale, elapsed)
     write_html(out_dir, table, scale, elapsed)
-    table.to_csv(out_dir / "claims.csv", index=False)
+    write_csv_atomic(table, out_dir / "claims.csv", index=False)
     return table

@@ -43,7 +43,7 @@ import xarray as xr
 from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_text_atomic
+from bedarmor.fileio import write_csv_atomic, write_text_atomic
 from bedarmor.measure import kinematics as kin
 from bedarmor.report.dem import MSD_SPAN, paper_model_series
 from bedarmor.report.legs import case_numbers, legs_of, measure_leg, profile_fit, restore
@@ -365,7 +365,7 @@ def join_study(spec, out):
     ensemble = ensemble_table(table)
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
     config = next(iter(spec.runs().values()))
-    ensemble_claims(table, out, spec.preset, config).to_csv(Path(out) / "claims.csv", index=False)
+    write_csv_atomic(ensemble_claims(table, out, spec.preset, config), Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
     return table, ensemble
 
@@ -396,7 +396,7 @@ def pair_claims(spec, out, measured):
         }
         config = runs[pair[report_dem.FAST]]
         judged[seed] = report_dem.claims(numbers, model, metrics, spec.preset, config)
-        judged[seed].to_csv(Path(out) / f"claims_seed_{seed}.csv", index=False)
+        write_csv_atomic(judged[seed], Path(out) / f"claims_seed_{seed}.csv", index=False)
         report_dem.figure_calibrated(
             {case.name: Path(out) / "runs" / name / "joined" for case, name in pair.items()},
             Path(out) / f"thickness_calibrated_seed_{seed}.png",
