@@ -90,3 +90,28 @@ def test_two_stage_fit_needs_eight_samples():
 
     with pytest.raises(InputError, match="at least 8"):
         two_stage_fit(np.arange(7.0), np.arange(7.0))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_an_armor_top_between_two_samples_is_interpolated_to_where_phi_crosses_0_9(seed):
+    """Issue 34 part 9: the crossing tested before fell on a sample, so a wrong interpolation passed."""
+    rng = np.random.default_rng(seed)
+    z = np.linspace(0, 1, 41)  # samples every 0.025
+    crossing = rng.uniform(0.55, 0.9)  # anywhere between samples
+    profile = np.clip(0.9 - 2.0 * (z - crossing), 0.0, 1.0)  # phi falls through 0.9 at `crossing`
+    profile[z < 0.3] = 0.2
+    assert armor_top(profile[None], z, 1.0)[0] == pytest.approx(crossing, abs=1e-12)
+
+
+def test_j0_is_the_flux_at_the_first_armored_sample_not_at_t_0():
+    """An armor that appears at t = 4 and then advances at v: J/J(0) is 1 from its first sample on
+    (J(0) taken at t = 0, where there is no armor, would give NaN or infinity)."""
+    z = np.linspace(0.0025, 0.9975, 200)
+    t = np.linspace(0, 10, 51)
+    v, w = 0.02, 0.03
+    z_f = np.where(t < 4, 1.5, 0.9 - v * (t - 4))  # above the surface (no armor) until t = 4
+    phi = 0.5 * (1 + np.tanh((z[None, :] - z_f[:, None]) / w))
+    metrics = armor_metrics(field(phi, t, z, 1.0))
+    ratio = metrics["J_over_J0"].dropna()
+    assert ratio.index[0] >= 4.0 and np.isfinite(ratio).all()
+    np.testing.assert_allclose(ratio.loc[5.0:], 1.0, rtol=0.05)
