@@ -58,11 +58,13 @@ def stage_config(scale, case):
     """The DEM settings of one reproduction run: the preset of the scale, frames every 0.01 s.
 
     Frames 0.01 s apart resolve the short-time MSD (Fig. 2B); at the paper's 24 Hz the near-surface
-    vertical motion already looks diffusive in this dry DEM. `small` shears for 5 s.
+    vertical motion already looks diffusive in this dry DEM. `small` shears for 2.5 s at the
+    validated 5e-6 s (issue 31 part 8: before, 5 s at 1e-5 s, a step the ensemble study rejected),
+    the same number of steps.
     """
     values = {"u_top": case.u_top, "output_interval": 0.01, "restart_interval": 0.5}
     if scale == "small":
-        values["shear_time"] = 5.0
+        values["shear_time"] = 2.5
     if scale == "column":  # the preset's own record: frames every 0.05 s, 100 Hz over the first 3 s
         values = {"u_top": case.u_top}
     if scale == "paper":
