@@ -94,7 +94,13 @@ def skill_rows(folders, other_folders, speed, trials, rng):
         other_speed = np.interp(t, calibrated.index, calibrated.to_numpy() / D_SMALL)
         seeds.append({"t": t, "truth": smooth, "sd": sd, "rho": rho, "other speed": other_speed})
     paper = paper_model_series(speed, seeds[0]["t"])
-    reference = None if paper is None else paper["thickness_solid"] / D_SMALL
+    reference = (
+        None
+        if paper is None
+        else np.interp(
+            seeds[0]["t"], paper.index.to_numpy(float), paper["thickness_solid"].to_numpy() / D_SMALL
+        )
+    )
     predictions = {
         "perfect (power)": lambda s: s["truth"],
         "no armor": lambda s: np.zeros_like(s["truth"]),
