@@ -355,3 +355,14 @@ def test_claim_4_orders_the_drives_by_welchs_interval():
     assert v.thicker_round4(fast, slow).holds is False
     assert v.thicker_round4(slow, slow + 1e-4).holds is None
     assert study.paper_model_series(0.065, np.arange(0.0, 60.0, 1.0)) is None
+
+
+def test_the_interpolation_peer_lies_between_the_speeds_in_proportion(tmp_path):
+    """At 0.065 m/s, half way between 0.05 and 0.08, the peer is the mean of the two speeds' mean
+    series (the synthetic armor at 0.08 is 1.5x that at 0.05: the peer is 1.25x)."""
+    numbers = synthetic_study(tmp_path, np.random.default_rng(2), noise=0.0)
+    numbers.to_csv(tmp_path / "numbers.csv", index=False)
+    peer = study.interpolation_peer(tmp_path, 0.065)
+    slow = study.interpolation_peer(tmp_path, 0.05)
+    late = peer.index > 5
+    np.testing.assert_allclose(peer[late], 1.25 * slow[late], rtol=1e-9)

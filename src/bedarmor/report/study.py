@@ -742,3 +742,58 @@ def study_status(spec, out):
         reached = legs[-1]["t1"] if legs else 0.0
         lines.append(f"{name}: {len(legs)} legs, t = {reached:.2f} of {config.shear_time:g} s")
     return lines
+
+
+def interpolation_peer(study, u_top, column="thickness_solid"):
+    """The trivial peer of a prediction at u_top: at each time, the linear interpolation in u_top of
+    the study's two nearest speeds' mean armor series [m] (each speed's seeds' mean)."""
+    numbers = pd.read_csv(Path(study) / "numbers.csv")
+    speeds = sorted(numbers["u_top"].unique())
+    low = max([s for s in speeds if s <= u_top], default=speeds[0])
+    high = min([s for s in speeds if s >= u_top], default=speeds[-1])
+    means = {}
+    for speed in {low, high}:
+        folders = [
+            Path(study) / "runs" / name / "joined" for name in numbers.loc[numbers["u_top"] == speed, "run"]
+        ]
+        means[speed] = mean_series(folders, armor_source(folders)[0], column)
+    if low == high:
+        return means[low]
+    w = (u_top - low) / (high - low)
+    t = means[low].index.to_numpy(float)
+    upper = np.interp(t, means[high].index.to_numpy(float), means[high].to_numpy(float))
+    return pd.Series((1 - w) * means[low].to_numpy(float) + w * upper, index=means[low].index)
+
+
+def figure_prediction(study, prediction, u_top, path, d_small, column="thickness_solid"):
+    """The armor predicted at a drive (prediction/armor.csv with its band.csv), the interpolation peer
+    and the study's speeds' mean series, against time, in d_s."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    armor = pd.read_csv(Path(prediction) / "armor.csv", index_col="t")[column]
+    band = pd.read_csv(Path(prediction) / "band.csv", index_col="t")
+    fig, ax = plt.subplots(figsize=(6, 3.8), constrained_layout=True)
+    ax.fill_between(band.index, band[f"{column}_low"] / d_small, band[f"{column}_high"] / d_small,
+                    color="C3", alpha=0.3, label="the laws' band (16-84 %)")  # fmt: skip
+    ax.plot(armor.index, armor / d_small, color="C3", lw=2, label=f"predicted, u_top = {u_top:g} m/s")
+    peer = interpolation_peer(study, u_top, column)
+    ax.plot(peer.index, peer / d_small, color="k", ls="--", label="interpolation of the seeds' means")
+    numbers = pd.read_csv(Path(study) / "numbers.csv")
+    for k, (speed, group) in enumerate(numbers.groupby("u_top")):
+        folders = [Path(study) / "runs" / name / "joined" for name in group["run"]]
+        mean = mean_series(folders, armor_source(folders)[0], column)
+        ax.plot(
+            mean.index,
+            mean / d_small,
+            color=f"C{k}",
+            lw=1,
+            label=f"u_top {speed:g} m/s, mean of {len(group)} seeds",
+        )
+    ax.set(xlabel="t [s]", ylabel="solid-equivalent armor / d_s", title="armor at a drive never run")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
