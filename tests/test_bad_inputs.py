@@ -505,3 +505,21 @@ def test_frames_of_two_sizes_in_one_call_are_refused(tmp_path):
     frames = [tmp_path / "a.png", tmp_path / "b.png"]
     code, err = run(["images", "detect", *frames, "--px-per-mm", 20, "-o", tmp_path / "d.parquet"])
     assert code == 2 and "frame is 64 x 60 px, the record's first 64 x 64 px" in err
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("z_hat,phi\n0.0,0.3\n0.5,high\n1.0,0.3\n", "finite number"),
+        ("z_hat,phi\n1.0,0.3\n0.5,0.3\n0.0,0.3\n", "increase strictly"),
+        ("z_hat,phi\n0.0,0.3\n0.5,1.3\n1.0,0.3\n", "must lie in"),
+    ],
+    ids=["text", "decreasing z", "out of range"],
+)
+def test_a_bad_initial_profile_csv_is_one_sentence(tmp_path, text, words):
+    """Issue 34: a text cell gave a NaN field; decreasing z gave phi_l up to 80."""
+    (tmp_path / "phi0.csv").write_text(text)
+    (tmp_path / "run.toml").write_text(GOOD_MODEL.replace("phi0 = 0.3333", 'phi0 = "phi0.csv"'))
+    code, err = run(["model", "run", tmp_path / "run.toml", "-o", tmp_path / "out.nc"])
+    assert_one_sentence(code, err)
+    assert words in err

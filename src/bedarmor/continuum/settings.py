@@ -208,6 +208,10 @@ def depth_profile(z_hat, value, name, bounds, what):
     """A checked DepthProfile; InputError (one sentence naming `what`) where it is not one."""
     z_hat, value = np.asarray(z_hat, float), np.asarray(value, float)
     low, high = bounds
+    if not (np.all(np.isfinite(z_hat)) and np.all(np.isfinite(value))):
+        raise InputError(f"{what}: every z_hat and {name} must be a finite number (a cell holds text).")
+    if np.any(np.diff(z_hat) <= 0) or z_hat.min() < 0 or z_hat.max() > 1:
+        raise InputError(f"{what}: z_hat must increase strictly within [0, 1].")
     if high is not None and np.any((value < low) | (value > high)):
         raise InputError(f"{what}: {name} must lie in [{low:g}, {high:g}].")
     if high is None and np.any(value <= low):
