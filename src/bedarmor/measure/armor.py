@@ -125,7 +125,7 @@ def packing_weight(field):
     return packing / saturated
 
 
-PHI_SLACK = 1e-6  # phi_l may leave [0, 1] by round-off only
+PHI_SLACK = 1e-3  # phi_l may leave [0, 1] by a solver's overshoot (the model: ~1e-5) or round-off
 
 
 def check_armor_field(phi, z, z_s):
@@ -144,8 +144,8 @@ def check_armor_field(phi, z, z_s):
         raise InputError("phi_l is NaN everywhere below the surface: there is no field to measure armor in.")
     if finite.min() < -PHI_SLACK or finite.max() > 1 + PHI_SLACK:
         raise InputError(
-            f"phi_l must lie in [0, 1] (a share of the grains' volume); this field holds {finite.min():.3g} "
-            f"to {finite.max():.3g}."
+            f"phi_l must lie in [0, 1] (a share of the grains' volume); this field holds {finite.min():.6g} "
+            f"to {finite.max():.6g}."
         )
     gaps = ~np.isfinite(below)
     if gaps.any():
