@@ -123,7 +123,8 @@ def test_depletion_without_interface_or_large_grains_is_not_judged():
 def test_thickness_is_never_yes_at_a_scale_that_cannot_judge_it():
     verdict = v.thickness_vs_model("small", 1e-3, 2e-3, 1e-3, 2e-3)
     assert verdict.holds is None and "small" in verdict.why
-    assert v.thickness_vs_model("small", 0.0, 2e-3, 1e-3, 2e-3).holds is False  # no armor: a plain no
+    assert v.thickness_vs_model("small", 0.0, 2e-3, 1e-3, 2e-3).holds is None  # too short to armor (round 4)
+    assert v.thickness_vs_model("column", 0.0, 2e-3, 1e-3, 2e-3).holds is False  # no armor in 60 s: NO
     assert v.thickness_vs_model("small", 2e-3, 1e-3, 1e-3, 2e-3).holds is False  # wrong order
 
 

@@ -201,6 +201,8 @@ def thickness_vs_model(scale, dem_slow, dem_fast, model_slow, model_fast):
     if not np.all(np.isfinite([dem_slow, dem_fast])):
         return Verdict(None, "no DEM thickness")
     if not (dem_slow > 0 and dem_fast > 0):
+        if scale not in JUDGING_SCALES:  # round 4: a scale too short to armor cannot say the DEM does not
+            return Verdict(None, f"no armor forms in the {scale} scale's few seconds (nothing to compare)")
         return Verdict(False, "no armor in a DEM run")
     if not dem_fast > dem_slow:
         return Verdict(False, "the armor is not thicker at the higher drive")
