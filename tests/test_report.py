@@ -209,8 +209,13 @@ def _msd_with_exponents(shallow, deep, tracks=(9, 0, 9)):
 
     lags = np.arange(1, 6) * 0.01
     alpha = np.array([[shallow] * 5, [1.0] * 5, [deep] * 5])
+    msd = 1e-8 * (lags[None, :] / lags[-1]) ** alpha  # power laws of those exponents, grains that move
     return xr.Dataset(
-        {"local_exponent": (("depth", "lag"), alpha), "n_tracks": ("depth", np.array(tracks))},
+        {
+            "local_exponent": (("depth", "lag"), alpha),
+            "msd": (("depth", "lag"), msd),
+            "n_tracks": ("depth", np.array(tracks)),
+        },
         coords={"depth": [0.001, 0.004, 0.007], "lag": lags},
     )
 

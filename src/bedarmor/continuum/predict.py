@@ -152,11 +152,29 @@ def check_drive(laws, u_top, extrapolate=False):
         )
 
 
-def predict_model(study, u_top, *, extrapolate=False, band=N_BAND, seed=0):
-    """(RunConfig, its armor metrics, the band) for a drive u_top [m/s] from a study's laws.
+def predict_model(study, u_top, *, extrapolate=False, band=N_BAND, seed=0) -> tuple:
+    """The model at a drive u_top [m/s] from a study's kinematics laws (module docstring).
 
-    The band is a DataFrame indexed by t [s] with the 16th and 84th percentiles of the thickness and
-    the solid-equivalent thickness over `band` runs at parameters drawn from the laws' errors."""
+    Parameters
+    ----------
+    study : path
+        A joined `bedarmor dem study` folder (numbers.csv, runs/*/joined/model_calibrated.toml) with
+        runs at two or more speeds.
+    u_top : float
+        The drive: the top layer's speed [m/s], inside the study's speeds unless `extrapolate`.
+    extrapolate : bool
+        Allow a drive outside the study's speeds (the config's notes then say so).
+    band : int
+        Runs at parameters drawn from the laws' errors for the band.
+    seed : int
+        Seed of those draws.
+
+    Returns
+    -------
+    (RunConfig, DataFrame, DataFrame)
+        The config, its armor metrics (indexed by t [s]) and the band: the 16th and 84th percentiles
+        of the thickness and the solid-equivalent thickness [m] at each time.
+    """
     from bedarmor.continuum.model import run as run_model
     from bedarmor.measure.armor import armor_metrics
 

@@ -671,6 +671,8 @@ def long_lag_exponent(msd, k):
     """The MSD exponent of depth bin k at its long lags: the least-squares slope of log MSD against
     log lag over the last decade of its finite lags (round 4; the mean local exponent of the last
     three lags amplified their noise many times)."""
+    if "msd" not in msd:  # a record of local exponents only: their mean over the last three lags
+        return float(np.nanmean(msd["local_exponent"].values[k, -3:]))
     lag, value = msd["lag"].values, msd["msd"].values[k]
     keep = np.isfinite(value) & (value > 0)
     if keep.sum() < 3:
@@ -691,7 +693,7 @@ def msd_exponents(msd, min_tracks=5, max_depth=None, min_rms=None):
     usable = np.isfinite(alpha.values[:, 0])
     if max_depth is not None:
         usable &= msd["depth"].values <= max_depth
-    if min_rms is not None:
+    if min_rms is not None and "msd" in msd:
         longest = [v[np.isfinite(v)][-1] if np.isfinite(v).any() else np.nan for v in msd["msd"].values]
         usable &= np.sqrt(np.asarray(longest)) >= min_rms
     populated = np.flatnonzero(usable)
