@@ -301,10 +301,15 @@ def what_would_decide(fit, sd, rho, floor, rng, n_sim=N_SIMULATIONS // 2):
     """{seeds: the fewest seeds whose mean series (noise sd / sqrt n) reaches POWER, spans: the
     shortest run (x the span, the bins as wide) that does; None where none tried does}."""
     decide = {"seeds": None, "span_factor": None}
-    for n in SEEDS_TRIED:
+    low, high = 0, len(SEEDS_TRIED)  # the power rises with the seeds: bisect SEEDS_TRIED
+    while low < high:
+        middle = (low + high) // 2
+        n = SEEDS_TRIED[middle]
         if operating_point(fit, fit.t, sd / np.sqrt(n), rho, floor, rng, n_sim)[2] >= POWER:
-            decide["seeds"] = n
-            break
+            high = middle
+        else:
+            low = middle + 1
+    decide["seeds"] = SEEDS_TRIED[low] if low < len(SEEDS_TRIED) else None
     width = (fit.t[-1] - fit.t[0]) / max(fit.t.size - 1, 1)
     for factor in SPANS_TRIED:
         longer = fit.t[0] + width * np.arange(int(round(fit.t.size * factor)))
