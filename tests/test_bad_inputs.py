@@ -523,3 +523,26 @@ def test_a_bad_initial_profile_csv_is_one_sentence(tmp_path, text, words):
     code, err = run(["model", "run", tmp_path / "run.toml", "-o", tmp_path / "out.nc"])
     assert_one_sentence(code, err)
     assert words in err
+
+
+@pytest.mark.parametrize(
+    "command, text, words",
+    [
+        ("model", GOOD_MODEL.replace("n_cells = 20", "n_cells = nan"), "must be a finite number"),
+        ("model", GOOD_MODEL.replace("n_cells = 20", "n_cells = inf"), "must be a finite number"),
+        ("dem", "[dem]\nseed = nan\n", "must be a finite number"),
+        ("dem", "[[dem]]\nu_top = 0.05\n", "must be one table"),
+    ],
+    ids=["nan cells", "inf cells", "nan seed", "array of tables"],
+)
+def test_nan_inf_and_table_arrays_in_configs_are_one_sentence(tmp_path, command, text, words):
+    """Issue 34 part 4: these ended in ValueError or OverflowError tracebacks."""
+    (tmp_path / "c.toml").write_text(text)
+    argv = (
+        ["model", "run", tmp_path / "c.toml", "-o", tmp_path / "o.nc"]
+        if command == "model"
+        else ["dem", "deck", tmp_path / "c.toml", "--preset", "tiny", "-o", tmp_path / "deck"]
+    )
+    code, err = run(argv)
+    assert_one_sentence(code, err)
+    assert words in err

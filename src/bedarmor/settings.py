@@ -38,6 +38,8 @@ def check_value(section, name, key, value):
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where} = {value!r} is not a number; it is the {key.help}.")
+    if not math.isfinite(value):
+        raise InputError(f"{where} = {value!r} must be a finite number; it is the {key.help}.")
     if key.kind is int and value != int(value):
         raise InputError(f"{where} = {value!r} must be a whole number.")
     value = key.kind(value)

@@ -273,6 +273,10 @@ def load_dem_config(path=None, preset_name: str | None = None) -> DemConfig:
                 f"config file {str(path)!r} has unknown section [{unknown[0]}]; a DEM config has [dem]."
             )
         values = document.get("dem", {})
+        if not isinstance(values, dict):  # [[dem]] makes an array of tables
+            raise InputError(
+                f"config file {str(path)!r}: [dem] must be one table of keys, not {type(values).__name__}."
+            )
     if path is None and preset_name is None:
         preset_name = "small"
     return dem_config(values, preset_name)
