@@ -546,3 +546,12 @@ def test_nan_inf_and_table_arrays_in_configs_are_one_sentence(tmp_path, command,
     code, err = run(argv)
     assert_one_sentence(code, err)
     assert words in err
+
+
+def test_a_bin_height_that_would_fill_the_memory_is_one_sentence(tmp_path):
+    """Issue 34 part 4: --dz 1e-9 ended in MemoryError."""
+    code, err = run(
+        ["analyze", "concentration", particles(tmp_path), "-o", tmp_path / "f.nc", "--dz", "1e-9"]
+    )
+    assert_one_sentence(code, err)
+    assert "at most 100000 bins" in err

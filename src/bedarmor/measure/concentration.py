@@ -32,6 +32,9 @@ def _part_below(h, r, solid):
     return h * np.sqrt(r * r - h * h) + r * r * np.arcsin(h / r) + 0.5 * np.pi * r * r
 
 
+MAX_BINS = 100_000  # bins of a field: d_s / 2 bins of a 1-m deep bed are 1,333
+
+
 @numba.njit(cache=True)
 def _bin_amounts(frame_index, z, r, large, z0, dz, n_bins, n_frames, solid):
     """Area (or volume) per frame, species (0 small, 1 large) and z bin: (n_frames, 2, n_bins)."""
@@ -145,6 +148,11 @@ def concentration_field(
     if not z_max > z_min:
         raise InputError(f"z_range must have z_max > z_min (got {z_min}, {z_max}).")
     n_bins = max(int(np.ceil((z_max - z_min) / dz - 1e-9)), 1)
+    if n_bins > MAX_BINS:  # the field would not fit in memory, nor resolve anything a grain can
+        raise InputError(
+            f"bin height dz = {dz:g} gives {n_bins:.3g} bins over {z_max - z_min:.3g} (units of z); give "
+            f"dz >= {(z_max - z_min) / MAX_BINS:.3g} (at most {MAX_BINS} bins)."
+        )
     frames, frame_index = np.unique(table["frame"].to_numpy(), return_inverse=True)
     amounts = _bin_amounts(
         frame_index,
