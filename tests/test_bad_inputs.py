@@ -555,3 +555,24 @@ def test_a_bin_height_that_would_fill_the_memory_is_one_sentence(tmp_path):
     )
     assert_one_sentence(code, err)
     assert "at most 100000 bins" in err
+
+
+@pytest.mark.parametrize("verb", ["detect", "velocity"])
+@pytest.mark.parametrize("side", [1, 3, 29])
+def test_a_frame_smaller_than_one_large_grain_is_one_sentence(tmp_path, verb, side):
+    """Issue 34: a 1 x 1 image ended in a numpy traceback (a zero-size reduction) with exit 1."""
+    tifffile.imwrite(tmp_path / "f.tif", np.full((2, side, side), 200, np.uint8))
+    code, err = run(["images", verb, tmp_path / "f.tif", "--px-per-mm", 10, "-o", tmp_path / "out"])
+    assert_one_sentence(code, err)
+    assert "px, too small to hold one large grain (30 px across" in err
+
+
+def test_a_frame_that_holds_one_large_grain_is_measured(tmp_path):
+    """The smallest frame allowed (one large grain across) is detected, not refused."""
+    n = 30
+    y, x = np.mgrid[:n, :n]
+    image = np.where((y - n / 2) ** 2 + (x - n / 2) ** 2 < 14**2, 60, 200).astype(np.uint8)
+    tifffile.imwrite(tmp_path / "f.tif", np.stack([image, image]))
+    code, err = run(["images", "detect", tmp_path / "f.tif", "--px-per-mm", 10, "-o", tmp_path / "d.parquet"])
+    assert code == 0, err
+    assert len(pd.read_parquet(tmp_path / "d.parquet")) >= 2

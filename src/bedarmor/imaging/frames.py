@@ -101,6 +101,17 @@ class FrameSource:
         return image
 
 
+def check_frame_size(shape, grain_px, name="the record"):
+    """Refuse, in one sentence, frames (shape: rows, columns) that cannot hold one large grain
+    (grain_px: its diameter [px])."""
+    smallest = int(np.ceil(grain_px))
+    if min(shape) < smallest:
+        raise InputError(
+            f"the frames of {name} are {shape[1]} x {shape[0]} px, too small to hold one large grain "
+            f"({smallest} px across at this scale); check the files or --px-per-mm."
+        )
+
+
 class _Complaints(logging.Handler):
     """The error records a library logs while it reads (tifffile says "invalid page offset" for a
     truncated stack, and goes on with the pages before it)."""

@@ -141,6 +141,11 @@ def record_velocity_profile(
     from bedarmor.imaging.background import grain_map
     from bedarmor.measure.particles import read_particles
 
+    from bedarmor.imaging.frames import check_frame_size
+
+    check_frame_size(source.first().shape, d_large * calibration.px_per_m, str(source.paths[0]))
+    if len(source) < 2:
+        raise InputError("velocimetry needs at least two frames.")
     interval = float(np.median(np.diff(times)))
     if detections is not None:
         table = read_particles(detections)

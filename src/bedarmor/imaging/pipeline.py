@@ -24,7 +24,7 @@ from bedarmor.fileio import write_text_atomic
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.classify import classify, default_threshold
 from bedarmor.imaging.detect import DetectorSettings, detect_in_record
-from bedarmor.imaging.frames import FrameSource
+from bedarmor.imaging.frames import FrameSource, check_frame_size
 from bedarmor.physics import D_LARGE, D_SMALL
 
 DIAMETER_ERROR_PX = 0.4  # measured diameter RMS error on rendered frames (docs/imaging.md)
@@ -208,6 +208,7 @@ def detect_record(
     check_grain_diameters(d_small, d_large)
     calibration.check(d_small)
     source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
+    check_frame_size(source.first().shape, d_large * calibration.px_per_m, str(source.paths[0]))
     settings = settings_for(calibration, d_small, d_large)
     if threshold is None:
         threshold = default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m, d_small)
