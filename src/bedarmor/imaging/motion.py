@@ -139,9 +139,8 @@ def record_velocity_profile(
         Indexed by z [m]: u_x [m/s] and the correlation diagnostics.
     """
     from bedarmor.imaging.background import grain_map
-    from bedarmor.measure.particles import read_particles
-
     from bedarmor.imaging.frames import check_frame_size
+    from bedarmor.measure.particles import read_particles
 
     check_frame_size(source.first().shape, d_large * calibration.px_per_m, str(source.paths[0]))
     if len(source) < 2:
