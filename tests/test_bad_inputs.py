@@ -576,3 +576,55 @@ def test_a_frame_that_holds_one_large_grain_is_measured(tmp_path):
     code, err = run(["images", "detect", tmp_path / "f.tif", "--px-per-mm", 10, "-o", tmp_path / "d.parquet"])
     assert code == 0, err
     assert len(pd.read_parquet(tmp_path / "d.parquet")) >= 2
+
+
+def dump_text(rows, count=None, columns="id type radius xu y z vx vz"):
+    """A LAMMPS text dump as the deck writes it (dump custom), with `rows` (lists of values)."""
+    head = ["ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", str(len(rows) if count is None else count)]
+    head += ["ITEM: BOX BOUNDS pp pp fm", "0 0.01", "0 0.01", "0 0.02", f"ITEM: ATOMS {columns}"]
+    return "\n".join(head + [" ".join(map(str, row)) for row in rows]) + "\n"
+
+
+GOOD_ROWS = [[1, 1, 0.00075, 0.001, 0.002, 0.003, 0.0, 0.0], [2, 2, 0.0015, 0.004, 0.005, 0.006, 0.1, 0.0]]
+
+
+@pytest.fixture
+def deck_folder(tmp_path):
+    (tmp_path / "deck.toml").write_text("[dem]\nshear_time = 0.04\noutput_interval = 0.02\n")
+    assert (
+        main(["dem", "deck", str(tmp_path / "deck.toml"), "--preset", "tiny", "-o", str(tmp_path / "deck")])
+        == 0
+    )
+    return tmp_path / "deck"
+
+
+def test_read_dumps_reads_the_deck_dump_numbers(deck_folder):
+    """Two frames of hand-written dumps come back with diameters twice the radii, as numbers."""
+    from bedarmor.dem.run import read_dumps
+
+    for step in (0, 2000):  # output_interval 0.02 s at the tiny preset's dt 1e-5 s
+        (deck_folder / "dumps" / f"frame.{step}.dump").write_text(dump_text(GOOD_ROWS))
+    table = read_dumps(deck_folder)
+    assert sorted(table["frame"].unique()) == [0, 1]
+    assert np.allclose(table.loc[table["frame"] == 0, "d"], [0.0015, 0.003])
+
+
+@pytest.mark.parametrize(
+    "name, text, words",
+    [
+        ("frame.0.dump", dump_text([[1, 1, "0.00075x", 0, 0, 0, 0, 0]]), "not a number"),
+        ("frame.0.dump", dump_text([[1, 1, "nan", 0, 0, 0, 0, 0]]), "not finite"),
+        ("frame.0.dump", dump_text(GOOD_ROWS, count=5), "says 5 atoms but holds 2 rows"),
+        ("frame.0.dump", dump_text(GOOD_ROWS, columns="id type x y z vx vy vz"), "holds columns id type x"),
+        ("frame.0.dump", "not a dump\n", "is not a LAMMPS text dump"),
+        ("frame.1.2.dump", dump_text(GOOD_ROWS), "is not named frame.STEP.dump"),
+        ("frame.x.dump", dump_text(GOOD_ROWS), "is not named frame.STEP.dump"),
+    ],
+    ids=["text radius", "nan", "cut short", "other columns", "not a dump", "two dots", "no step"],
+)
+def test_a_bad_dump_is_one_sentence(deck_folder, name, text, words):
+    """Issue 34: text radii were concatenated as strings; a name with two dots ended in a traceback."""
+    (deck_folder / "dumps" / name).write_text(text)
+    code, err = run(["dem", "read-dumps", deck_folder, "-o", deck_folder / "t.parquet"])
+    assert_one_sentence(code, err)
+    assert words in err

@@ -16,6 +16,7 @@ rows written after it are dropped and written again, so none is lost or duplicat
 
 import json
 import os
+import re
 import time
 from pathlib import Path
 
@@ -493,26 +494,65 @@ def read_frames(out_dir, frames=None, dense: bool = False) -> pd.DataFrame:
     return table.sort_values(["frame", "particle"], ignore_index=True)
 
 
+DUMP_COLUMNS = ["id", "type", "radius", "xu", "y", "z", "vx", "vz"]
+DUMP_NAME = re.compile(r"frame\.(\d+)\.dump")
+
+
+def dump_step(path):
+    """The time step of a deck's dump file frame.STEP.dump; one sentence for any other name."""
+    match = DUMP_NAME.fullmatch(Path(path).name)
+    if match is None:
+        raise InputError(
+            f"dump file {str(path)!r} is not named frame.STEP.dump (STEP a whole number), as the deck "
+            "writes them; rename or remove it."
+        )
+    return int(match.group(1))
+
+
+def read_dump_file(path):
+    """One text dump (`dump custom ... id type radius xu y z vx vz`) as a DataFrame of numbers; one
+    sentence where its header names other columns, its atom count disagrees or a value is not a
+    finite number."""
+    try:
+        lines = Path(path).read_text().splitlines()
+        count = int(lines[3])
+    except (OSError, UnicodeDecodeError, IndexError, ValueError):
+        raise InputError(f"dump file {str(path)!r} is not a LAMMPS text dump.") from None
+    header = lines[8].split() if len(lines) > 8 else []
+    if header[2:] != DUMP_COLUMNS:
+        raise InputError(
+            f"dump file {str(path)!r} holds columns {' '.join(header[2:]) or 'none'}, not "
+            f"{' '.join(DUMP_COLUMNS)} (the deck's dump)."
+        )
+    rows = [line.split() for line in lines[9:] if line.strip()]
+    if len(rows) != count or any(len(row) != len(DUMP_COLUMNS) for row in rows):
+        raise InputError(
+            f"dump file {str(path)!r} says {count} atoms but holds {len(rows)} rows (or a row of "
+            f"another width): it is cut short or edited."
+        )
+    try:
+        values = np.array(rows, dtype=float).reshape(-1, len(DUMP_COLUMNS))
+    except ValueError:
+        raise InputError(f"dump file {str(path)!r} holds a value that is not a number.") from None
+    if not np.isfinite(values).all():
+        raise InputError(f"dump file {str(path)!r} holds a value that is not finite (nan or inf).")
+    return pd.DataFrame(values, columns=DUMP_COLUMNS).astype({"id": int, "type": int})
+
+
 def read_dumps(deck_dir):
     """The ParticleTable of a standalone deck's run: its text dumps (dumps/frame.STEP.dump) and
     config.toml."""
 
     folder = Path(deck_dir)
     config = load_dem_config(folder / "config.toml")
-    paths = sorted((folder / "dumps").glob("frame.*.dump"), key=lambda p: int(p.suffixes[0][1:]))
+    paths = sorted((folder / "dumps").glob("*.dump"), key=dump_step)
     if not paths:
         raise InputError(f"no LAMMPS dumps in {str(folder / 'dumps')!r}.")
     per_frame = config.steps(config.output_interval)
     tables = []
     for path in paths:
-        step = int(path.suffixes[0][1:])
-        atoms = pd.read_csv(
-            path,
-            sep=r"\s+",
-            skiprows=9,
-            header=None,
-            names=["id", "type", "radius", "xu", "y", "z", "vx", "vz"],
-        )
+        step = dump_step(path)
+        atoms = read_dump_file(path)
         tables.append(
             frame_table(
                 atoms["id"].to_numpy(),
