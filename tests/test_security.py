@@ -192,3 +192,46 @@ def test_one_writer_per_folder_and_a_killed_writer_leaves_no_stuck_lock(tmp_path
     deadline = time.time() + 10
     with one_writer(folder):  # free again: the kernel dropped the killed process's lock
         assert time.time() < deadline
+
+
+def test_a_half_written_restart_file_is_one_sentence_on_resume(awkward_study, tmp_path, capsys):
+    """Issue 34 part 4: a restart file cut short ended in LAMMPS's own traceback."""
+    _, out = awkward_study
+    run = tmp_path / "run"
+    shutil.copytree(out / "scratch" / "u_top_0.08-seed_3", run)
+    restart = Outputs(run, rank=1).latest_restart()[1]
+    restart.write_bytes(restart.read_bytes()[:5000])
+    command = ["dem", "run", str(run / "config.toml"), "--preset", "tiny", "--out", str(run)]
+    assert main([*command, "--resume", "--quiet"]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(errors) == 1 and "cannot read the restart file" in errors[0] and "cut short" in errors[0]
+
+
+def test_a_lammps_error_during_a_run_is_one_sentence_with_its_cause(tmp_path, capsys):
+    """Issue 34 part 4: an in-range but extreme skin ended in LAMMPS's 'Neighbor list overflow' traceback."""
+    config = tmp_path / "c.toml"
+    config.write_text("[dem]\nshear_time = 0.02\noutput_interval = 0.01\nskin = 1.0\n")
+    assert main(["dem", "run", str(config), "--preset", "tiny", "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(errors) == 1 and "LAMMPS stopped the run" in errors[0] and "the skin is too large" in errors[0]
+    assert "src/" not in errors[0] and "Traceback" not in errors[0]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            "ERROR on proc 0: Neighbor list overflow, boost it\nFor more see x",
+            "Neighbor list overflow, boost it",
+        ),
+        (
+            "ERROR: Lost atoms: original 600 current 66 (src/src/thermo.cpp:526)",
+            "Lost atoms: original 600 current 66",
+        ),
+        ("something else", None),
+    ],
+)
+def test_lammps_message_is_lammps_own_words_or_none(text, message):
+    from bedarmor.dem.engine import lammps_message
+
+    assert lammps_message(Exception(text)) == message

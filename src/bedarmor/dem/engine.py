@@ -4,7 +4,9 @@ The wheel's liblammps links MPICH's libmpi.so.12, which pip puts in the environm
 loader does not look there, so it is loaded first, globally (RTLD_GLOBAL), then lammps imported.
 """
 
+import contextlib
 import ctypes
+import re
 import sys
 from pathlib import Path
 
@@ -80,3 +82,52 @@ def lammps_path(path, wildcard=False) -> str:
             "of printable ASCII without double quotes, * or %."
         )
     return text if set(text) <= _BARE | ({"*"} if wildcard else set()) else f'"{text}"'
+
+
+# What a LAMMPS error during a run most often means for a bedarmor deck (the first words of its message).
+BLEW_UP = "grains left the cell: the contacts blew up (friction, density, stiffness or the time step)"
+LAMMPS_CAUSES = {
+    "Neighbor list overflow": "a grain met more neighbours than LAMMPS allows: the skin is too large",
+    "Lost atoms": BLEW_UP,
+    "Out of range atoms": BLEW_UP,
+    "Invalid restart file": "the restart file is damaged (cut short or edited)",
+    "Cannot open restart file": "the restart file cannot be read",
+}
+
+
+def lammps_message(err) -> str | None:
+    """LAMMPS's own error message (without its 'ERROR on proc N:' and its link), or None when `err`
+    is not a LAMMPS error."""
+    lines = str(err).strip().splitlines()
+    if not lines or not lines[0].startswith("ERROR"):
+        return None
+    text = lines[0].split(":", 1)[1].strip() if ":" in lines[0] else lines[0]
+    return re.sub(r"\s*\(src/[^)]*\)\s*$", "", text)  # LAMMPS's source file and line
+
+
+@contextlib.contextmanager
+def lammps_errors(lmp, out, latest_restart):
+    """LAMMPS's errors inside the block as one sentence (InputError): what LAMMPS said, what it most
+    often means, and the step from which the run's folder `out` can resume (`latest_restart()`: the
+    newest complete restart, (step, path) or None). Other errors pass through."""
+    try:
+        yield
+    except Exception as err:
+        message = lammps_message(err)
+        if message is None:
+            raise
+        cause = next((why for words, why in LAMMPS_CAUSES.items() if message.startswith(words)), None)
+        try:
+            kept = latest_restart()
+        except InputError:
+            kept = None
+        where = (
+            f"its frames to step {kept[0]} are kept and --resume continues from there"
+            if kept
+            else "nothing resumable was written; run it again after the change"
+        )
+        raise InputError(
+            f"LAMMPS stopped the run in {str(out)!r}: {message.rstrip('.')}"
+            + (f" ({cause})" if cause else "")
+            + f"; {where}."
+        ) from None

@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 from bedarmor._version import __version__
 from bedarmor.dem import deck
 from bedarmor.dem.contact import contact_model, lean_coefficients
-from bedarmor.dem.engine import lammps_path, new_lammps
+from bedarmor.dem.engine import lammps_errors, lammps_message, lammps_path, new_lammps
 from bedarmor.dem.settings import load_dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import one_writer, read_json, write_text_atomic
@@ -249,10 +249,22 @@ def prepare(lmp, config, outputs, progress):
 
 
 def restore(lmp, config, restart_file):
-    """Rebuild the system from a restart file (atoms, groups, pair coefficients, contact history)."""
+    """Rebuild the system from a restart file (atoms, groups, pair coefficients, contact history); one
+    sentence where LAMMPS cannot read it (cut short or edited)."""
+    commands = deck.restart_commands(config, restart_file)
+    try:
+        lmp.commands_list(commands[:3])  # up to and with read_restart
+    except Exception as err:
+        message = lammps_message(err)
+        if message is None:
+            raise
+        raise InputError(
+            f"LAMMPS cannot read the restart file {str(restart_file)!r} ({message.rstrip('.')}): it is cut "
+            "short or damaged, so the run cannot resume from it; start it again in a new folder."
+        ) from None
     lmp.commands_list(
         [
-            *deck.restart_commands(config, restart_file),
+            *commands[3:],
             f"thermo {config.steps(config.thermo_interval)}",
             "run 0 post no",
         ]
@@ -416,6 +428,20 @@ def run_dem(
         return run_in(config, out, resume, progress, deadline, stop_time)
 
 
+def simulate(lmp, config, outputs, saved, progress, deadline, stop_time):
+    """Settle (or restore the restart `saved`, (step, path)) and shear; the shear's steps/s."""
+    if saved is None:
+        prepare(lmp, config, outputs, progress)
+        start = 0
+    else:
+        start, restart_file = saved
+        per_dense = config.steps(config.dense_interval) if config.dense_interval else None
+        outputs.drop_after(start, config.steps(config.output_interval), per_dense)
+        restore(lmp, config, restart_file)
+    stop_step = config.steps(stop_time) if stop_time is not None else None
+    return shear(lmp, config, outputs, start, progress, deadline, stop_step)
+
+
 def run_in(config, out, resume, progress, deadline, stop_time):
     """`run_dem` once its folder is this process's alone."""
     lmp = new_lammps(out / "log.lammps")
@@ -438,16 +464,8 @@ def run_in(config, out, resume, progress, deadline, stop_time):
         write_text_atomic(
             out / "provenance.json", json.dumps(provenance_of(lmp, config, out, saved), indent=2)
         )
-    if saved is None:
-        prepare(lmp, config, outputs, progress)
-        start = 0
-    else:
-        start, restart_file = saved
-        per_dense = config.steps(config.dense_interval) if config.dense_interval else None
-        outputs.drop_after(start, config.steps(config.output_interval), per_dense)
-        restore(lmp, config, restart_file)
-    stop_step = config.steps(stop_time) if stop_time is not None else None
-    rate = shear(lmp, config, outputs, start, progress, deadline, stop_step)
+    with lammps_errors(lmp, out, outputs.latest_restart):
+        rate = simulate(lmp, config, outputs, saved, progress, deadline, stop_time)
     if rank == 0 and outputs.latest_restart()[0] >= config.steps(config.shear_time):
         write_text_atomic(
             out / "performance.json",
