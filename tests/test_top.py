@@ -117,3 +117,27 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     assert main(["analyze", "armor", str(tmp_path / "c.nc"), "-o", str(tmp_path / "a.csv")]) == 0
     cli = pd.read_csv(tmp_path / "a.csv", index_col="t")
     assert cli["thickness"].iloc[0] == 0.0
+
+
+@pytest.mark.parametrize("keep_y", [True, False])
+def test_a_sheet_without_its_driving_layer_has_one_top_in_concentration_and_kinematics(
+    tiny_dem, tmp_path, keep_y
+):
+    """Issue 34 part 6: on a DEM table without its driving layer (a laser sheet cut from it, y kept),
+    `analyze concentration` found the half-saturated top and `analyze kinematics` said "no bed surface
+    found" (it measured the sheet's packing volumetrically). Both now find it, within a bin."""
+    _, _, frames = tiny_dem
+    bed = frames[~frames["driven"]].drop(columns="driven")
+    sheet = bed[(bed["y"] - bed["y"].mean()).abs() < bed["d"] / 2]
+    sheet = sheet if keep_y else sheet.drop(columns="y")
+    sheet.to_parquet(tmp_path / "sheet.parquet")
+    assert (
+        main(["analyze", "concentration", str(tmp_path / "sheet.parquet"), "-o", str(tmp_path / "c.nc")]) == 0
+    )
+    assert main(["analyze", "kinematics", str(tmp_path / "sheet.parquet"), "-o", str(tmp_path / "k")]) == 0
+    from bedarmor.measure.field import read_field
+
+    field_top = read_field(tmp_path / "c.nc").attrs["z_s"]
+    kinematics_top = json.loads((tmp_path / "k" / "summary.json").read_text())["z_s"]
+    assert abs(field_top - kinematics_top) <= 0.5 * D_S / 2  # half the kinematics' bin (d_s / 2)
+    assert bed["z"].quantile(0.9) < kinematics_top < bed["z"].max() + D_L

@@ -66,7 +66,9 @@ def check_bed_below(table, top):
 def bed_top(table, dz=None, window=SURFACE_WINDOW):
     """(top [m], how it was found) of a ParticleTable: the driving layer's base where the table has
     one, else the half-saturated packing surface of its grains in bins of dz [m] (default d_s / 2
-    of the table's grains: `stereology.grain_diameters`)."""
+    of the table's grains: `stereology.grain_diameters`), in 2-D disk areas as `analyze
+    concentration` measures by default, so that every command finds one top (a laser sheet cut
+    from a DEM table has y but too few grains in it for a volumetric packing)."""
     base = driving_layer_base(table, window)
     if base is not None:
         check_bed_below(table, base)
@@ -79,7 +81,9 @@ def bed_top(table, dz=None, window=SURFACE_WINDOW):
     radius = 0.5 * table["d"].to_numpy(float)
     z = table["z"].to_numpy(float)
     z_range = (float(np.min(z - radius)), float(np.max(z + radius)) + d_large)  # room above the top
-    field = concentration_field(table, dz, z_range=z_range, volumetric="y" in table)
+    field = concentration_field(
+        table, dz, z_range=z_range
+    )  # 2-D disk areas: `analyze concentration`'s default
     if "z_s" not in field.attrs:
         raise InputError(
             "no bed surface found (the packing never reaches half its saturated value); give the surface z_s."
