@@ -1,12 +1,14 @@
 """`bedarmor model predict` (issue 32): the model at a drive never run, from laws across a study."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from bedarmor.cli import main
 from bedarmor.continuum.calibrate import dimensional_kinematics, write_calibrated
-from bedarmor.continuum.predict import predict_model, study_laws
+from bedarmor.continuum.predict import drive_for_shields, predict_model, shields_surface_velocity, study_laws
 from bedarmor.continuum.settings import config_from_dict
 
 H, L = 0.030, 1.0
@@ -17,7 +19,9 @@ def truth(u):
     return {"q": 6e-4 * u, "u_mean": 0.05 * u, "beta": 1800 - 8000 * u, "z_c": 0.026 - 0.05 * u}
 
 
-def synthetic_study(folder, speeds=(0.05, 0.08), seeds=(1, 2, 3), scatter=0.0, rng=None):
+def synthetic_study(folder, speeds=(0.05, 0.08), seeds=(1, 2, 3), scatter=0.0, rng=None, surface=None):
+    """A joined study of calibrated runs from `truth` (each key scattered by `scatter` where rng is
+    given); with `surface`, each run's accepted velocity fit has U_s = surface x u_top."""
     rows = []
     for u in speeds:
         for seed in seeds:
@@ -41,6 +45,12 @@ def synthetic_study(folder, speeds=(0.05, 0.08), seeds=(1, 2, 3), scatter=0.0, r
             name = f"u_top_{u:g}-seed_{seed}"
             (folder / "runs" / name / "joined").mkdir(parents=True)
             write_calibrated(config, folder / "runs" / name / "joined" / "model_calibrated.toml")
+            if surface is not None:
+                (folder / "runs" / name / "joined" / "kinematics").mkdir()
+                fit = {"U_s": surface * u, "accepted": True}
+                (folder / "runs" / name / "joined" / "kinematics" / "velocity_fit.json").write_text(
+                    json.dumps(fit)
+                )
             rows.append({"run": name, "u_top": u, "seed": seed})
     pd.DataFrame(rows).to_csv(folder / "numbers.csv", index=False)
     return folder
@@ -84,3 +94,46 @@ def test_the_command_writes_the_model_its_armor_and_band_and_extrapolates_when_a
     assert main(["model", "predict", str(study), "--u-top", "0.1", "--extrapolate", "-o", str(out)]) == 0
     assert "extrapolated" in capsys.readouterr().out and "extrapolated" in out.read_text()
     assert main(["model", "predict", str(tmp_path), "--u-top", "0.065", "-o", str(out)]) == 2  # not a study
+
+
+def test_table_s1_surface_velocity_is_its_rows_and_log_linear_between():
+    assert shields_surface_velocity(2.7) == pytest.approx(7.0e-3, rel=1e-12)
+    assert shields_surface_velocity(4.1) == pytest.approx(6.0e-2, rel=1e-12)
+    assert shields_surface_velocity(4.25) == pytest.approx(np.sqrt(6.0e-2 * 8.5e-2), rel=1e-12)
+
+
+def test_a_shields_number_is_the_drive_whose_surface_moves_at_table_s1_u_sf(tmp_path):
+    """U_s = 0.8 u_top in every run: tau* = 4.1 tau*_cs (U_sf 0.06 m/s) is u_top = 0.075 m/s, and the
+    model there is the model predicted at that u_top."""
+    study = synthetic_study(tmp_path, surface=0.8)
+    u_top, U_sf = drive_for_shields(study_laws(study), 4.1)
+    assert u_top == pytest.approx(0.075, rel=1e-9) and U_sf == pytest.approx(0.06)
+    by_shields, armor, _ = predict_model(study, shields=4.1, band=2)
+    by_speed, same, _ = predict_model(study, 0.075, band=2)
+    assert dimensional_kinematics(by_shields)["q"] == pytest.approx(dimensional_kinematics(by_speed)["q"])
+    assert np.allclose(armor["thickness"], same["thickness"]) and "4.1 tau*_cs" in by_shields.notes["shields"]
+
+
+@pytest.mark.parametrize(
+    "argv, surface, words",
+    [
+        (["--shields", "5"], 0.8, "outside Table S1's 2.7-4.7"),
+        (["--shields", "2.7"], 0.8, "maps to u_top = 0.00875 m/s"),
+        (["--shields", "4.1"], None, "no accepted velocity fit at two speeds"),
+        (["--shields", "nan"], 0.8, "outside Table S1's"),
+    ],
+    ids=["above the table", "outside the speeds", "no velocity fits", "nan"],
+)
+def test_a_shields_number_it_cannot_map_is_one_sentence(tmp_path, capsys, argv, surface, words):
+    study = synthetic_study(tmp_path / "s", surface=surface)
+    assert main(["model", "predict", str(study), *argv, "-o", str(tmp_path / "m.toml")]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_both_drives_or_neither_is_a_usage_error(tmp_path, capsys):
+    study = synthetic_study(tmp_path / "s", surface=0.8)
+    for drive in (["--shields", "4.1", "--u-top", "0.06"], []):
+        with pytest.raises(SystemExit) as stop:
+            main(["model", "predict", str(study), *drive, "-o", str(tmp_path / "m.toml")])
+        assert stop.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -153,18 +153,19 @@ def cmd_model_score(args):
 
 def cmd_model_predict(args):
     from bedarmor.continuum.calibrate import write_calibrated
-    from bedarmor.continuum.predict import predict_model
+    from bedarmor.continuum.predict import drive_for_shields, predict_model, study_laws
 
     config, metrics, band = predict_model(
-        args.study, args.u_top, extrapolate=args.extrapolate, seed=args.seed
+        args.study, args.u_top, shields=args.shields, extrapolate=args.extrapolate, seed=args.seed
     )
+    u_top = args.u_top if args.shields is None else drive_for_shields(study_laws(args.study), args.shields)[0]
     write_calibrated(config, args.output)
     armor, band_path = args.output.with_suffix(".armor.csv"), args.output.with_suffix(".band.csv")
     metrics.to_csv(armor)
     band.to_csv(band_path)
     note = " (extrapolated beyond the study's speeds)" if "extrapolated" in config.notes else ""
     print(
-        f"wrote {args.output}, {armor.name} and {band_path.name}: u_top = {args.u_top:g} m/s{note}; armor "
+        f"wrote {args.output}, {armor.name} and {band_path.name}: u_top = {u_top:.4g} m/s{note}; armor "
         f"{metrics['thickness'].iloc[-1] * 1e3:.3g} mm at {metrics.index[-1]:.0f} s (band "
         f"{band['thickness_low'].iloc[-1] * 1e3:.3g}-{band['thickness_high'].iloc[-1] * 1e3:.3g} mm)"
     )
@@ -604,7 +605,13 @@ def build_parser():
         "laws' errors (MODEL.band.csv).",
     )
     p.add_argument("study", type=Path, help="a joined study folder (numbers.csv, runs/*/joined/)")
-    p.add_argument("--u-top", type=float, required=True, help="the drive: the top layer's speed [m/s]")
+    drive = p.add_mutually_exclusive_group(required=True)
+    drive.add_argument("--u-top", type=float, help="the drive: the top layer's speed [m/s]")
+    drive.add_argument(
+        "--shields",
+        type=float,
+        help="the drive as tau*_s / tau*_cs (2.7-4.7): the u_top whose bed surface moves at Table S1's U_sf",
+    )
     p.add_argument(
         "-o", "--output", type=Path, required=True, help="model TOML (armor and band CSV beside it)"
     )

@@ -11,7 +11,11 @@ model_calibrated.toml), each with the scatter between the runs as its error:
 - the creep diffusivity D(depth): independent of the drive (creep is not driven by the bed load's
   shear), the log-mean over every run at each depth all of them cover;
 - the top H and the first profile phi0: the bed as prepared, the same for every drive (means);
-- D_r from S_rn/D_rn (the paper's 318).
+- D_r from S_rn/D_rn (the paper's 318);
+- the bed surface's velocity U_s = s u_top (each run's velocity fit; through the origin), for a
+  drive given as a Shields number: the paper matched its DEM to its experiments by "adjusting the
+  velocity of surface grains", so tau*_s / tau*_cs maps to Table S1's U_sf (log-linear between its
+  rows) and U_sf to the u_top whose U_s it is (`drive_for_shields`).
 
 The band: the model run at N_BAND parameter sets drawn from the laws' errors (normal, independent),
 its 16th and 84th percentiles at each time.
@@ -41,6 +45,7 @@ class Laws:
 
     laws: dict
     creep: tuple | None
+    surface: tuple | None
     H: float
     phi0: tuple
     speeds: tuple
@@ -53,7 +58,8 @@ class Laws:
 
 
 def study_runs(study):
-    """(u_top, calibrated RunConfig) of every run of a study folder with a calibration."""
+    """(u_top, calibrated RunConfig, the bed surface's velocity U_s [m/s] or None) of every run of a
+    study folder with a calibration (U_s from its joined kinematics' velocity fit)."""
     study = Path(study)
     numbers = study / "numbers.csv"
     if not numbers.exists():
@@ -63,12 +69,25 @@ def study_runs(study):
     for row in table.itertuples():
         toml = study / "runs" / row.run / "joined" / "model_calibrated.toml"
         if toml.exists():
-            runs.append((float(row.u_top), load_config(toml)))
-    if len({u for u, _ in runs}) < 2:
+            runs.append((float(row.u_top), load_config(toml), surface_velocity(toml.parent)))
+    if len({u for u, *_ in runs}) < 2:
         raise InputError(
             f"{str(study)!r} has calibrated runs at fewer than two speeds; laws need two or more."
         )
     return runs
+
+
+def surface_velocity(joined):
+    """U_s [m/s] of a joined run's accepted velocity fit (kinematics/velocity_fit.json), else None."""
+    from bedarmor.fileio import read_json
+
+    path = Path(joined) / "kinematics" / "velocity_fit.json"
+    if not path.exists():
+        return None
+    fit = read_json(path, what="a run's velocity fit")
+    value = fit.get("U_s")
+    ok = fit.get("accepted") and isinstance(value, (int, float)) and np.isfinite(value) and value > 0
+    return float(value) if ok else None
 
 
 def fit_law(u, y, form):
@@ -85,8 +104,8 @@ def fit_law(u, y, form):
 def study_laws(study) -> Laws:
     """The kinematics laws of a study (module docstring)."""
     runs = study_runs(study)
-    u = np.array([speed for speed, _ in runs])
-    measured = [dimensional_kinematics(config) for _, config in runs]
+    u = np.array([speed for speed, *_ in runs])
+    measured = [dimensional_kinematics(config) for _, config, _ in runs]
     laws, residuals = {}, {}
     for key in LAW_KEYS:
         form = "proportional" if key in ("q", "u_mean") else "line"
@@ -100,9 +119,13 @@ def study_laws(study) -> Laws:
         logs = [np.interp(depths, c[0][::-1], np.log(c[1][::-1])) for c in creeps]
         creep = (depths, np.exp(np.mean(logs, axis=0)))
     grid = np.linspace(0.0, 1.0, 41)
-    phi0 = np.mean([profile_at(config.model.phi0, grid) for _, config in runs], axis=0)
-    H = float(np.mean([config.scales.H for _, config in runs]))
-    return Laws(laws, creep, H, (grid, phi0), (float(u.min()), float(u.max())), residuals)
+    phi0 = np.mean([profile_at(config.model.phi0, grid) for _, config, _ in runs], axis=0)
+    H = float(np.mean([config.scales.H for _, config, _ in runs]))
+    surfaces = [(speed, U_s) for speed, _, U_s in runs if U_s is not None]
+    surface = None
+    if len({speed for speed, _ in surfaces}) >= 2:
+        surface = fit_law(*zip(*surfaces), "proportional")[:2]
+    return Laws(laws, creep, surface, H, (grid, phi0), (float(u.min()), float(u.max())), residuals)
 
 
 def model_at(laws, u_top, values=None, L=1.0, duration=DURATION, n_cells=200, n_out=201, ratio=None):
@@ -152,7 +175,34 @@ def check_drive(laws, u_top, extrapolate=False):
         )
 
 
-def predict_model(study, u_top, *, extrapolate=False, band=N_BAND, seed=0) -> tuple:
+def shields_surface_velocity(shields):
+    """Table S1's surface velocity U_sf [m/s] at tau*_s / tau*_cs = shields, log-linear between its
+    rows (U_sf spans a decade there); one sentence outside its 2.7-4.7."""
+    from bedarmor.continuum.paper import table_s1
+
+    table = table_s1().sort_values("shields_over_critical")
+    x, U = table["shields_over_critical"].to_numpy(float), table["U_sf"].to_numpy(float)
+    if not (np.isfinite(shields) and x[0] <= shields <= x[-1]):
+        raise InputError(
+            f"--shields {shields:g} lies outside Table S1's {x[0]:g}-{x[-1]:g} tau*_cs, where the paper "
+            "gives no surface velocity; give the drive as --u-top."
+        )
+    return float(np.exp(np.interp(shields, x, np.log(U))))
+
+
+def drive_for_shields(laws, shields):
+    """(u_top [m/s], U_sf [m/s]): the drive whose bed surface moves at Table S1's U_sf for the Shields
+    number `shields` (in tau*_cs), by the study's law U_s = s u_top."""
+    U_sf = shields_surface_velocity(shields)
+    if laws.surface is None:
+        raise InputError(
+            "the study's runs give no accepted velocity fit at two speeds, so its surface velocity law "
+            "is unknown and --shields cannot be mapped to a drive; give --u-top."
+        )
+    return U_sf / float(laws.surface[0][0]), U_sf
+
+
+def predict_model(study, u_top=None, *, shields=None, extrapolate=False, band=N_BAND, seed=0) -> tuple:
     """The model at a drive u_top [m/s] from a study's kinematics laws (module docstring).
 
     Parameters
@@ -162,6 +212,9 @@ def predict_model(study, u_top, *, extrapolate=False, band=N_BAND, seed=0) -> tu
         runs at two or more speeds.
     u_top : float
         The drive: the top layer's speed [m/s], inside the study's speeds unless `extrapolate`.
+    shields : float, optional
+        The drive as a Shields number tau*_s / tau*_cs instead (`drive_for_shields`; Table S1's
+        2.7-4.7): the u_top whose bed surface moves at Table S1's U_sf.
     extrapolate : bool
         Allow a drive outside the study's speeds (the config's notes then say so).
     band : int
@@ -179,8 +232,25 @@ def predict_model(study, u_top, *, extrapolate=False, band=N_BAND, seed=0) -> tu
     from bedarmor.measure.armor import armor_metrics
 
     laws = study_laws(study)
-    check_drive(laws, u_top, extrapolate)
+    if (u_top is None) == (shields is None):
+        raise InputError("give the drive as either u_top or shields, not both or neither.")
+    notes = {}
+    if shields is not None:
+        u_top, U_sf = drive_for_shields(laws, shields)
+        notes["shields"] = (
+            f"Table S1's U_sf = {U_sf:.3g} m/s at tau*_s = {shields:g} tau*_cs and the study's surface "
+            f"velocity law U_s = {laws.surface[0][0]:.3g} u_top"
+        )
+    try:
+        check_drive(laws, u_top, extrapolate)
+    except InputError as err:
+        if shields is None:
+            raise
+        raise InputError(
+            f"--shields {shields:g} maps to u_top = {u_top:.3g} m/s by {notes['shields']}; {err}"
+        ) from None
     config = model_at(laws, u_top)
+    config = dataclasses.replace(config, notes={**config.notes, **notes})
     metrics = armor_of(run_model(config), armor_metrics)
     rng = np.random.default_rng(seed)
     draws = []
