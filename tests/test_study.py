@@ -127,11 +127,15 @@ def two_zone_profile(rng, gamma=150.0):
 D_SMALL, D_LARGE = 1.5e-3, 3e-3
 
 
-def write_run(folder, thickness, model, profile, depleted=True):
+def write_run(folder, thickness, model, profile, depleted=True, surface_velocity=None):
     """A joined run: its u_x profile, armor series (with z_i) and calibrated model series, and a phi_l
-    field whose large grains leave the zone below the armor (depleted) or every depth alike."""
+    field whose large grains leave the zone below the armor (depleted) or every depth alike; with
+    `surface_velocity` [m/s], an accepted velocity fit with that U_s."""
     (folder / "kinematics").mkdir(parents=True)
     profile.to_csv(folder / "kinematics" / "profiles.csv", index=False)
+    if surface_velocity is not None:
+        fit = {"U_s": surface_velocity, "accepted": True}
+        (folder / "kinematics" / "velocity_fit.json").write_text(json.dumps(fit))
     t = np.arange(0.0, 60.0, 0.5)
     z_i = np.where(thickness(t) > 0, TOP - thickness(t), np.nan)
     pd.DataFrame({"t": t, "thickness": thickness(t), "thickness_solid": thickness(t), "z_i": z_i}).to_csv(
@@ -164,6 +168,7 @@ def synthetic_study(tmp_path, rng, depleted=True, noise=1e-5):
                 truth,
                 two_zone_profile(rng, gamma=150.0 if speed > 0.06 else 3000.0),
                 depleted,
+                surface_velocity=0.8 * speed,
             )
             rows.append(
                 {
@@ -192,7 +197,8 @@ CONFIG = dem_config(preset_name="column")
 def test_ensemble_claims_judge_each_speed_over_its_seeds_by_their_intervals(tmp_path):
     """Round 4 on synthetic truth: every claim the synthetic runs satisfy is yes at both speeds (3b
     fails at 0.05, whose 'creep' decays faster than its bed load); claim 4 is NO, the Table S1 model
-    at 0.08 m/s predicting the armor worse than straight growth (at 0.05 it has none, not judged);
+    at matched surface displacement (U_s = 0.8 u_top: its times to 340 s at 0.05 m/s, 63 s at 0.08)
+    predicting the armor worse than straight growth;
     with two seeds a speed nothing is judged."""
     numbers = synthetic_study(tmp_path, np.random.default_rng(0))
     claims = ensemble_claims(numbers, tmp_path, "column", CONFIG).set_index("id")
@@ -200,7 +206,7 @@ def test_ensemble_claims_judge_each_speed_over_its_seeds_by_their_intervals(tmp_
     assert "the virtual sheets" in claims.loc["3d", "measured"]
     four = claims.loc["4"]  # thicker at 0.08, but the Table S1 model there is worse than straight growth
     assert four["verdict"] == "NO" and "u_top 0.08: no better than straight growth" in four["why"]
-    assert "u_top 0.05: the Table S1 model has no armor by 60 s" in four["measured"]
+    assert "u_top 0.05: at matched surface displacement (model times to 340, 340, 340 s)" in four["measured"]
     why = claims.loc["3b", "why"]
     assert claims.loc["3b", "verdict"] == "NO" and why.startswith("u_top 0.05: the velocity fit did not find")
     mean_fit = claims.loc["3b", "measured"].split("u_top 0.08: the seeds' mean profile: ")[1]
@@ -366,3 +372,35 @@ def test_the_interpolation_peer_lies_between_the_speeds_in_proportion(tmp_path):
     slow = study.interpolation_peer(tmp_path, 0.05)
     late = peer.index > 5
     np.testing.assert_allclose(peer[late], 1.25 * slow[late], rtol=1e-9)
+
+
+def test_the_table_s1_model_at_matched_surface_displacement_is_read_at_t_u_s_over_u_sf():
+    """Issue 31 part 7: at a surface twice as fast as Table S1's U_sf (0.06 m/s at 4.1 tau*_cs), the
+    model's armor at the DEM's t is its armor at 2 t in seconds; at U_s = U_sf it is the same series."""
+    t = np.arange(0.0, 30.0, 0.5)
+    matched = study.paper_model_series(0.08, t, surface_velocity=0.12)
+    seconds = study.paper_model_series(0.08, 2 * t).reindex(2 * t, method="nearest")
+    assert np.allclose(matched["t_model"], 2 * t)
+    assert np.allclose(matched["thickness"], seconds["thickness"], rtol=1e-6, atol=1e-9)
+    assert matched["thickness"].iloc[-1] > 0
+    same = study.paper_model_series(0.08, t, surface_velocity=0.06)
+    plain = study.paper_model_series(0.08, t).reindex(t, method="nearest")
+    assert np.allclose(same["thickness"], plain["thickness"], rtol=1e-6, atol=1e-9)
+
+
+def test_claim_4_needs_the_seeds_surface_velocities(tmp_path):
+    """Without accepted velocity fits (U_s) on 3 seeds, a drive is not judged, saying why; with them, the
+    Table S1 model is scored at matched surface displacement."""
+    numbers = synthetic_study(tmp_path, np.random.default_rng(4))
+    rows = numbers[numbers["u_top"] == 0.08]
+    folders = [tmp_path / "runs" / name / "joined" for name in rows["run"]]
+    for folder in folders:
+        (folder / "kinematics" / "velocity_fit.json").unlink()
+    verdict, text = study.paper_model_skill(rows, folders, 0.08, CONFIG)
+    assert verdict.holds is None and "0 seeds have an accepted velocity fit" in text
+    for folder in folders:
+        fit = {"U_s": 0.065, "accepted": True}
+        (folder / "kinematics" / "velocity_fit.json").write_text(json.dumps(fit))
+    verdict, text = study.paper_model_skill(rows, folders, 0.08, CONFIG)
+    assert "at matched surface displacement (model times to 64, 64, 64 s)" in text  # 59.5 s x 0.065 / 0.06
+    assert "skill against no armor" in text

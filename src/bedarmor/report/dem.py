@@ -149,11 +149,39 @@ def armor_numbers(field, metrics, config):
     }
 
 
-def paper_model_series(speed, times):
+def paper_model_series(speed, times, surface_velocity=None):
     """The paper's model (Table S1 run of the DEM case at this speed [m/s]) armor metrics at the
-    DEM's times, or None where the paper has no case at this speed."""
-    case = next((c for c in CASES if np.isclose(c.u_top, speed)), None)
-    return None if case is None else model_at_dem_times(case, np.asarray(times, float))
+    DEM's times [s], or None where the paper has no case at this speed. With `surface_velocity`
+    (the DEM bed surface's U_s [m/s]), at matched surface displacement: at the DEM's t the model is
+    read at t U_s / U_sf (Table S1's U_sf of that run), indexed by the DEM's t (thickness columns)."""
+    case = paper_case(speed)
+    if case is None:
+        return None
+    times = np.asarray(times, float)
+    if surface_velocity is None:
+        return model_at_dem_times(case, times)
+    factor = surface_velocity / table_s1_surface_velocity(case.shields_over_critical)
+    model = model_at_dem_times(case, times * factor, t_end=float(times[-1] * factor))
+    t_model = model.index.to_numpy(float)
+    columns = {c: np.interp(times * factor, t_model, model[c].to_numpy(float)) for c in THICKNESSES}
+    return pd.DataFrame(columns, index=pd.Index(times, name="t")).assign(t_model=times * factor)
+
+
+THICKNESSES = ("thickness", "thickness_solid")
+
+
+def paper_case(speed):
+    """The DEM case (CASES) at this speed [m/s], or None."""
+    return next((c for c in CASES if np.isclose(c.u_top, speed)), None)
+
+
+def table_s1_surface_velocity(shields_over_critical):
+    """Table S1's U_sf [m/s] of the run at tau*_s / tau*_cs = shields_over_critical (one of its rows)."""
+    from bedarmor.continuum.paper import table_s1
+
+    table = table_s1()
+    row = table[np.isclose(table["shields_over_critical"], shields_over_critical)]
+    return float(row["U_sf"].iloc[0])
 
 
 def score_numbers(predicted, source, speed, d_small, prefix="calibrated_"):

@@ -45,7 +45,7 @@ from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_csv_atomic, write_text_atomic
 from bedarmor.measure import kinematics as kin
-from bedarmor.report.dem import MSD_SPAN, paper_model_series
+from bedarmor.report.dem import MSD_SPAN, paper_case, paper_model_series
 from bedarmor.report.legs import case_numbers, legs_of, measure_leg, profile_fit, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
@@ -649,29 +649,46 @@ def ensemble_claims(numbers, out, scale, config):
 
 def paper_model_skill(rows, folders, speed, config):
     """(Verdict, text) of the paper's model (the Table S1 run at this drive) as a prediction of each
-    seed's phi_l armor (`ensemble_skill`); not judged where it has no run or no armor at this drive."""
+    seed's phi_l armor at matched surface displacement (`paper_model_series` with the seed's U_s;
+    docs/parameters.md, "4 at matched surface displacement"), by `ensemble_skill`; not judged where
+    the paper has no run at this drive, fewer than MIN_SEEDS seeds have an accepted velocity fit, or
+    the model has no armor over the matched span."""
+    from bedarmor.continuum.predict import surface_velocity
+    from bedarmor.measure.intervals import MIN_SEEDS
     from bedarmor.measure.score import ensemble_skill, score_prediction
     from bedarmor.report import verdicts as v
 
     armor_name = armor_source(folders)[0]
-    sources = [pd.read_csv(Path(f) / armor_name, index_col="t")["thickness"] for f in folders]
-    paper = paper_model_series(speed, sources[0].index)
     label = f"u_top {speed:g}"
-    if paper is None:
+    if paper_case(speed) is None:
         return v.Verdict(
             None, f"{label}: the paper has no model run at this drive"
         ), f"{label}: no Table S1 run"
-    end = float(paper["thickness"].iloc[-1])
-    if not paper["thickness"].max() > 0:
+    pairs = [
+        (pd.read_csv(Path(f) / armor_name, index_col="t")["thickness"], surface_velocity(f)) for f in folders
+    ]
+    pairs = [(series, U_s) for series, U_s in pairs if U_s is not None]
+    if len(pairs) < MIN_SEEDS:
+        why = f"{label}: {len(pairs)} seeds have an accepted velocity fit (U_s), under {MIN_SEEDS}"
+        return v.Verdict(None, why + " (not judged)"), why
+    papers = [paper_model_series(speed, series.index, U_s) for series, U_s in pairs]
+    reach = ", ".join(f"{p['t_model'].iloc[-1]:.0f}" for p in papers)
+    if not max(p["thickness"].max() for p in papers) > 0:
         return (
-            v.Verdict(None, f"{label}: the paper's model has no armor in this span (not judged)"),
-            f"{label}: the Table S1 model has no armor by {paper.index[-1]:.0f} s",
+            v.Verdict(None, f"{label}: the paper's model has no armor over the matched span (not judged)"),
+            f"{label}: the Table S1 model has no armor by its matched times {reach} s",
         )  # fmt: skip
     skill = ensemble_skill(
-        [score_prediction(paper["thickness"], s, scale=config.d_small, seed=k) for k, s in enumerate(sources)]
+        [
+            score_prediction(paper["thickness"], series, scale=config.d_small, seed=k)
+            for k, (paper, (series, _)) in enumerate(zip(papers, pairs))
+        ]
     )
-    text = f"{label}: the Table S1 model ends at {end * 1e3:.2f} mm; skill " + "; ".join(
-        f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items()
+    ends = ", ".join(f"{p['thickness'].iloc[-1] * 1e3:.2f}" for p in papers)
+    text = (
+        f"{label}: at matched surface displacement (model times to {reach} s) the Table S1 model ends at "
+        f"{ends} mm; skill "
+        + "; ".join(f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items())
     )
     return v.Verdict(v.skill_verdict(skill).holds, f"{label}: {skill['why']}"), text
 
