@@ -33,8 +33,8 @@ import pandas as pd
 from scipy import stats
 
 from bedarmor.report.agreement import agree, gap_in_stderr, moving_bins
+from bedarmor.report.legs import joined, measure_leg, pooled_profile, restore
 from dem_column import DOCS as COLUMN_DOCS
-from dem_column import joined, measure_leg, pooled_profile, restore
 
 HERE = Path(__file__).resolve().parent
 DOCS = HERE.parent / "docs" / "dem_length"

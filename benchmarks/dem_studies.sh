@@ -12,6 +12,10 @@
 # The q study (docs/dem_timestep_q/results.csv) and the engine study (docs/dem_engines/runs-*.json)
 # keep each run's result in docs/ as it ends, so they need no measuring step.
 set -u
+if [ "${1:-}" = "--help" ] || [ "${1:-}" = "-h" ]; then
+  sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
+  exit 0
+fi
 cd "$(dirname "$0")/.."
 python benchmarks/dem_column.py restore
 [ -d docs/dem_length/full/carry ] && python benchmarks/dem_length.py restore
