@@ -22,7 +22,7 @@ def test_recovers_a_known_diffusivity_from_a_noisy_interface_series():
     estimates = []
     for seed in (7, 8, 9):
         observed = clean + np.random.default_rng(seed).normal(0, noise, t_obs.size)
-        result = fit_diffusivity(start, t_obs, observed, "z_i")
+        result = fit_diffusivity(start, t_obs, observed, quantity="z_i")
         assert result.D_r_stderr < 0.05 * result.D_r
         assert abs(result.D_r - truth.model.D_r) < 3 * result.D_r_stderr
         assert result.rms_residual == pytest.approx(noise, rel=0.5)

@@ -33,7 +33,7 @@ def bed(tiny_dem):
 
 def rendered(bed, look):
     config, particles = bed
-    return render(particles, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+    return render(particles, config.width_y / 2, CAL, SHAPE, look=look, x_period=config.length_x)
 
 
 def detect_all(frames, truth):

@@ -33,7 +33,7 @@ def bed(tiny_dem):
 def detect_rendered(bed, look):
     """(truth, detections as a ParticleTable) of three frames rendered with `look`."""
     config, particles = bed
-    images, truth = render(particles, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+    images, truth = render(particles, config.width_y / 2, CAL, SHAPE, look=look, x_period=config.length_x)
     settings = settings_for(CAL)
     threshold = cl.default_threshold(0.4 / CAL.px_per_m)
     tables = []
@@ -65,7 +65,7 @@ def test_the_old_half_level_edge_fails_on_these_looks(bed):
     truth, found = detect_rendered(bed, Look.hard())
     scores, _, _ = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, 4.0)
     config, particles = bed
-    images, _ = render(particles, config.width_y / 2, CAL, SHAPE, Look.hard(), x_period=config.length_x)
+    images, _ = render(particles, config.width_y / 2, CAL, SHAPE, look=Look.hard(), x_period=config.length_x)
     raw = detect_frame(images[0], settings_for(CAL), edge=edges.EdgeModel())  # no correction
     frame0 = truth[truth["frame"] == truth["frame"].min()]
     uncorrected, _, _ = score.detection_scores(

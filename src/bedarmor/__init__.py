@@ -10,7 +10,11 @@ Sources: `run_model`, `exact_profile`, `fit_diffusivity` (continuum); `run_dem`,
 `dem_config` (DEM on LAMMPS); `render`, `detect_record`, `track`, `velocity_profile` (images).
 Measurements on any of them: `particle_table`, `concentration_field`, `armor_metrics`,
 `analyze_kinematics`. End to end: `reproduce` (the paper), `run_experiment` with `ExperimentSettings`
-(an experiment's frames to its calibrated model).
+(an experiment's frames to its calibrated model). The types they return or take: `RunConfig`,
+`FitResult`, `DemConfig`, `StudySpec`, `Look`, `KinematicsResult`, `VelocityFit`, `StageResult`
+(phi_l fields are xarray Datasets, tables pandas DataFrames).
+
+Verbs take their data positionally and their options by keyword (``*`` in their signatures).
 """
 
 from importlib import import_module
@@ -53,6 +57,15 @@ _API = {
     "reproduce": ("bedarmor.report.reproduce", "reproduce"),
     "run_experiment": ("bedarmor.report.experiment", "run_experiment"),
     "ExperimentSettings": ("bedarmor.report.experiment", "ExperimentSettings"),
+    # result and settings types (what the verbs return or take)
+    "RunConfig": ("bedarmor.continuum.settings", "RunConfig"),
+    "FitResult": ("bedarmor.continuum.fit", "FitResult"),
+    "DemConfig": ("bedarmor.dem.settings", "DemConfig"),
+    "StudySpec": ("bedarmor.report.study", "StudySpec"),
+    "Look": ("bedarmor.imaging.render", "Look"),
+    "KinematicsResult": ("bedarmor.measure.kinematics", "KinematicsResult"),
+    "VelocityFit": ("bedarmor.measure.kinematics", "VelocityFit"),
+    "StageResult": ("bedarmor.measure.stages", "StageResult"),
 }
 
 __all__ = ["__version__", *_API]

@@ -51,7 +51,7 @@ def cmd_model_fit(args):
 
     config = load_config(args.config)
     t, values = read_series(args.series, args.quantity)
-    result = fit_diffusivity(config, t, values, args.quantity)
+    result = fit_diffusivity(config, t, values, quantity=args.quantity)
     print(
         f"D_r = {result.D_r:.6g} +- {result.D_r_stderr:.2g}   S_rn/D_rn = {result.ratio:.6g} +- "
         f"{result.ratio_stderr:.2g}   "
@@ -498,7 +498,7 @@ def cmd_reproduce(args):
     from bedarmor.report.reproduce import markdown_table, reproduce
 
     with one_writer(args.out):
-        table = reproduce(args.out, args.scale, progress=not args.quiet, fresh=args.fresh)
+        table = reproduce(args.out, scale=args.scale, progress=not args.quiet, fresh=args.fresh)
     if table is not None:
         print(markdown_table(table))
         print(f"report: {Path(args.out) / 'report.html'} and report.md")

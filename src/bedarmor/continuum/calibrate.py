@@ -118,6 +118,7 @@ def accepted_fit(kinematics):
 def calibrate(
     kinematics,
     field=None,
+    *,
     diffusivity="ratio",
     ratio=None,
     length=physics.FLUME_LENGTH,

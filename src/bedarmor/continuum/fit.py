@@ -51,7 +51,7 @@ def model_series(config, D_r, t_obs, quantity):
 
 
 def fit_diffusivity(
-    config, t_obs, observed, quantity: str = "z_i", D_r_guess: float | None = None
+    config, t_obs, observed, *, quantity: str = "z_i", D_r_guess: float | None = None
 ) -> FitResult:
     """Least-squares D_r (and so S_rn/D_rn) from an observed armor series.
 

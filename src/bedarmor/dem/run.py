@@ -392,6 +392,7 @@ def check_same_config(out_dir, config):
 def run_dem(
     config,
     out_dir,
+    *,
     resume: bool = False,
     progress: bool = True,
     deadline: float | None = None,

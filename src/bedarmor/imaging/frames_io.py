@@ -22,7 +22,7 @@ def write_rendering(
     presets = {"clean": Look.clean, "realistic": Look.realistic, "hard": Look.hard}
     style = presets[look]() if isinstance(look, str) else look
     frames, truth = render(
-        particles, y0, calibration, shape, style, thickness=thickness, x_period=x_period, seed=seed
+        particles, y0, calibration, shape, look=style, thickness=thickness, x_period=x_period, seed=seed
     )
     numbers = sorted(truth["frame"].unique())
     for number, image in zip(numbers, frames):

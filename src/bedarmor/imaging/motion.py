@@ -109,6 +109,7 @@ def record_velocity_profile(
     times,
     calibration,
     detections=None,
+    *,
     max_shift: int | None = None,
     d_large: float = D_LARGE,
     estimator: str = "centroid",
@@ -203,7 +204,7 @@ def read_profile(path):
 
 
 def track_detections(
-    detections: pd.DataFrame, search_range: float, profile: pd.DataFrame | None = None, memory: int = 0
+    detections: pd.DataFrame, search_range: float, profile: pd.DataFrame | None = None, *, memory: int = 0
 ) -> pd.DataFrame:
     """Link the detections of `images detect` into tracks, with their own calibration and frame interval.
 

@@ -167,6 +167,7 @@ def detect_record(
     calibration: Calibration,
     times,
     output,
+    *,
     threshold: float | None = None,
     workers: int = 2,
     chunk: int = 32,

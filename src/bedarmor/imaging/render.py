@@ -156,6 +156,7 @@ def render(
     y0: float,
     calibration,
     shape: tuple[int, int],
+    *,
     look: Look = Look(),
     thickness: float = 0.0,
     x_period: float | None = None,

@@ -159,6 +159,7 @@ def check_armor_field(phi, z, z_s):
 def armor_metrics(
     field: xr.Dataset,
     z_s: float | None = None,
+    *,
     smooth: float | None = None,
     t_adv: float | None = None,
     level: float = ARMOR_LEVEL,

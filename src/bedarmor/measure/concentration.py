@@ -75,6 +75,7 @@ def _extent(low, high):
 def concentration_field(
     table: pd.DataFrame,
     dz: float,
+    *,
     z_range: tuple[float, float] | None = None,
     width: float | None = None,
     depth: float | None = None,

@@ -121,7 +121,7 @@ def perfect_power(simulated):
     return float(np.mean([skill_verdict(s, np.inf)[0] == "yes" for s in simulated]))
 
 
-def score_prediction(predicted, measured, references=None, scale=1.0, seed=0) -> dict:
+def score_prediction(predicted, measured, references=None, *, scale=1.0, seed=0) -> dict:
     """RMS, end gap and skill against every reference, and the verdict (module docstring).
 
     Parameters

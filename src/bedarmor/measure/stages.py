@@ -319,7 +319,7 @@ def what_would_decide(fit, sd, rho, floor, rng, n_sim=N_SIMULATIONS // 2):
     return decide
 
 
-def stage_test(t, h, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True, seeds=1) -> StageResult:
+def stage_test(t, h, *, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True, seeds=1) -> StageResult:
     """The two-stage rule on one armor series h(t), with its p-value and power at its own noise.
 
     Parameters

@@ -113,7 +113,7 @@ def say(message, quiet):
 
 
 def run_experiment(
-    frames, out_dir, settings: ExperimentSettings, fresh: bool = False, quiet: bool = False
+    frames, out_dir, settings: ExperimentSettings, *, fresh: bool = False, quiet: bool = False
 ) -> dict:
     """Run every stage not yet done and write the report; returns the summary dict (also summary.json).
 

@@ -397,7 +397,7 @@ window.addEventListener("load", function () {{
 
 
 def reproduce(
-    out_dir, scale: str = "small", progress: bool = True, fresh: bool = False
+    out_dir, *, scale: str = "small", progress: bool = True, fresh: bool = False
 ) -> pd.DataFrame | None:
     """Reproduce the paper's findings: every stage into out_dir, then report.html, report.md, claims.csv.
 

@@ -183,6 +183,7 @@ def ended(kept, config):
 def run_study(
     spec: StudySpec,
     out,
+    *,
     budget: float | None = None,
     only: str | None = None,
     progress: bool = True,

@@ -97,6 +97,7 @@ def span(table):
 def analyze(
     tracks: pd.DataFrame,
     z_s: float | None = None,
+    *,
     dz: float = D_SMALL / 2,
     depth_step: float = D_SMALL,
     max_lag: int = 100,
