@@ -1,0 +1,5 @@
+"""`python -m bedarmor.cli`: the `bedarmor` command."""
+
+from bedarmor.cli import run
+
+run()
