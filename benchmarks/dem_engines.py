@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.dem.contact import TANGENTIAL_LAW
-from bedarmor.report.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
+from bedarmor.measure.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
 from dem import lammps_command, liggghts_script
 
 HERE = Path(__file__).resolve().parent

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from bedarmor.report.agreement import agree, gap_in_stderr, moving_bins
+from bedarmor.measure.agreement import agree, gap_in_stderr, moving_bins
 from bedarmor.report.legs import joined, measure_leg, pooled_profile, restore
 from dem_column import DOCS as COLUMN_DOCS
 

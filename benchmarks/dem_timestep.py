@@ -22,11 +22,11 @@ import numpy as np
 import pandas as pd
 
 from bedarmor._version import __version__
+from bedarmor.dem.measurement import dem_armor
 from bedarmor.dem.run import read_frames, run_dem
 from bedarmor.dem.settings import dem_config
 from bedarmor.measure import kinematics as kin
-from bedarmor.report.agreement import means_agree
-from bedarmor.report.dem import dem_armor
+from bedarmor.measure.agreement import means_agree
 
 STUDY = Path(__file__).resolve().parent / "_state" / "timestep"
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bedarmor.report.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
+from bedarmor.measure.agreement import agree, gap_in_stderr, mean_and_stderr, moving_bins
 
 HERE = Path(__file__).resolve().parent
 SAMPLE = 0.01  # s between samples

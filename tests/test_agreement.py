@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bedarmor.report import agreement as ag
+from bedarmor.measure import agreement as ag
 
 
 def test_mean_and_stderr_is_scatter_over_root_n_per_place():

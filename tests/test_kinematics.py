@@ -291,7 +291,7 @@ def test_the_msd_window_measures_the_msd_over_that_span_only():
 
 
 def test_a_dem_record_longer_than_the_msd_span_is_read_over_its_first_12_s():
-    from bedarmor.report.dem import MSD_SPAN, msd_window_of
+    from bedarmor.dem.measurement import MSD_SPAN, msd_window_of
 
     assert MSD_SPAN == 12.0
     assert msd_window_of(pd.DataFrame({"t": [0.0, 5.0]})) is None

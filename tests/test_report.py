@@ -224,9 +224,9 @@ def test_claim_5_is_judged_on_the_dense_record_where_the_run_has_one():
     """The shortest lag from the dense record (made for short lags), the longest from the frames (the
     longer record); the frames' short-lag exponents stay beside; without a dense record the frames
     decide; a record without populated bins is not judged."""
+    from bedarmor.dem.measurement import msd_record_numbers
     from bedarmor.dem.settings import dem_config
     from bedarmor.report import verdicts
-    from bedarmor.report.dem import msd_record_numbers
 
     config = dem_config(preset_name="column")
     frames, dense = _msd_with_exponents(1.1, 0.9), _msd_with_exponents(1.45, 0.5)

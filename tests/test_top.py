@@ -9,12 +9,12 @@ import pytest
 
 from bedarmor.cli import main
 from bedarmor.continuum.calibrate import calibrate
+from bedarmor.dem import measurement
 from bedarmor.measure import kinematics as kin
 from bedarmor.measure.armor import armor_metrics
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
 from bedarmor.measure.top import DRIVING_BASE, HALF_SATURATED, bed_top, driving_layer_base
-from bedarmor.report import dem as report_dem
 
 D_S, D_L = 1.5e-3, 3.0e-3
 SMALL_ROWS = np.arange(0.8e-3, 15e-3, 1.6e-3)  # centres of the small grains' rows [m]
@@ -95,11 +95,11 @@ def test_cli_and_reproduction_measure_a_dem_run_against_one_top(tiny_dem, tmp_pa
     reads no armor at t = 0."""
     config, out, frames = tiny_dem
     top = driving_layer_base(frames)
-    field, metrics = report_dem.dem_armor(frames, config)
+    field, metrics = measurement.dem_armor(frames, config)
     assert field.attrs["z_s"] == pytest.approx(top, rel=1e-12)
     assert metrics["thickness"].iloc[0] == 0.0 and metrics["thickness_solid"].iloc[0] == 0.0
     bed = frames[~frames["driven"]]
-    result = report_dem.dem_kinematics(bed, top, config)
+    result = measurement.dem_kinematics(bed, top, config)
     assert result.z_s == top
     auto = kin.analyze(frames, dz=config.d_small / 2, depth_step=config.d_small, max_lag=10, z_bottom=0.0)
     assert auto.z_s == pytest.approx(top, rel=1e-12) and auto.top_method == DRIVING_BASE

@@ -7,8 +7,8 @@ package's functions (`sheet_field` with the z range fixed at the first leg, `cen
 `msd_by_depth`) into CASE/leg-NN/; what `--resume` needs (config, provenance, settle.json,
 state.json, the newest restart file, thermo.csv) is copied to CASE/carry/, so the run continues
 on another machine from the kept folder alone (`restore`). `case_numbers` joins the legs (phi_l and
-Z_CM in time; the u_x blocks of the second half; the MSD of the legs of the first report.dem.MSD_SPAN s) and
-measures them as `report.dem.analyze_run` measures a run, below one top.
+Z_CM in time; the u_x blocks of the second half; the MSD of the legs of the first MSD_SPAN s, the
+window of `dem.measurement`) and measures them as `report.dem.analyze_run` measures a run, below one top.
 """
 
 import json
@@ -20,6 +20,15 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from bedarmor.dem.measurement import (
+    ARMOR_SMOOTH,
+    MSD_SPAN,
+    armor_numbers,
+    dem_kinematics,
+    dense_msd,
+    msd_exponents_or_nan,
+    msd_record_numbers,
+)
 from bedarmor.dem.run import Outputs, read_frames
 from bedarmor.dem.sheets import sheet_field, volume_field
 from bedarmor.errors import InputError
@@ -102,9 +111,9 @@ def measure_leg(folder, case_dir, config, wall_s=None):
         float(bed["t"].min()),
         float(bed["t"].max()),
     )  # a leg's own q: its whole span (unused in the join)
-    write_kinematics(report_dem.dem_kinematics(bed, z_top, config, q_window=span), leg_dir / "kinematics")
+    write_kinematics(dem_kinematics(bed, z_top, config, q_window=span), leg_dir / "kinematics")
     if dense is not None and dense["frame"].nunique() > 10:
-        report_dem.dense_msd(dense, z_top, config).to_netcdf(leg_dir / "msd_dense.nc")
+        dense_msd(dense, z_top, config).to_netcdf(leg_dir / "msd_dense.nc")
     thermo = pd.read_csv(folder / "thermo.csv")
     thermo = thermo[(thermo["step"] > (legs[-1]["step"] if legs else -1)) & (thermo["step"] <= step)]
     thermo.to_csv(leg_dir / "thermo.csv", index=False)
@@ -281,7 +290,7 @@ def pooled_msd(datasets):
 def leg_msds(case_dir, name):
     """The MSD datasets (name: kinematics/msd.nc or msd_dense.nc) of the legs that start within
     MSD_SPAN, so that a run measured in short legs is read over the same span as one long first leg."""
-    early = [f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir) if leg["t0"] < report_dem.MSD_SPAN]
+    early = [f"leg-{leg['leg']:02d}" for leg in legs_of(case_dir) if leg["t0"] < MSD_SPAN]
     return [xr.load_dataset(case_dir / leg / name) for leg in early if (case_dir / leg / name).exists()]
 
 
@@ -320,7 +329,7 @@ def joined_kinematics(case_dir, com, profile, top, config):
     bedload = joined_bedload(msd, early, accepted, top, config)
     t_end = float(com.index.max())
     windows = {"q": (q.t_start, q.t_end), "profile": (0.5 * t_end, t_end), "msd": msd_window}
-    exponents = report_dem.msd_exponents_or_nan(msd)
+    exponents = msd_exponents_or_nan(msd)
     return kin.KinematicsResult(
         top, profile, com, q, fit, msd, msd_fits, exponents, bedload, windows, DRIVING_BASE
     )
@@ -337,13 +346,13 @@ def case_numbers(case_dir, config):
         shutil.rmtree(out)
     out.mkdir(parents=True)
     field.to_netcdf(out / "phi_l.nc")
-    metrics = armor_metrics(field, z_s=top, smooth=report_dem.ARMOR_SMOOTH)
+    metrics = armor_metrics(field, z_s=top, smooth=ARMOR_SMOOTH)
     metrics.to_csv(out / "armor.csv")
     volume = joined_volume(case_dir)
     if volume is not None:  # every bed grain over the cell: the armor the round-4 rules judge
         volume.attrs.update(z_s=top, top_method=DRIVING_BASE)
         volume.to_netcdf(out / VOLUME_FIELD)
-        armor_metrics(volume, z_s=top, smooth=report_dem.ARMOR_SMOOTH).to_csv(out / "armor_volume.csv")
+        armor_metrics(volume, z_s=top, smooth=ARMOR_SMOOTH).to_csv(out / "armor_volume.csv")
     t_end = float(com.index.max())
     profile = pooled_profile(blocks, 0.5 * t_end)
     result = joined_kinematics(case_dir, com, profile, top, config)
@@ -352,8 +361,8 @@ def case_numbers(case_dir, config):
     dense = leg_msds(case_dir, "msd_dense.nc")
     numbers = {
         **result.summary(),
-        **report_dem.msd_record_numbers(result.msd, pooled_msd(dense) if dense else None, config, top),
-        **report_dem.armor_numbers(field, metrics, config),
+        **msd_record_numbers(result.msd, pooled_msd(dense) if dense else None, config, top),
+        **armor_numbers(field, metrics, config),
         **report_dem.calibrated_model_numbers(result, field, metrics, out, config),
         "t_end": t_end,
     }

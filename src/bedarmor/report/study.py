@@ -6,7 +6,7 @@ folder is gone, e.g. on another machine), the runs are sheared side by side (one
 one after another on all ranks of mpirun) until they end or the budget's deadline passes (a run
 stops at its first restart file after it), the new frames of each run are measured as its next
 leg (`report.legs.measure_leg`), and what `--resume` needs is carried; a call goes on leg after
-leg until its budget is spent. No leg straddles 12 s of shear (`report.dem.MSD_SPAN`): a leg that
+leg until its budget is spent. No leg straddles 12 s of shear (`dem.measurement.MSD_SPAN`): a leg that
 starts before it ends at it, so the legs whose MSD and bed-load kinematics the join pools cover
 0-12 s exactly, as a run measured whole does, whatever the budgets. When every run has ended the
 legs are joined and measured (`report.legs.case_numbers`) and the ensemble over seeds is written
@@ -41,11 +41,12 @@ import pandas as pd
 import xarray as xr
 
 from bedarmor.dem.batch import finished, run_many
+from bedarmor.dem.measurement import MSD_SPAN
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
 from bedarmor.fileio import write_csv_atomic, write_text_atomic
 from bedarmor.measure import kinematics as kin
-from bedarmor.report.dem import MSD_SPAN, paper_case, paper_model_series
+from bedarmor.report.dem import paper_case, paper_model_series
 from bedarmor.report.legs import case_numbers, legs_of, measure_leg, profile_fit, restore
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
