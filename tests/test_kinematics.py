@@ -99,6 +99,20 @@ def test_center_of_mass_separation_and_q():
     assert q.value == pytest.approx(q_l - q_s, rel=0.01)
 
 
+@pytest.mark.parametrize("t1", [7.3, 12.0, 25.5])
+def test_q_is_the_separation_rate_inside_its_window_and_nowhere_else(t1):
+    """Issue 34 part 9: q's window end was caught only by a golden text. A separation that rises at
+    3e-5 m/s until t1 and at 1e-6 m/s after: q over (0, t1) is the first rate to round-off, its window
+    is (0, t1), and one sample more or less at the end would bend it."""
+    t = np.arange(0.0, 40.0, 0.1)
+    separation = np.where(t <= t1, 3e-5 * t, 3e-5 * t1 + 1e-6 * (t - t1))
+    com = pd.DataFrame({"separation": separation}, index=pd.Index(t, name="t"))
+    q = kin.segregation_velocity(com, (0.0, t1))
+    assert q.value == pytest.approx(3e-5, rel=1e-9) and (q.t_start, q.t_end) == (0.0, t1)
+    longer = kin.segregation_velocity(com, (0.0, t1 + 0.25))  # two samples of the slow rate more
+    assert longer.value < 3e-5 * (1 - 1e-4)
+
+
 def test_velocity_fit_recovers_beta_within_two_percent():
     rng = np.random.default_rng(11)
     z_s, z_c, H = 0.02325, 0.0135, 0.02325

@@ -91,3 +91,34 @@ def test_a_solve_that_loses_large_grains_is_refused():
             np.vstack([phi0, phi0 + np.r_[0.9, -0.9, [0] * 8]]), phi0, "Integration successful.", 1e-8, 1e-10
         )
     check_solution(np.vstack([phi0, phi0]), phi0, "Integration successful.", 1e-8, 1e-10)  # conserved: fine
+
+
+def nonuniform_steady_state(S, D, content, z):
+    """The zero-flux steady state of phi_t + (S(z) phi (1 - phi))_z = (D(z) phi_z)_z: logit(phi) grows
+    by S/D (trapezoid integral on the fine grid z), shifted so that its mean is `content`."""
+    from scipy import integrate, optimize
+
+    G = integrate.cumulative_trapezoid(S(z) / D(z), z, initial=0.0)
+    mean = lambda c: np.mean(1 / (1 + np.exp(-(G + c)))) - content
+    c = optimize.brentq(mean, -G.max() - 50, 50)
+    return 1 / (1 + np.exp(-(G + c)))
+
+
+def test_a_depth_dependent_segregation_and_diffusivity_reach_their_own_steady_state():
+    """Issue 34 part 9: an advective flux taken from the wrong face was never caught (every steady state
+    tested had uniform S and D). S rises tenfold across z = 0.5 and D varies 3x: the solver's steady
+    state is the independent closed form to 2e-3, and the same solve with S read one face off is not
+    (by more than 10x that)."""
+    n = 100
+    S = lambda z: 0.2 + 1.8 / (1 + np.exp(-(z - 0.5) / 0.03))
+    D = lambda z: 0.04 * (1 + 2 * z**2)
+    faces = cell_faces(n)
+    fine = np.linspace(0, 1, 100 * n + 1)
+    steady = nonuniform_steady_state(S, D, 0.4, fine)
+    cell_means = np.add.reduceat(steady[:-1], np.arange(0, 100 * n, 100)) / 100
+    solve_with = lambda S_faces: solve(np.full(n, 0.4), S_faces, D(faces), [0, 60.0], rtol=1e-10, atol=1e-12)[
+        -1
+    ]
+    error = np.max(np.abs(solve_with(S(faces)) - cell_means))
+    shifted = np.max(np.abs(solve_with(np.roll(S(faces), 1)) - cell_means))
+    assert error < 2e-3 and shifted > 10 * error, (error, shifted)

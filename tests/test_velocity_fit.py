@@ -85,3 +85,18 @@ def test_the_columns_measured_profiles_get_two_zones_below_all_the_fast_flow(cas
     assert np.all(u[z < fit.z_c] < 2e-4)
     assert fit.rms_log_residual < 0.5
     assert not np.isfinite(fit.gamma) or fit.gamma < fit.beta
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_z_c_at_a_random_height_between_bins_is_found_within_a_twentieth_of_a_bin(seed):
+    """Issue 34 part 9: a z_c one bin low passed the one-bin tolerance above. At the experiment's noise
+    (0.3 %) the creep top, anywhere between two bin centres, is found to 0.05 of a bin (measured:
+    0.003 of a bin; 0.75 mm bins)."""
+    rng = np.random.default_rng(seed)
+    z_c = rng.uniform(18e-3, 24e-3)
+    u = U_C * np.exp(np.where(Z >= z_c, BETA, GAMMA) * (Z - z_c))
+    u_l = U_C * np.exp(BETA * (Z_L - z_c))
+    u = np.where(Z >= Z_L, u_l * (1 + BETA * (Z - Z_L)), u)
+    u, sigma = noisy(u, *NOISE["experiment"], seed)
+    fit = kin.fit_velocity_profile(Z, u, TOP, sigma)
+    assert fit.accepted and abs(fit.z_c - z_c) < 0.05 * 0.75e-3
