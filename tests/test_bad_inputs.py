@@ -628,3 +628,70 @@ def test_a_bad_dump_is_one_sentence(deck_folder, name, text, words):
     code, err = run(["dem", "read-dumps", deck_folder, "-o", deck_folder / "t.parquet"])
     assert_one_sentence(code, err)
     assert words in err
+
+
+# Issue 34 part 8: the property-based file tests cover every case class of the issue: fields outside
+# [0, 1] or with NaN, tops anywhere, series with text, NaN, repeats or backwards times, profile CSVs,
+# and state files of any JSON (no payload can run).
+phi_cells = st.one_of(st.floats(-0.5, 1.5), st.just(float("nan")), st.just(float("inf")), st.floats(0, 1))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    phi=st.lists(st.lists(phi_cells, min_size=4, max_size=4), min_size=2, max_size=5),
+    z_s=st.one_of(st.none(), st.floats(-0.01, 0.03)),
+    downward=st.booleans(),
+)
+def test_fuzzed_fields_give_a_bounded_armor_or_one_sentence(tmp_path, phi, z_s, downward):
+    """analyze armor on any phi_l(t, z) and any top: exit 2 in one sentence, or a thickness that is
+    finite, >= 0 and no more than the field's height below its top."""
+    z = np.array([0.0025, 0.0075, 0.0125, 0.0175])[:: -1 if downward else 1]
+    field = xr.Dataset(
+        {"phi_l": (("t", "z"), np.array(phi, float))}, coords={"t": np.arange(len(phi)), "z": z}
+    )
+    field.to_netcdf(tmp_path / "f.nc")
+    argv = ["analyze", "armor", tmp_path / "f.nc", "-o", tmp_path / "a.csv"]
+    code, err = run(argv + ([] if z_s is None else ["--z-s", repr(z_s)]))
+    assert code in (0, 2) and "Traceback" not in err, (phi, z_s, err)
+    if code == 0:
+        thickness = pd.read_csv(tmp_path / "a.csv")["thickness"].to_numpy(float)
+        top = 0.02 if z_s is None else z_s
+        assert np.all(np.isfinite(thickness) & (thickness >= 0) & (thickness <= top + 1e-12)), thickness
+
+
+series_cells = st.one_of(st.floats(-1, 100), st.just(float("nan")), st.sampled_from(["x", "", "1e-3"]))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    rows=st.lists(st.tuples(series_cells, series_cells), min_size=0, max_size=12),
+    command=st.sampled_from(["stages", "score", "fit"]),
+)
+def test_fuzzed_armor_series_exit_0_or_2(tmp_path, rows, command):
+    """analyze stages, model score and model fit on series with text, NaN, negative, repeated or
+    backwards times: a result or one sentence, never a traceback."""
+    text = "t,thickness,z_i\n" + "".join(f"{t},{h},{h}\n" for t, h in rows)
+    (tmp_path / "s.csv").write_text(text)
+    (tmp_path / "run.toml").write_text(GOOD_MODEL)
+    argv = {
+        "stages": ["analyze", "stages", tmp_path / "s.csv", "-o", tmp_path / "o.json"],
+        "score": ["model", "score", tmp_path / "s.csv", tmp_path / "s.csv", "-o", tmp_path / "o.json"],
+        "fit": ["model", "fit", tmp_path / "run.toml", tmp_path / "s.csv", "--quantity", "z_i"],
+    }[command]
+    code, err = run(argv)
+    assert code in (0, 2) and "Traceback" not in err, (text, err)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=st.lists(st.tuples(series_cells, series_cells), min_size=0, max_size=8))
+def test_fuzzed_initial_profiles_give_a_bounded_field_or_one_sentence(tmp_path, rows):
+    """model run with any phi0 profile CSV: one sentence, or a field inside [0, 1] that keeps its
+    large-grain content."""
+    (tmp_path / "phi0.csv").write_text("z_hat,phi\n" + "".join(f"{z},{p}\n" for z, p in rows))
+    (tmp_path / "run.toml").write_text(GOOD_MODEL.replace("phi0 = 0.3333", 'phi0 = "phi0.csv"'))
+    code, err = run(["model", "run", tmp_path / "run.toml", "-o", tmp_path / "out.nc"])
+    assert code in (0, 2) and "Traceback" not in err, (rows, err)
+    if code == 0:
+        phi = xr.load_dataset(tmp_path / "out.nc")["phi_l"].values
+        assert phi.min() >= -1e-7 and phi.max() <= 1 + 1e-7
+        assert np.allclose(phi.mean(axis=1), phi[0].mean(), atol=1e-6)

@@ -10,6 +10,8 @@ import shutil
 import tomllib
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from bedarmor.cli import main
 from bedarmor.dem.engine import lammps_module, lammps_path
@@ -235,3 +237,36 @@ def test_lammps_message_is_lammps_own_words_or_none(text, message):
     from bedarmor.dem.engine import lammps_message
 
     assert lammps_message(Exception(text)) == message
+
+
+scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-5, 10**7), st.floats(allow_nan=False), st.text(max_size=40)
+)
+json_values = st.recursive(
+    scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=8), inner, max_size=3)
+    ),
+    max_leaves=6,
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(state=st.dictionaries(st.sampled_from(["step", "file", "extra", "shell"]), json_values, max_size=3))
+def test_a_state_file_of_any_json_names_the_runs_own_restart_or_is_refused(
+    awkward_study, tmp_path_factory, state
+):
+    """Issue 34 part 8: whatever JSON a run's state.json holds (strings carrying a `shell` payload), it is
+    refused in one sentence or names the run's own restart file of its step, so nothing else can
+    reach LAMMPS on --resume."""
+    _, out = awkward_study
+    run = tmp_path_factory.mktemp("fuzz") / "run"
+    shutil.copytree(out / "scratch" / "u_top_0.08-seed_3", run)
+    state = {k: (f"{v}\nshell touch PWNED" if isinstance(v, str) else v) for k, v in state.items()}
+    (run / "state.json").write_text(json.dumps(state))
+    try:
+        step, path = Outputs(run, rank=1).latest_restart()
+    except InputError as err:
+        assert "cannot resume" in str(err) or "state file" in str(err), err
+        return
+    assert path == run / "restart" / f"shear-{step:010d}.restart" and path.is_file()
