@@ -25,8 +25,8 @@ import pandas as pd
 from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_text_atomic
-from bedarmor.report.reproduce import digest, first_difference, remove_outputs
+from bedarmor.report.reproduce import remove_outputs
+from bedarmor.report.runner import StageRunner
 
 OUTPUTS = (
     "stages",
@@ -66,40 +66,24 @@ class ExperimentSettings:
     workers: int = 2
 
 
-class ExperimentStages:
-    """Finished stages of one experiment folder: stages/NAME.json holds their inputs and its hash."""
+class ExperimentStages(StageRunner):
+    """The stages of one experiment folder (`runner.StageRunner`): stages/NAME.json holds their inputs
+    (the frames' names, the settings, the hashes of the stages they follow) and its hash."""
 
     def __init__(self, out, frames, settings):
-        self.out = Path(out)
-        (self.out / "stages").mkdir(parents=True, exist_ok=True)
-        self.base = {
+        base = {
             "bedarmor": __version__,
             "frames": [Path(p).name for p in frames],
             "settings": {k: v for k, v in asdict(settings).items() if k != "workers"},
         }
-        self.hashes = {}
+        super().__init__(out, "an experiment", "rerun with --fresh or choose another -o", base)
 
     def run(self, name, outputs, compute, after=()):
         """Run compute() unless the stage finished from the same inputs (outputs present); return its
         inputs' hash. Raises InputError when the folder's stage came from other inputs."""
-        inputs = {**self.base, "after": {a: self.hashes[a] for a in after}}
-        key = digest(inputs)
-        record = self.out / "stages" / f"{name}.json"
-        if record.exists():
-            saved = json.loads(record.read_text())
-            if saved["hash"] != key:
-                change = first_difference(saved["inputs"], json.loads(json.dumps(inputs, default=str)))
-                raise InputError(
-                    f"{str(self.out)!r} holds an experiment whose {name} stage was computed from other "
-                    f"inputs ({change or 'unrecorded inputs'}); rerun with --fresh or choose another -o."
-                )
-            if all((self.out / o).exists() for o in outputs):
-                self.hashes[name] = key
-                return key
-        compute()
-        write_text_atomic(record, json.dumps({"inputs": inputs, "hash": key}, indent=2, default=str))
-        self.hashes[name] = key
-        return key
+        inputs = self.inputs_of(after=after)
+        super().run(name, inputs, outputs, compute)
+        return self.hashes[name]
 
 
 def clear(out_dir):

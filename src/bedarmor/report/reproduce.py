@@ -10,9 +10,7 @@ Under mpirun only the DEM runs use every rank; rank 0 does the rest.
 """
 
 import base64
-import hashlib
 import html
-import json
 import os
 import shutil
 import time
@@ -27,6 +25,7 @@ from bedarmor.errors import InputError
 from bedarmor.fileio import launcher_rank, write_csv_atomic, write_text_atomic
 from bedarmor.report import verdicts
 from bedarmor.report.continuum import reproduce_continuum
+from bedarmor.report.runner import StageRunner, digest, first_difference  # noqa: F401
 from bedarmor.report.verdicts import claim_row
 from bedarmor.settings import to_toml
 
@@ -106,55 +105,23 @@ def max_frames(scale):
     return 12 if scale == "tiny" else 48
 
 
-def digest(inputs):
-    """A short hash of a stage's inputs."""
-    return hashlib.sha256(json.dumps(inputs, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def first_difference(old, new, where=""):
-    """The first key (dotted path) whose value differs between two nested dicts, as 'key: old -> new'."""
-    for key in sorted(set(old) | set(new), key=str):
-        a, b = old.get(key, "(absent)"), new.get(key, "(absent)")
-        path = f"{where}.{key}" if where else str(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            found = first_difference(a, b, path)
-            if found:
-                return found
-        elif a != b:
-            return f"{path}: {a!r} -> {b!r}"
-    return ""
-
-
 def mpi_rank():
     """This process's MPI rank from the launcher's environment (0 when not under mpirun)."""
     return launcher_rank()
 
 
-class Stages:
-    """Finished stages are remembered as stages/NAME.csv (their claims rows) and NAME.json (what
-    they were computed from, with its hash)."""
+class Stages(StageRunner):
+    """The reproduction's stages (`runner.StageRunner`): a finished stage leaves stages/NAME.csv (its
+    claims rows) and NAME.json (what it was computed from, with its hash)."""
 
     def __init__(self, out_dir):
-        self.out = Path(out_dir)
-        self.folder = self.out / "stages"
-        self.folder.mkdir(parents=True, exist_ok=True)
+        super().__init__(
+            out_dir, "a reproduction", "rerun with --fresh to start over, or choose another --out"
+        )
 
     def done(self, name, inputs):
         """True if the stage finished from these inputs; raises if it finished from others."""
-        if not (self.folder / f"{name}.csv").exists():
-            return False
-        record = self.folder / f"{name}.json"
-        saved = json.loads(record.read_text()) if record.exists() else {"inputs": {}, "hash": None}
-        if saved["hash"] == digest(inputs):
-            return True
-        change = (
-            first_difference(saved["inputs"], json.loads(json.dumps(inputs, default=str)))
-            or "unrecorded inputs"
-        )
-        raise InputError(
-            f"{str(self.out)!r} holds a reproduction whose {name} stage was computed from other inputs "
-            f"({change}); rerun with --fresh to start over, or choose another --out."
-        )
+        return self.finished(name, inputs, (f"stages/{name}.csv",))
 
     def load(self, name):
         return pd.read_csv(
@@ -166,10 +133,7 @@ class Stages:
 
     def save(self, name, table, inputs):
         write_text_atomic(self.folder / f"{name}.csv", table.to_csv(index=False))
-        write_text_atomic(
-            self.folder / f"{name}.json",
-            json.dumps({"inputs": inputs, "hash": digest(inputs)}, indent=2, default=str),
-        )
+        self.mark(name, inputs)
         return table
 
 
