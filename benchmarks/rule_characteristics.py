@@ -24,7 +24,7 @@ from bedarmor.measure import stages
 from bedarmor.measure.score import ensemble_skill, noise_of, score_prediction
 from bedarmor.measure.stages import binned, fit_forms, refined, simulate, stage_test
 from bedarmor.report import verdicts as v
-from bedarmor.report.study import armor_source, mean_series, paper_model_series
+from bedarmor.report.ensemble import armor_source, mean_series, paper_model_series
 
 D_SMALL = 1.5e-3
 

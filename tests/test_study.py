@@ -13,8 +13,9 @@ import xarray as xr
 from bedarmor.cli import main
 from bedarmor.dem.settings import dem_config
 from bedarmor.errors import InputError
-from bedarmor.report import study
-from bedarmor.report.study import ensemble_claims, load_study, parse_budget
+from bedarmor.report import ensemble, study
+from bedarmor.report.ensemble import ensemble_claims
+from bedarmor.report.study import load_study, parse_budget
 
 SPEC = '[study]\npreset = "tiny"\nspeeds = [0.08]\nseeds = [3]\n[dem]\nrestart_interval = 0.1\n'
 
@@ -284,7 +285,6 @@ def test_legs_msds_pool_on_one_lag_axis_though_their_frame_intervals_differ_in_t
 def test_a_runs_first_leg_ends_at_the_msd_span_whatever_the_budget_and_the_call_goes_on(
     tmp_path, monkeypatch
 ):
-    import bedarmor.report.study as study
 
     monkeypatch.setattr(study, "MSD_SPAN", 0.3)  # the column's 12 s, scaled to the tiny run's 0.6 s
     spec = tmp_path / "spec.toml"
@@ -344,7 +344,7 @@ def test_each_seeds_number_is_shown_with_the_mean_and_its_standard_error():
     numbers = pd.DataFrame(
         {"u_top": [0.05, 0.05, 0.05, 0.08], "seed": [1, 2, 3, 1], "q": [1e-5, 2e-5, 3e-5, 4e-5]}
     )
-    text = study.seed_values(numbers, "3a")
+    text = ensemble.seed_values(numbers, "3a")
     # the mean of 0.01, 0.02, 0.03 mm/s is 0.02, SD 0.01, SE 0.01 / sqrt(3) = 0.0058
     assert "u_top 0.05: q seed 1 0.01, seed 2 0.02, seed 3 0.03; mean 0.02 +- 0.0058 mm/s" in text
     assert "u_top 0.08: q seed 1 0.04; mean 0.04 (no scatter from one seed) mm/s" in text
@@ -360,7 +360,7 @@ def test_claim_4_orders_the_drives_by_welchs_interval():
     assert v.thicker_round4(slow, fast).holds is True
     assert v.thicker_round4(fast, slow).holds is False
     assert v.thicker_round4(slow, slow + 1e-4).holds is None
-    assert study.paper_model_series(0.065, np.arange(0.0, 60.0, 1.0)) is None
+    assert ensemble.paper_model_series(0.065, np.arange(0.0, 60.0, 1.0)) is None
 
 
 def test_the_interpolation_peer_lies_between_the_speeds_in_proportion(tmp_path):
@@ -368,8 +368,8 @@ def test_the_interpolation_peer_lies_between_the_speeds_in_proportion(tmp_path):
     series (the synthetic armor at 0.08 is 1.5x that at 0.05: the peer is 1.25x)."""
     numbers = synthetic_study(tmp_path, np.random.default_rng(2), noise=0.0)
     numbers.to_csv(tmp_path / "numbers.csv", index=False)
-    peer = study.interpolation_peer(tmp_path, 0.065)
-    slow = study.interpolation_peer(tmp_path, 0.05)
+    peer = ensemble.interpolation_peer(tmp_path, 0.065)
+    slow = ensemble.interpolation_peer(tmp_path, 0.05)
     late = peer.index > 5
     np.testing.assert_allclose(peer[late], 1.25 * slow[late], rtol=1e-9)
 
@@ -378,13 +378,13 @@ def test_the_table_s1_model_at_matched_surface_displacement_is_read_at_t_u_s_ove
     """Issue 31 part 7: at a surface twice as fast as Table S1's U_sf (0.06 m/s at 4.1 tau*_cs), the
     model's armor at the DEM's t is its armor at 2 t in seconds; at U_s = U_sf it is the same series."""
     t = np.arange(0.0, 30.0, 0.5)
-    matched = study.paper_model_series(0.08, t, surface_velocity=0.12)
-    seconds = study.paper_model_series(0.08, 2 * t).reindex(2 * t, method="nearest")
+    matched = ensemble.paper_model_series(0.08, t, surface_velocity=0.12)
+    seconds = ensemble.paper_model_series(0.08, 2 * t).reindex(2 * t, method="nearest")
     assert np.allclose(matched["t_model"], 2 * t)
     assert np.allclose(matched["thickness"], seconds["thickness"], rtol=1e-6, atol=1e-9)
     assert matched["thickness"].iloc[-1] > 0
-    same = study.paper_model_series(0.08, t, surface_velocity=0.06)
-    plain = study.paper_model_series(0.08, t).reindex(t, method="nearest")
+    same = ensemble.paper_model_series(0.08, t, surface_velocity=0.06)
+    plain = ensemble.paper_model_series(0.08, t).reindex(t, method="nearest")
     assert np.allclose(same["thickness"], plain["thickness"], rtol=1e-6, atol=1e-9)
 
 
@@ -396,11 +396,11 @@ def test_claim_4_needs_the_seeds_surface_velocities(tmp_path):
     folders = [tmp_path / "runs" / name / "joined" for name in rows["run"]]
     for folder in folders:
         (folder / "kinematics" / "velocity_fit.json").unlink()
-    verdict, text = study.paper_model_skill(rows, folders, 0.08, CONFIG)
+    verdict, text = ensemble.paper_model_skill(rows, folders, 0.08, CONFIG)
     assert verdict.holds is None and "0 seeds have an accepted velocity fit" in text
     for folder in folders:
         fit = {"U_s": 0.065, "accepted": True}
         (folder / "kinematics" / "velocity_fit.json").write_text(json.dumps(fit))
-    verdict, text = study.paper_model_skill(rows, folders, 0.08, CONFIG)
+    verdict, text = ensemble.paper_model_skill(rows, folders, 0.08, CONFIG)
     assert "at matched surface displacement (model times to 64, 64, 64 s)" in text  # 59.5 s x 0.065 / 0.06
     assert "skill against no armor" in text
