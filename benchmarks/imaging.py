@@ -6,10 +6,12 @@
 
 It runs (once, cached under benchmarks/_state/imaging-bed) a short DEM of the `small` preset sheared
 at 0.08 m/s with frames at the paper's 24 Hz and renders them at 20 px/mm into 1200 x 600 frames.
-1. For the clean, realistic and hard looks: recall, precision, F1, centre and diameter RMS and the
-   diameter bias [px], the small grains' centre RMS beside its Cramer-Rao bound, phi_l(z) RMS
-   against the true species, the share of true frame-to-frame links recovered, the u_x(z) error of
-   cross-correlation velocimetry, and trackpy.locate on the same frames.
+1. For the clean, realistic, hard, noisy and index-matched looks (the last with the paper's sheet
+   of d_s / 10, so that grains cut near their poles are faint): recall, precision, F1, centre and
+   diameter RMS and the diameter bias [px], the small grains' centre RMS beside its Cramer-Rao
+   bound, phi_l(z) RMS against the true species, the share of true frame-to-frame links
+   recovered, the u_x(z) error of cross-correlation velocimetry, and trackpy.locate on the same
+   frames.
 2. The sweep: diameter bias and RMS and the small grains' centre RMS on every look of
    render.look_grid() (PSF sigma 0.5-2 px, halo, contrast 0.45, noise) and on the corner beyond it
    (sigma 2 px with contrast 0.45), on 6 frames each.
@@ -38,7 +40,7 @@ from bedarmor.imaging.calibration import Calibration
 from bedarmor.imaging.frames import FrameSource
 from bedarmor.imaging.frames_io import FULL_SCALE, write_rendering
 from bedarmor.imaging.pipeline import detect_record
-from bedarmor.imaging.render import Look, look_grid
+from bedarmor.imaging.render import SHEET_INDEX_MATCHED, Look, look_grid
 
 STATE = Path(__file__).resolve().parent / "_state" / "imaging-bed"
 SHAPE = (600, 1200)
@@ -177,7 +179,10 @@ def render_set(name, look, config, particles, n_frames=None):
     folder = Path(tempfile.mkdtemp(prefix=f"bedarmor-{name.replace(' ', '').replace(',', '-')}-"))
     if n_frames:
         particles = particles[particles["frame"].isin(sorted(particles["frame"].unique())[:n_frames])]
-    write_rendering(particles, folder, config.width_y / 2, CAL, SHAPE, look, x_period=config.length_x)
+    thickness = SHEET_INDEX_MATCHED if look.partial_cuts else 0.0  # partial cuts need the paper's sheet
+    write_rendering(
+        particles, folder, config.width_y / 2, CAL, SHAPE, look, thickness=thickness, x_period=config.length_x
+    )
     return folder
 
 
@@ -258,7 +263,13 @@ def sweep(config, particles, workers):
         )
 
 
-PRESET_LOOKS = {"clean": Look.clean, "realistic": Look.realistic, "hard": Look.hard, "noisy": Look.noisy}
+PRESET_LOOKS = {
+    "clean": Look.clean,
+    "realistic": Look.realistic,
+    "hard": Look.hard,
+    "noisy": Look.noisy,
+    "index-matched": Look.index_matched,  # issue 34 part 7: the optics of a real bed, all together
+}
 
 
 def speed(config, particles, workers, steady):

@@ -7,7 +7,11 @@ blurred by a Gaussian point-spread function, with shot (Poisson) and read (Gauss
 coverage is the exact-edge anti-aliased union of the disks, ring a bright rim outside each disk
 that decays as exp(-distance / halo_width) (the refraction halo of partial index matching),
 background a smooth gradient and stripes a sinusoidal modulation (the index-mismatch stripes of
-the paper's Fig. S2). contrast < 1 leaves the grain interior partly bright.
+the paper's Fig. S2), whose amplitude may grow with depth (stripes at the top row, stripes_deep at
+the bottom). contrast < 1 leaves the grain interior partly bright. With partial_cuts and a sheet of
+thickness 2w, a grain darkens a pixel by the share of the sheet's thickness it fills there: the
+chord of the sphere along y at that pixel, clipped to the sheet, over 2w, so that grains cut near
+their poles show as small faint disks.
 """
 
 from dataclasses import dataclass
@@ -27,7 +31,9 @@ class Look:
     point-spread function) [px], photons at full brightness (Poisson noise; 0 = none), contrast of
     a grain against the fluid (1 = black grains; partial index matching leaves them brighter),
     halo (brightness of the rim outside each grain, relative to the fluid) with halo_width [px],
-    read_noise (Gaussian, relative to full brightness)."""
+    read_noise (Gaussian, relative to full brightness); stripes_deep: the stripes' amplitude at the
+    bottom row (None: `stripes` everywhere; linear in depth between); partial_cuts: grains darken by
+    the share of the sheet's thickness they fill (module docstring; needs a sheet thickness)."""
 
     gradient: float = 0.0
     stripes: float = 0.0
@@ -39,6 +45,8 @@ class Look:
     halo: float = 0.0
     halo_width: float = 2.0
     read_noise: float = 0.0
+    stripes_deep: float | None = None
+    partial_cuts: bool = False
 
     @classmethod
     def clean(cls):
@@ -63,6 +71,29 @@ class Look:
         return cls(
             gradient=0.3, stripes=0.15, blur=1.6, photons=255.0, contrast=0.45, halo=0.25, read_noise=4 / 255
         )
+
+    @classmethod
+    def index_matched(cls):
+        """The optics of a real index-matched bed (issue 34 part 7), all together: grains only partly dark
+        (half the fluid's brightness), near-vertical stripes whose amplitude grows with depth to about
+        the contrast itself, a long-wavelength lighting gradient of +-35 %, a 1.6 px blur, under one
+        photon per count (the fluid at 140 of 255 counts, 100 photons) with read noise of 3 counts, and
+        partial cuts (render with a sheet of d_s / 10, the paper's "thickness ~ d/10")."""
+        return cls(
+            gradient=0.7,
+            stripes=0.05,
+            stripes_deep=0.5,
+            stripe_wavelength=40.0,
+            stripe_angle=3.0,
+            blur=1.6,
+            photons=100.0,
+            contrast=0.5,
+            read_noise=3 / 140,
+            partial_cuts=True,
+        )
+
+
+SHEET_INDEX_MATCHED = 1.5e-4  # m: the paper's laser sheet, "thickness ~ d/10" (Methods), for d_s
 
 
 def look_grid():
@@ -110,6 +141,27 @@ def _draw_disks(shape, columns, rows, radii, halo_width):
     return coverage, ring
 
 
+@numba.njit(cache=True)
+def _sheet_share(shape, columns, rows, radii, sphere_radii, offsets, half_width):
+    """Per pixel, the largest share of the sheet's thickness (2 half_width [px]) that one sphere fills
+    along y: its chord there, centred at its offset from the sheet's mid-plane [px], clipped to the
+    sheet; with a one-pixel edge ramp at the cut disk's radius (radii), as `_draw_disks`."""
+    share = np.zeros(shape, dtype=np.float32)
+    n_rows, n_cols = shape
+    for k in range(columns.size):
+        c, r, radius, sphere, offset = columns[k], rows[k], radii[k], sphere_radii[k], offsets[k]
+        for i in range(max(int(r - radius - 1), 0), min(int(r + radius + 2), n_rows)):
+            for j in range(max(int(c - radius - 1), 0), min(int(c + radius + 2), n_cols)):
+                rho = np.sqrt((i - r) ** 2 + (j - c) ** 2)
+                ramp = min(max(0.5 - (rho - radius), 0.0), 1.0)
+                chord = np.sqrt(max(sphere**2 - min(rho, radius) ** 2, 0.0))
+                overlap = min(offset + chord, half_width) - max(offset - chord, -half_width)
+                value = ramp * min(max(overlap / (2 * half_width), 0.0), 1.0)
+                if value > share[i, j]:
+                    share[i, j] = value
+    return share
+
+
 def illumination(shape, look, seed=0):
     """background x stripes on the frame grid (rows, columns): a smooth random gradient and a sinusoid."""
     rng = np.random.default_rng(seed)
@@ -123,12 +175,17 @@ def illumination(shape, look, seed=0):
     stripes = np.sin(
         2 * np.pi * (cols * np.cos(angle) + rows * np.sin(angle)) / look.stripe_wavelength + phase
     )
-    return (1 + look.gradient * smooth) * (1 + look.stripes * stripes)
+    amplitude = look.stripes
+    if look.stripes_deep is not None:  # linear in depth: the top row has `stripes`, the bottom `stripes_deep`
+        amplitude = look.stripes + (look.stripes_deep - look.stripes) * rows / max(shape[0] - 1, 1)
+    return (1 + look.gradient * smooth) * (1 + amplitude * stripes)
 
 
-def render_frame(section, calibration, shape, look=Look(), seed=0, lighting_seed=None):
+def render_frame(section, calibration, shape, look=Look(), seed=0, lighting_seed=None, thickness=0.0):
     """One image (float32, fluid near 1) of a 2-D section (x, z, d [m]) at a calibration and shape (rows,
-    cols); `seed` draws the noise, `lighting_seed` (default `seed`) the gradient and stripes."""
+    cols); `seed` draws the noise, `lighting_seed` (default `seed`) the gradient and stripes. With
+    look.partial_cuts and a sheet `thickness` [m], the section's sphere_d and sheet_offset [m] (the
+    sphere's diameter and its centre's y from the sheet's mid-plane) set how dark each pixel is."""
     columns, rows = calibration.to_pixels(section["x"].to_numpy(), section["z"].to_numpy())
     radii = 0.5 * section["d"].to_numpy() * calibration.px_per_m
     coverage, ring = _draw_disks(
@@ -138,6 +195,16 @@ def render_frame(section, calibration, shape, look=Look(), seed=0, lighting_seed
         radii.astype(np.float64),
         float(look.halo_width if look.halo else 0.0),
     )
+    if look.partial_cuts and thickness > 0:
+        coverage = _sheet_share(
+            shape,
+            columns.astype(np.float64),
+            rows.astype(np.float64),
+            radii.astype(np.float64),
+            (0.5 * section["sphere_d"].to_numpy() * calibration.px_per_m).astype(np.float64),
+            (section["sheet_offset"].to_numpy() * calibration.px_per_m).astype(np.float64),
+            float(0.5 * thickness * calibration.px_per_m),
+        )
     rim = look.halo * ring * (1 - coverage)
     lighting = illumination(shape, look, seed if lighting_seed is None else lighting_seed)
     image = lighting * (1 - look.contrast * coverage + rim)
@@ -190,6 +257,8 @@ def render(
     truth : DataFrame
         frame, t, x, z [m], d (apparent) [m], species, particle, column, row [px].
     """
+    if look.partial_cuts:  # the sphere and its offset from the sheet, for the share of the sheet it fills
+        particles = particles.assign(sphere_d=particles["d"], sheet_offset=particles["y"] - y0)
     section = laser_sheet(particles, y0, thickness)
     if x_period:
         x_max = calibration.x0 + shape[1] / calibration.px_per_m
@@ -216,5 +285,9 @@ def render(
     section = section[visible].assign(column=columns[visible], row=rows[visible])
     frames = []
     for k, (_, part) in enumerate(section.groupby("frame", sort=True)):
-        frames.append(render_frame(part, calibration, shape, look, seed + 7919 * k, lighting_seed=seed))
+        frames.append(
+            render_frame(
+                part, calibration, shape, look, seed + 7919 * k, lighting_seed=seed, thickness=thickness
+            )
+        )
     return np.stack(frames), section.reset_index(drop=True)
