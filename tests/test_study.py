@@ -404,3 +404,28 @@ def test_claim_4_needs_the_seeds_surface_velocities(tmp_path):
     verdict, text = ensemble.paper_model_skill(rows, folders, 0.08, CONFIG)
     assert "at matched surface displacement (model times to 64, 64, 64 s)" in text  # 59.5 s x 0.065 / 0.06
     assert "skill against no armor" in text
+
+
+def test_two_calls_may_shear_different_runs_of_one_study_but_never_one_run_twice(tmp_path, capsys):
+    """A job array (`--only`) runs the tasks of one study side by side: each call locks its own run
+    (the study-wide lock of issue 34 had refused the second task); a second call on the same run, or a
+    whole-study call while a run is held, is one sentence."""
+    from bedarmor.fileio import one_writer
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[study]\npreset = "tiny"\nspeeds = [0.05, 0.08]\nseeds = [3]\n')
+    out = tmp_path / "study"
+    with study.run_locks(out, ["u_top_0.05-seed_3"]):
+        with study.run_locks(out, ["u_top_0.08-seed_3"]):  # another run of the same study: free
+            pass
+        with pytest.raises(InputError, match="being written by another bedarmor process"):
+            with study.run_locks(out, ["u_top_0.05-seed_3"]):
+                pass
+        for only in (["--only", "u_top_0.05-seed_3"], []):  # the held run, alone or in the whole study
+            assert (
+                main(["dem", "study", str(spec), "--out", str(out), "--budget", "1s", "--quiet", *only]) == 2
+            )
+            assert "being written by another bedarmor process" in capsys.readouterr().err
+    with one_writer(out):  # a whole-study call (join, adopt, measure) holds the study: a run's leg goes on
+        with study.run_locks(out, ["u_top_0.08-seed_3"]):
+            pass

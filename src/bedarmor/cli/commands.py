@@ -1,5 +1,6 @@
 """What each `bedarmor` subcommand does (`cmd_*`, called with the parsed arguments)."""
 
+import contextlib
 import math
 import sys
 from pathlib import Path
@@ -259,7 +260,9 @@ def cmd_dem_study(args):
         print("\n".join(spec.runs()))
         return
     check_spec_file(args.spec, args.out)
-    with one_writer(args.out):
+    one_run = args.only and not (args.adopt or args.measure or args.join)
+    # one run's leg locks that run alone (report.study.run_locks), so job-array tasks go side by side
+    with contextlib.nullcontext() if one_run else one_writer(args.out):
         study_call(args, spec)
     print("\n".join(study_status(spec, args.out)))
 

@@ -25,10 +25,14 @@ a seed is sheared once and counted in every ensemble it belongs to.
 
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
+Each call locks the runs it shears (runs/NAME/.bedarmor.lock), and a whole-study call (adopt,
+measure, join, or a leg of every run) the study too: tasks on different runs go side by side, and
+no run is ever sheared by two calls.
 Under mpirun every rank shears each run in turn and rank 0 measures; a budget is refused there
 (the ranks could not agree when to stop), and a call runs one leg.
 """
 
+import contextlib
 import itertools
 import os
 import shutil
@@ -43,7 +47,7 @@ from bedarmor.dem.batch import finished, run_many
 from bedarmor.dem.measurement import MSD_SPAN
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import write_csv_atomic, write_text_atomic
+from bedarmor.fileio import one_writer, write_csv_atomic, write_text_atomic
 from bedarmor.report.ensemble import (
     ensemble_claims,
     ensemble_table,
@@ -202,19 +206,48 @@ def run_study(
             raise InputError(f"run {only!r} is not in the study; its runs are {', '.join(runs)}.")
         runs = {only: runs[only]}
     deadline = time.time() + budget if budget else None
-    while True:
-        todo = unfinished(runs, out)
-        if not todo:
-            break
-        measured = shear_leg(todo, out, len(runs), deadline, progress, parallel and ranks == 1)
-        if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
-            return {}
-        if not measured or ranks > 1 or (deadline is not None and time.time() >= deadline):
-            break  # under mpirun one leg a call (the ranks could not agree to go on)
+    with run_locks(out, runs):
+        while True:
+            todo = unfinished(runs, out)
+            if not todo:
+                break
+            measured = shear_leg(todo, out, len(runs), deadline, progress, parallel and ranks == 1)
+            if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
+                return {}
+            if not measured or ranks > 1 or (deadline is not None and time.time() >= deadline):
+                break  # under mpirun one leg a call (the ranks could not agree to go on)
     status = {name: legs_of(Path(out) / "runs" / name) for name in spec.runs()}
     if all(ended(Path(out) / "runs" / name, config) for name, config in spec.runs().items()):
-        join_study(spec, out)
+        join_when_free(spec, out, only)
     return status
+
+
+@contextlib.contextmanager
+def run_locks(out, names):
+    """Each run's own lock (runs/NAME/.bedarmor.lock) for as long as a call shears or measures it: two
+    calls may shear different runs of one study side by side (`--only`, a job array), never one
+    run twice."""
+    with contextlib.ExitStack() as stack:
+        for name in names:
+            stack.enter_context(one_writer(Path(out) / "runs" / name))
+        yield
+
+
+def join_when_free(spec, out, only):
+    """Join the study once every run has ended: at once for a whole-study call (it holds the study's
+    lock), and for an `--only` call under the study's lock, left (with a note) where another call
+    holds it."""
+    if only is None:
+        join_study(spec, out)
+        return
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(one_writer(out))
+        except InputError:
+            note = f"note: every run of {str(out)!r} has ended, but another call holds the study"
+            print(f"{note}; join it with --join.")
+            return
+        join_study(spec, out)
 
 
 def unfinished(runs, out):
@@ -317,9 +350,10 @@ def measure_study(spec, out):
     (before the scratch folders are lost: the end of a job or a session). Returns {name: leg record
     or None}."""
     records = {}
-    for name, config in spec.runs().items():
-        kept, scratch = prepare(name, out)
-        records[name] = measure_leg(scratch, kept, config) if (scratch / "state.json").exists() else None
+    with run_locks(out, spec.runs()):
+        for name, config in spec.runs().items():
+            kept, scratch = prepare(name, out)
+            records[name] = measure_leg(scratch, kept, config) if (scratch / "state.json").exists() else None
     return records
 
 
