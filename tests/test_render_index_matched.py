@@ -55,3 +55,28 @@ def test_without_partial_cuts_every_cut_disk_is_as_dark_as_the_contrast():
     images, _ = render(sphere(0.01, 0.005, 1.5e-3), 0.0, CAL, SHAPE, look=look, thickness=SHEET_INDEX_MATCHED)
     column, row = CAL.to_pixels(np.array([0.01]), np.array([0.005]))
     assert images[0][int(round(row[0])), int(round(column[0]))] == pytest.approx(0.5, abs=1e-6)
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.8e-3, 1.3e-3])
+def test_the_truth_disk_is_where_the_grain_is_half_as_dark_as_a_whole_one(offset):
+    """The truth's d of a partly cut grain (`half_dark_diameter`) is read off the rendered frame: along a
+    row through the centre, darkness falls to half the whole grain's at d / 2 from it."""
+    look = Look(contrast=0.5, blur=0.0, partial_cuts=True)
+    images, truth = render(
+        sphere(0.01, 0.005, offset), 0.0, CAL, SHAPE, look=look, thickness=SHEET_INDEX_MATCHED
+    )
+    column, row = CAL.to_pixels(np.array([0.01]), np.array([0.005]))
+    line = 1 - images[0][int(round(row[0])), :] / 1.0  # darkness along the row (lighting is flat)
+    half = np.flatnonzero(line >= 0.25)  # at least half of the contrast 0.5
+    measured = (half.max() - half.min() + 1) / CAL.px_per_m  # pixels at half darkness or more [m]
+    assert truth["d"].iloc[0] == pytest.approx(measured, abs=1.5 / CAL.px_per_m)
+    assert truth["d_cut"].iloc[0] >= truth["d"].iloc[0]
+
+
+def test_a_cut_that_never_fills_half_the_sheet_has_no_truth_disk():
+    d, thickness = 3e-3, SHEET_INDEX_MATCHED
+    from bedarmor.imaging.render import half_dark_diameter
+
+    assert half_dark_diameter(np.array([d]), np.array([d / 2 + 1e-6]), thickness)[0] == 0.0
+    centred = half_dark_diameter(np.array([d]), np.array([0.0]), thickness)[0]
+    assert centred == pytest.approx(2 * np.sqrt((d / 2) ** 2 - (thickness / 4) ** 2))

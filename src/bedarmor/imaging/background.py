@@ -11,12 +11,14 @@ map" g = (1 - I/B) / contrast: about 0 in the fluid and 1 inside grains, whateve
 import numba
 import numpy as np
 import pandas as pd
-from scipy import ndimage
+from scipy import ndimage, signal
 from skimage.filters import threshold_otsu
 
 LIGHTING_CHANGE = 0.02  # median relative change of B between frames that restarts its estimate
 EROSION = 2  # blocks of fluid given up beside every grain edge
 FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows stripes down to ~30 px)
+STRIPE_COHERENCE = 0.3  # coherence of B's detail above which its stripes set an oriented fill window
+STRIPE_REACH = 0.5  # grain diameters: sigma of the oriented window along the stripes
 
 
 def block_mean(image, factor):
@@ -96,7 +98,9 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
                 brightness = gain * previous  # the same lighting, its overall level followed
     carried = brightness is not None
     if brightness is None:
-        brightness = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
+        first = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
+        stripes = stripe_direction(first, grain_px, factor)
+        brightness = first if stripes is None else fill_pass(small, first, coarse, stripes)
     return upsampled(brightness, image.shape, factor), brightness, carried
 
 
@@ -157,19 +161,22 @@ def _interpolate(blocks, row_low, row_high, row_weight, col_low, col_high, col_w
 
 
 FLUID_RIM_SIGMAS = 2.5  # the fluid is read beyond each detection's edge by this many PSF sigmas + 1 px
+DARK = 0.8  # grain-map level (5-px mean) above which an undetected patch is kept out of the fluid
 
 
-def grain_map_around(image, circles, sigma, grain, grain_px):
+def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
     """(grain map, block B) with B read around detected grains (circles: column, row, radius [px];
     sigma: the measured PSF [px]; grain: the first grain map): fluid beyond every grain's blurred rim
-    and not where a 5-px mean of the grain map is dark (grains missed, disks cut by the border; found
-    twice, the second time on the better map), and the grains' interiors (`masked_brightness`)."""
+    and not where a 5-px mean of the grain map is over DARK (grains missed, disks cut by the border; found
+    twice, the second time on the better map), and the grains' interiors (`masked_brightness`).
+    background: the first block B; where it shows stripes, the fill follows them (`stripe_direction`)."""
     rim = FLUID_RIM_SIGMAS * max(sigma, 1.0) + 1
     detected = paint_labels(image.shape, circles, rim) > 0
     interior = paint_labels(image.shape, circles, -rim)
+    stripes = None if background is None else stripe_direction(background, grain_px)
     for _ in range(2):
-        dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > 0.5, iterations=int(np.ceil(rim)))
-        full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px)
+        dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > DARK, iterations=int(np.ceil(rim)))
+        full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px, stripes=stripes)
         grain = darkness_map(image, full)
     return grain, blocks
 
@@ -188,7 +195,7 @@ def paint_labels(shape, circles, rim):
     return out
 
 
-def masked_brightness(image, fluid, interior, grain_px, factor=4):
+def masked_brightness(image, fluid, interior, grain_px, factor=4, stripes=None):
     """B(x, z) (full grid, blocks) from the pixels the detections say are fluid (outside every grain
     and its blurred rim) and, where grains are not black, from their interiors: a grain of contrast c
     passes (1 - c) B, so I / (1 - c) there is B too (weighted by 1 - c, the share of its shot-noise
@@ -202,7 +209,7 @@ def masked_brightness(image, fluid, interior, grain_px, factor=4):
     values = image * weight
     inside = interior > 0
     if inside.any():
-        from_fluid, _ = _weighted_fill(values, weight, grain_px, factor, image.shape)
+        from_fluid, _ = _weighted_fill(values, weight, grain_px, factor, image.shape, stripes)
         darkness = 1.0 - image[inside] / from_fluid[inside]
         labels = interior[inside]
         stats = pd.Series(darkness).groupby(labels).quantile([0.25, 0.5, 0.75]).unstack()
@@ -213,21 +220,23 @@ def masked_brightness(image, fluid, interior, grain_px, factor=4):
             kept = np.isin(interior, uniform.to_numpy())
             weight = weight + np.float32(1.0 - c) * kept
             values = values + kept * image  # (1 - c) x I / (1 - c)
-    return _weighted_fill(values, weight, grain_px, factor, image.shape)
+    return _weighted_fill(values, weight, grain_px, factor, image.shape, stripes)
 
 
-def _weighted_fill(values, weight, grain_px, factor, shape):
+def _weighted_fill(values, weight, grain_px, factor, shape, stripes=None):
     """(full B, block B) from per-pixel weighted values: block means, then `plane_fill`."""
     block_weight = block_mean(weight, factor).astype(float)
     small = np.where(block_weight > 0, block_mean(values, factor) / np.maximum(block_weight, 1e-12), 0.0)
-    brightness = plane_fill(small, block_weight, coarse_convolution(small, block_weight, grain_px / factor))
+    brightness = plane_fill(
+        small, block_weight, coarse_convolution(small, block_weight, grain_px / factor), stripes
+    )
     return upsampled(brightness, shape, factor), brightness
 
 
-def fill_pass(small, reference, coarse):
+def fill_pass(small, reference, coarse, stripes=None):
     """One estimate of B on the blocks: fluid blocks told against `reference`, then `plane_fill`."""
     fluid = fluid_blocks(small / np.maximum(reference, 1e-12))
-    return plane_fill(small, fluid, coarse_convolution(small, fluid, coarse))
+    return plane_fill(small, fluid, coarse_convolution(small, fluid, coarse), stripes)
 
 
 def envelope(small, coarse, factor=4):
@@ -247,15 +256,22 @@ def fluid_blocks(ratio):
     return ndimage.binary_erosion(ratio > split, iterations=EROSION)
 
 
-def plane_fill(small, fluid, coarse_sums):
+def plane_fill(small, fluid, coarse_sums, stripes=None):
     """B on the block grid (fluid: a mask, or weights in [0, 1], the fluid share of each block): a
     local plane through the fluid blocks under a Gaussian window of FINE_SCALE
     blocks (normalized differential convolution, Knutsson & Westin 1993), so that a stripe's or a
     gradient's slope carries on across the strip beside a grain; the windowed mean where under 30 %
-    of the window is fluid, and the coarse mean (coarse_sums) where the fine window holds none."""
-    sums = local_moments(small, fluid.astype(float), FINE_SCALE)
+    of the window is fluid, and the coarse mean (coarse_sums) where the fine window holds none.
+    stripes: (direction, reach [blocks]) from `stripe_direction`: the window is then FINE_SCALE wide
+    across the stripes and `reach` long along them, so that B follows each stripe across a grain."""
+    if stripes is None:
+        sums, area = local_moments(small, fluid.astype(float), FINE_SCALE), 2 * np.pi * FINE_SCALE**2
+    else:
+        direction, reach = stripes
+        sums = oriented_moments(small, fluid.astype(float), direction, reach, FINE_SCALE)
+        area = 2 * np.pi * FINE_SCALE * reach
     mean = fill(sums["v"], sums["1"], *coarse_sums, small, fluid)
-    enough = sums["1"] > 0.3 * 2 * np.pi * FINE_SCALE**2
+    enough = sums["1"] > 0.3 * area
     plane = np.where(enough, plane_value(sums), np.nan)
     return np.where(np.isfinite(plane), plane, mean)
 
@@ -296,6 +312,43 @@ def local_moments(values, weight, sigma):
         "vx": along(wv_rows[0], 1, 1),
         "vy": along(wv_rows[1], 1, 0),
     }
+
+
+def oriented_moments(values, weight, direction, along, across):
+    """local_moments under a Gaussian window `along` blocks long in `direction` (a unit vector: rows,
+    columns) and `across` blocks wide, with offsets measured along it ("x") and across it ("y");
+    by FFT (the window is long)."""
+    half = int(np.ceil(3 * max(along, across)))
+    di, dj = np.mgrid[-half : half + 1, -half : half + 1].astype(np.float64)
+    u = di * direction[0] + dj * direction[1]
+    v = -di * direction[1] + dj * direction[0]
+    g = np.exp(-0.5 * (u / along) ** 2 - 0.5 * (v / across) ** 2)
+    g[g < 1e-4] = 0.0
+
+    def window(array, kernel):  # sum over offsets of array(x + offset) kernel(offset)
+        return signal.fftconvolve(array, kernel[::-1, ::-1], mode="same")
+
+    w, wv = weight.astype(np.float64), (weight * values).astype(np.float64)
+    kernels = {"1": g, "x": u * g, "y": v * g, "xx": u * u * g, "xy": u * v * g, "yy": v * v * g}
+    out = {name: window(w, kernel) for name, kernel in kernels.items()}
+    out.update(v=window(wv, g), vx=window(wv, u * g), vy=window(wv, v * g))
+    return out
+
+
+def stripe_direction(blocks, grain_px, factor=4):
+    """(direction, reach) of the stripes in a block B: the unit vector (rows, columns) along them, from
+    the structure tensor of B's detail (B less its Gaussian mean over a grain diameter), and the
+    oriented window's length STRIPE_REACH x grain_px [blocks]; None where that detail has no
+    dominant orientation (coherence under STRIPE_COHERENCE: no stripes, or only noise)."""
+    detail = blocks - ndimage.gaussian_filter(blocks, grain_px / factor, mode="nearest")
+    gy, gx = np.gradient(detail)
+    jxx, jxy, jyy = float(np.mean(gx * gx)), float(np.mean(gx * gy)), float(np.mean(gy * gy))
+    total = jxx + jyy
+    if total <= 0 or np.hypot(jxx - jyy, 2 * jxy) / total < STRIPE_COHERENCE:
+        return None
+    across = 0.5 * np.arctan2(2 * jxy, jxx - jyy)  # the gradient's direction (x: columns, y: rows)
+    direction = (np.cos(across), -np.sin(across))  # rows, columns: perpendicular to it
+    return direction, max(STRIPE_REACH * grain_px / factor, FINE_SCALE)
 
 
 def plane_value(m):

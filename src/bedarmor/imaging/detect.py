@@ -200,6 +200,8 @@ def strongest_apart(positions, radii):
     return kept
 
 
+MAX_ROUNDS = 4  # detections and the B read around them, at most this many times on a record's first frame
+SETTLED = 0.005  # ... until B moves by less than this (median relative change of its blocks)
 PEAK_FRACTION = 0.04  # candidates: local maxima of the response above this share of the strongest
 OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as open
 
@@ -446,16 +448,23 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     (the block B of the frame before) carry over from earlier frames when given (see detect_frame).
 
     Where no background carries over (a record's first frame, or the lighting moved), the frame is
-    detected twice: the second time against the fluid's brightness read around the first pass's
-    grains (`background.grain_map_around`), which tells a grain from a stripe's trough where the
-    blocks' own brightness cannot (few grains, low contrast); later frames start from that B."""
+    detected again against the fluid's brightness read around the last pass's grains
+    (`background.grain_map_around`), which tells a grain from a stripe's trough where the blocks' own
+    brightness cannot (few grains, low contrast, stripes as dark as a grain), until B settles
+    (SETTLED, at most MAX_ROUNDS times); later frames start from that B."""
     carried = True
     if grain is None:
         grain, background, carried = grain_map_and_background(image, 2 * settings.r_max, background)
     refined, measured = _detections(grain, settings, edge)
-    if not carried and len(refined):
-        grain, background = grain_map_around(image, refined[:, :3], measured.sigma, grain, 2 * settings.r_max)
+    first, rounds = background, 0
+    while not carried and len(refined) and rounds < MAX_ROUNDS:
+        grain, blocks = grain_map_around(
+            image, refined[:, :3], measured.sigma, grain, 2 * settings.r_max, first
+        )
         refined, measured = _detections(grain, settings, edge)
+        change = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1)))
+        background, rounds = blocks, rounds + 1
+        carried = change < SETTLED
     table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
     return table, measured, background
 

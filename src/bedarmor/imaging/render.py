@@ -255,7 +255,10 @@ def render(
     frames : numpy.ndarray
         (n, rows, cols) float32 images, fluid near 1.
     truth : DataFrame
-        frame, t, x, z [m], d (apparent) [m], species, particle, column, row [px].
+        frame, t, x, z [m], d (apparent) [m], species, particle, column, row [px]. With
+        look.partial_cuts and a thickness, d is the disk in which the grain is at least half as dark
+        as a whole one (`half_dark_diameter`; 0 for fainter cuts, which are then not scored), and
+        d_cut the largest cut inside the sheet.
     """
     if look.partial_cuts:  # the sphere and its offset from the sheet, for the share of the sheet it fills
         particles = particles.assign(sphere_d=particles["d"], sheet_offset=particles["y"] - y0)
@@ -290,4 +293,19 @@ def render(
                 part, calibration, shape, look, seed + 7919 * k, lighting_seed=seed, thickness=thickness
             )
         )
-    return np.stack(frames), section.reset_index(drop=True)
+    truth = section.reset_index(drop=True)
+    if look.partial_cuts and thickness > 0:
+        half = half_dark_diameter(truth["sphere_d"].to_numpy(), truth["sheet_offset"].to_numpy(), thickness)
+        truth = truth.assign(d_cut=truth["d"], d=half)
+    return np.stack(frames), truth
+
+
+def half_dark_diameter(sphere_d, offset, thickness):
+    """Diameter [m] of the disk in which a sphere (diameter sphere_d, centre offset [m] from the sheet's
+    mid-plane) fills at least half the sheet's thickness: where a partly cut grain is half as dark as
+    a whole one, the level its edge is found at. Its chord there is max(|offset|, thickness / 4) from
+    the centre, so the disk is the sphere's section at its mid-plane (the unbiased section of
+    stereology) wherever |offset| > thickness / 4; 0 for a sphere that never fills half the sheet."""
+    reach = np.maximum(np.abs(offset), 0.25 * thickness)
+    radius = 0.5 * np.asarray(sphere_d, dtype=float)
+    return 2.0 * np.sqrt(np.clip(radius**2 - reach**2, 0.0, None))

@@ -1,0 +1,66 @@
+"""The stripe-following background (issue 34 part 7): the stripes' direction is found from B, and the
+oriented fill reproduces what it must exactly."""
+
+import numpy as np
+import pytest
+
+from bedarmor.imaging import background as bg
+
+
+def striped(angle_deg, amplitude=0.3, shape=(90, 300), wavelength=10.0):
+    """A block B: a smooth gradient times stripes whose phase runs at angle_deg from the columns axis."""
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]].astype(float)
+    a = np.deg2rad(angle_deg)
+    phase = 2 * np.pi * (cols * np.cos(a) + rows * np.sin(a)) / wavelength
+    return (1 + 0.2 * cols / shape[1]) * (1 + amplitude * np.sin(phase))
+
+
+@pytest.mark.parametrize("angle", [3.0, 80.0, -30.0])
+def test_the_stripes_direction_is_found_along_them(angle):
+    direction, reach = bg.stripe_direction(striped(angle), grain_px=60.0)
+    a = np.deg2rad(angle)
+    along = np.array([np.cos(a), -np.sin(a)])  # rows, columns: perpendicular to the phase gradient
+    assert abs(np.dot(direction, along)) == pytest.approx(1.0, abs=2e-3)
+    assert reach == pytest.approx(bg.STRIPE_REACH * 60.0 / 4)
+
+
+def test_no_stripes_no_direction():
+    rng = np.random.default_rng(1)
+    noisy = 1 + 0.2 * np.linspace(0, 1, 300)[None, :] + rng.normal(0, 0.02, (90, 300))
+    assert bg.stripe_direction(noisy, grain_px=60.0) is None
+
+
+@pytest.mark.parametrize("angle", [0.0, 17.0])
+def test_the_oriented_plane_fill_reproduces_a_plane_through_gaps(angle):
+    """A plane is reproduced exactly from half its blocks, whatever the window's direction."""
+    rows, cols = np.mgrid[0:40, 0:60].astype(float)
+    values = 2.0 + 0.03 * rows - 0.01 * cols
+    mask = np.random.default_rng(2).random(values.shape) < 0.5
+    a = np.deg2rad(angle)
+    m = bg.oriented_moments(values, mask.astype(float), (np.cos(a), np.sin(a)), 4.0, 0.8)
+    filled = bg.plane_value(m)
+    inner = np.isfinite(filled)[5:-5, 5:-5]
+    assert inner.mean() > 0.95
+    assert np.nanmax(np.abs(filled - values)[5:-5, 5:-5]) < 1e-6
+
+
+def test_the_oriented_fill_carries_a_stripe_across_a_grain():
+    """A grain (masked disk of 12 blocks) on vertical stripes: the oriented fill recovers B inside it as
+    well as it follows the stripes in the fluid (a plane across a 10-block sinusoid), the isotropic one
+    does not."""
+    truth = striped(0.0, amplitude=0.4, shape=(60, 120))
+    rows, cols = np.mgrid[0:60, 0:120]
+    grain = (rows - 30) ** 2 + (cols - 60) ** 2 < 12**2
+    fluid = ~grain
+    observed = np.where(grain, 0.5 * truth, truth)
+    coarse = bg.coarse_convolution(observed, fluid, 60 / 4)
+    stripes = bg.stripe_direction(truth, grain_px=60.0)
+    oriented = bg.plane_fill(observed, fluid, coarse, stripes)
+    isotropic = bg.plane_fill(observed, fluid, coarse)
+
+    def error(b, where):
+        return np.sqrt(np.mean((b / truth - 1)[where] ** 2))
+
+    in_fluid = fluid & (cols > 10) & (cols < 110)
+    assert error(oriented, grain) < 1.1 * error(oriented, in_fluid)
+    assert error(isotropic, grain) > 5 * error(oriented, grain)
