@@ -364,6 +364,7 @@ def cmd_images_detect(args):
         progress=not args.quiet,
         d_small=args.d_small,
         d_large=args.d_large,
+        centre_fit=args.centre_fit,
     )
     print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
 

@@ -350,6 +350,12 @@ def build_parser():
     p.add_argument("--chunk", type=positive_int, default=32, help="frames per resumable chunk (default 32)")
     p.add_argument("--scheduler", help="dask.distributed scheduler address (e.g. tcp://host:8786)")
     add_grain_diameters(p)
+    p.add_argument(
+        "--centre-fit",
+        action="store_true",
+        help="also fit each centre to the grain's whole edge: smaller centre errors on noisy, "
+        "low-contrast frames (index-matched beds), about twice the time",
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=commands.cmd_images_detect)
     p = images.add_parser("track", help="link detections into tracks (trackpy, channel-flow predictor)")

@@ -19,6 +19,7 @@ EROSION = 2  # blocks of fluid given up beside every grain edge
 FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows stripes down to ~30 px)
 STRIPE_COHERENCE = 0.3  # coherence of B's detail above which its stripes set an oriented fill window
 STRIPE_REACH = 0.5  # grain diameters: sigma of the oriented window along the stripes
+STRIPE_WIDTH = 0.8  # blocks: its sigma across them
 
 
 def block_mean(image, factor):
@@ -268,8 +269,8 @@ def plane_fill(small, fluid, coarse_sums, stripes=None):
         sums, area = local_moments(small, fluid.astype(float), FINE_SCALE), 2 * np.pi * FINE_SCALE**2
     else:
         direction, reach = stripes
-        sums = oriented_moments(small, fluid.astype(float), direction, reach, FINE_SCALE)
-        area = 2 * np.pi * FINE_SCALE * reach
+        sums = oriented_moments(small, fluid.astype(float), direction, reach, STRIPE_WIDTH)
+        area = 2 * np.pi * STRIPE_WIDTH * reach
     mean = fill(sums["v"], sums["1"], *coarse_sums, small, fluid)
     enough = sums["1"] > 0.3 * area
     plane = np.where(enough, plane_value(sums), np.nan)

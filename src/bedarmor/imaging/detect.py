@@ -20,12 +20,15 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from bedarmor.imaging.background import block_mean, grain_map_and_background, grain_map_around
+from bedarmor.imaging.disk_fit import fitted_centres
 from bedarmor.imaging.edges import bilinear, measure_edge
 
 
 @dataclass(frozen=True)
 class DetectorSettings:
-    """Radii in full-resolution pixels; ray count and the radial-symmetry parameters."""
+    """Radii in full-resolution pixels; ray count and the radial-symmetry parameters; centre_fit: the
+    centre averaged with a least-squares fit of the grain's edge (`disk_fit.fitted_centres`: smaller
+    centre errors on noisy, low-contrast frames at about twice the cost of a frame)."""
 
     r_min: float
     r_max: float
@@ -35,6 +38,7 @@ class DetectorSettings:
     gradient_threshold: float = 0.1  # relative to the largest gradient
     min_rays: int = 10
     scale: int = 2  # the radial-symmetry vote runs on the grain map reduced by this factor
+    centre_fit: bool = False  # centres also fitted to every pixel of the edge (`disk_fit`; ~2x slower)
 
 
 def probe_radii(settings, scale=2):
@@ -465,7 +469,10 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
         change = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1)))
         background, rounds = blocks, rounds + 1
         carried = change < SETTLED
-    table = pd.DataFrame(deduplicate(refined), columns=["column", "row", "radius", "rays", "rms"])
+    refined = deduplicate(refined)
+    if settings.centre_fit and len(refined):
+        refined[:, :2] = fitted_centres(grain, refined, measured.sigma)
+    table = pd.DataFrame(refined, columns=["column", "row", "radius", "rays", "rms"])
     return table, measured, background
 
 

@@ -34,11 +34,13 @@ class FrameErrors(InputError):
     """Some frames could not be read; the message lists them, one per line."""
 
 
-def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.25):
-    """Detector radii [px] from the grain sizes: from min_fraction of the small radius to 1.1 x the large."""
+def settings_for(calibration, d_small=D_SMALL, d_large=D_LARGE, min_fraction=0.25, centre_fit=False):
+    """Detector radii [px] from the grain sizes: from min_fraction of the small radius to 1.1 x the large;
+    centre_fit: see DetectorSettings."""
     return DetectorSettings(
         r_min=max(min_fraction * d_small / 2 * calibration.px_per_m, 2.0),
         r_max=1.1 * d_large / 2 * calibration.px_per_m,
+        centre_fit=centre_fit,
     )
 
 
@@ -175,6 +177,7 @@ def detect_record(
     progress: bool = True,
     d_small: float = D_SMALL,
     d_large: float = D_LARGE,
+    centre_fit: bool = False,
 ) -> pd.DataFrame:
     """Detect and classify the grains in every frame; write the ParticleTable (Parquet) to `output`.
 
@@ -199,6 +202,9 @@ def detect_record(
     d_small, d_large : float
         The grains' true diameters [m] (default the paper's 1.5 and 3 mm): the detector's radii,
         the default threshold and the cut correction follow them.
+    centre_fit : bool
+        Average each centre with a least-squares fit of the grain's edge (`disk_fit`): smaller centre
+        errors on noisy, low-contrast frames (e.g. index-matched beds) at about twice the time.
 
     Returns
     -------
@@ -210,7 +216,7 @@ def detect_record(
     calibration.check(d_small)
     source = frames if isinstance(frames, FrameSource) else FrameSource(frames)
     check_frame_size(source.first().shape, d_large * calibration.px_per_m, str(source.paths[0]))
-    settings = settings_for(calibration, d_small, d_large)
+    settings = settings_for(calibration, d_small, d_large, centre_fit=centre_fit)
     if threshold is None:
         threshold = default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m, d_small)
     output = Path(output)
