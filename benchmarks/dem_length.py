@@ -32,8 +32,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from bedarmor.dem.legs import joined, measure_leg, pooled_profile, restore
 from bedarmor.measure.agreement import agree, gap_in_stderr, moving_bins
-from bedarmor.report.legs import joined, measure_leg, pooled_profile, restore
 from dem_column import DOCS as COLUMN_DOCS
 
 HERE = Path(__file__).resolve().parent

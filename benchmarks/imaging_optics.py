@@ -5,7 +5,8 @@
 Three frames of the `tiny` DEM bed (pair granular, run once and cached under benchmarks/_state/)
 rendered at 20 px/mm into 340 x 1200 frames with the clean, hard, noisy and index-matched looks
 (`Look.index_matched`, with the paper's sheet of d_s / 10 so that polar cuts are faint; and without
-the sheet, to separate the partial cuts from the rest), detected frame by frame on one process and
+the sheet, to separate the partial cuts from the rest; with and without `--centre-fit`), detected
+frame by frame on one process (every frame as a record's first: its background estimated afresh) and
 scored against the renderer's truth: F1, small-grain centre RMS beside its Cramer-Rao bound
 (`score.centre_crb`: one isolated disk, fluid level known, no stripes or gradient: a lower bound),
 diameter bias and RMS, frames per second of `detect_frame`. The issue's targets on such a look:
@@ -31,12 +32,15 @@ from bedarmor.imaging.render import SHEET_INDEX_MATCHED, Look, render
 CAL = Calibration(px_per_mm=20.0, bottom_row=330.0)
 SHAPE = (340, 1200)
 STATE = Path(__file__).resolve().parent / "_state" / "imaging-optics-tiny"
-LOOKS = {
-    "clean": (Look.clean(), 0.0),
-    "hard": (Look.hard(), 0.0),
-    "noisy": (Look.noisy(), 0.0),
-    "index-matched": (Look.index_matched(), SHEET_INDEX_MATCHED),
-    "index-matched, thin sheet": (Look.index_matched(), 0.0),
+LOOKS = {  # name: (look, sheet thickness [m], centre_fit)
+    "clean": (Look.clean(), 0.0, False),
+    "hard": (Look.hard(), 0.0, False),
+    "noisy": (Look.noisy(), 0.0, False),
+    "index-matched": (Look.index_matched(), SHEET_INDEX_MATCHED, False),
+    "index-matched, thin sheet": (Look.index_matched(), 0.0, False),
+    "clean, centre fit": (Look.clean(), 0.0, True),
+    "index-matched, centre fit": (Look.index_matched(), SHEET_INDEX_MATCHED, True),
+    "index-matched, thin, fit": (Look.index_matched(), 0.0, True),
 }
 
 
@@ -49,12 +53,12 @@ def bed(frames):
     return config, table[~table["driven"] & table["frame"].isin(frames)]
 
 
-def scores_of(config, particles, look, thickness):
+def scores_of(config, particles, look, thickness, centre_fit=False):
     """(scores, Cramer-Rao bound [px], frames/s, first image) of one look."""
     images, truth = render(
         particles, config.width_y / 2, CAL, SHAPE, look=look, thickness=thickness, x_period=config.length_x
     )
-    settings, threshold = settings_for(CAL), cl.default_threshold(0.4 / CAL.px_per_m)
+    settings, threshold = settings_for(CAL, centre_fit=centre_fit), cl.default_threshold(0.4 / CAL.px_per_m)
     started, tables = time.perf_counter(), []
     for number, image in zip(sorted(truth["frame"].unique()), images):
         tables.append(
@@ -76,8 +80,8 @@ def main():
     parser.add_argument("--image", type=Path, help="write the index-matched look's first frame (PNG) here")
     args = parser.parse_args()
     config, particles = bed(args.frames)
-    for name, (look, thickness) in LOOKS.items():
-        s, bound, rate, image = scores_of(config, particles, look, thickness)
+    for name, (look, thickness, centre_fit) in LOOKS.items():
+        s, bound, rate, image = scores_of(config, particles, look, thickness, centre_fit)
         print(
             f"{name:26s} grains {s['n_truth']}  F1 {s['f1']:.4f} (recall {s['recall']:.4f}, precision "
             f"{s['precision']:.4f})  small-grain centre RMS {s['small_centre_rms_px']:.3f} px "

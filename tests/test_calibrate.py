@@ -14,9 +14,10 @@ from bedarmor.continuum.profiles import diffusivity_profile
 from bedarmor.continuum.settings import load_config
 from bedarmor.errors import InputError
 from bedarmor.measure import kinematics as kin
+from bedarmor.measure.kinematics import read_kinematics
 from bedarmor.measure.particles import SPECIES
 from bedarmor.measure.top import driving_layer_base
-from bedarmor.report.kinematics import read_kinematics, write_kinematics
+from bedarmor.report.kinematics import write_kinematics
 
 Z_S, Z_C, BETA, GAMMA, U_TOP = 0.02, 0.012, 600.0, 150.0, 0.05  # m, m, 1/m, 1/m, m/s
 U_Z, D = 2e-4, 2e-8  # large-grain rise [m/s] and vertical diffusivity [m^2/s]

@@ -255,8 +255,8 @@ def test_a_seeds_pair_is_judged_alone_as_the_column_report_judged_it(tmp_path, c
 
 
 def test_legs_msds_pool_on_one_lag_axis_though_their_frame_intervals_differ_in_the_last_bits():
+    from bedarmor.dem.legs import pooled_msd
     from bedarmor.measure.kinematics import msd_by_depth
-    from bedarmor.report.legs import pooled_msd
 
     rng = np.random.default_rng(4)
 
@@ -314,10 +314,10 @@ def test_no_leg_straddles_the_msd_span(tmp_path):
 def test_several_early_legs_give_the_bedload_of_their_pooled_samples(tmp_path):
     from types import SimpleNamespace
 
+    from bedarmor.dem.legs import joined_bedload, pooled_msd
     from bedarmor.dem.settings import dem_config
     from bedarmor.measure import kinematics as kin
     from bedarmor.measure.synthetic import random_walk_tracks
-    from bedarmor.report.legs import joined_bedload, pooled_msd
 
     config = dem_config({}, preset_name="tiny")
     top, z_c, D = 0.02, 0.015, 2e-7

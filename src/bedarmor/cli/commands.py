@@ -59,7 +59,7 @@ def cmd_model_fit(args):
 
 def cmd_model_calibrate(args):
     from bedarmor.continuum.calibrate import calibrate, write_calibrated
-    from bedarmor.report.kinematics import read_kinematics
+    from bedarmor.measure.kinematics import read_kinematics
 
     config = calibrate(
         read_kinematics(args.kinematics),

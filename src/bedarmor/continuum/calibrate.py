@@ -1,6 +1,6 @@
 """The continuum model calibrated from a source's measured kinematics (paper SI 6; issues 11 and 21).
 
-Input: the KinematicsResult of `measure.kinematics.analyze` (`report.kinematics.read_kinematics`
+Input: the KinematicsResult of `measure.kinematics.analyze` (`measure.kinematics.read_kinematics`
 reads one back from the folder `bedarmor analyze kinematics` writes) and, optionally, the
 source's ConcentrationField. Output: a RunConfig whose run predicts that source's phi_l(z, t) in
 seconds and metres. The calibration never sees a thickness.
@@ -131,7 +131,7 @@ def calibrate(
     Parameters
     ----------
     kinematics : KinematicsResult
-        What `analyze_kinematics` measured on the source (`report.kinematics.read_kinematics`
+        What `analyze_kinematics` measured on the source (`measure.kinematics.read_kinematics`
         reads a folder of `bedarmor analyze kinematics`).
     field : xarray.Dataset or path, optional
         The source's ConcentrationField: its first profile becomes phi0, its duration t_end.

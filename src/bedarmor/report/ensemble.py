@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from bedarmor.dem.legs import profile_fit
 from bedarmor.measure import kinematics as kin
 from bedarmor.report.dem import paper_case, paper_model_series
-from bedarmor.report.legs import profile_fit
 
 ENSEMBLE_KEYS = (
     "q",

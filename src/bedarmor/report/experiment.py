@@ -161,9 +161,10 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
     from bedarmor.measure.armor import armor_metrics
     from bedarmor.measure.concentration import bin_time, concentration_field
     from bedarmor.measure.field import read_field
+    from bedarmor.measure.kinematics import read_kinematics
     from bedarmor.measure.particles import read_particles
     from bedarmor.measure.stereology import applicable_cut_threshold
-    from bedarmor.report.kinematics import read_kinematics, write_kinematics
+    from bedarmor.report.kinematics import write_kinematics
 
     interval = float(np.median(np.diff(times)))
     window = settings.time_bin or 10 * interval

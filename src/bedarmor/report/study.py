@@ -5,7 +5,7 @@ wall-time budget. Each call: every unfinished run is restored from what DIR keep
 folder is gone, e.g. on another machine), the runs are sheared side by side (one process each; or
 one after another on all ranks of mpirun) until they end or the budget's deadline passes (a run
 stops at its first restart file after it), the new frames of each run are measured as its next
-leg (`report.legs.measure_leg`), and what `--resume` needs is carried; a call goes on leg after
+leg (`dem.legs.measure_leg`), and what `--resume` needs is carried; a call goes on leg after
 leg until its budget is spent. No leg straddles 12 s of shear (`dem.measurement.MSD_SPAN`): a leg that
 starts before it ends at it, so the legs whose MSD and bed-load kinematics the join pools cover
 0-12 s exactly, as a run measured whole does, whatever the budgets. When every run has ended the
@@ -44,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.dem.batch import finished, run_many
+from bedarmor.dem.legs import legs_of, measure_leg, restore
 from bedarmor.dem.measurement import MSD_SPAN
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
@@ -53,7 +54,8 @@ from bedarmor.report.ensemble import (
     ensemble_table,
     figure_seeds,
 )
-from bedarmor.report.legs import case_numbers, legs_of, measure_leg, restore
+from bedarmor.report.kinematics import write_kinematics
+from bedarmor.report.legs import case_numbers
 from bedarmor.report.reproduce import mpi_rank
 from bedarmor.settings import read_toml
 
@@ -284,7 +286,7 @@ def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
         return 0
     measured = 0
     for name, (config, kept, scratch) in todo.items():
-        record = measure_leg(scratch, kept, config, wall_s=leg_wall)
+        record = measure_leg(scratch, kept, config, wall_s=leg_wall, write_kinematics=write_kinematics)
         measured += bool(record)
         done = ended(kept, config)
         if done and finished(scratch):
@@ -353,7 +355,11 @@ def measure_study(spec, out):
     with run_locks(out, spec.runs()):
         for name, config in spec.runs().items():
             kept, scratch = prepare(name, out)
-            records[name] = measure_leg(scratch, kept, config) if (scratch / "state.json").exists() else None
+            records[name] = (
+                measure_leg(scratch, kept, config, write_kinematics=write_kinematics)
+                if (scratch / "state.json").exists()
+                else None
+            )
     return records
 
 

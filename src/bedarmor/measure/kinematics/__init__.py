@@ -9,7 +9,8 @@
 
 One module a job: `rates` (Z_CM and q), `profiles` (velocity profiles), `msd` (MSD by depth and its
 exponents), `velocity_fit` (the two-zone fit), `bedload` (the bed-load layer's u_z, D_z, Pe) and
-`result` (KinematicsResult and `analyze`); every public name is importable from here.
+`result` (KinematicsResult and `analyze`), `files` (its files on disk); every public name is
+importable from here.
 """
 
 from bedarmor.measure.kinematics.bedload import (
@@ -19,6 +20,7 @@ from bedarmor.measure.kinematics.bedload import (
     bedload_of,
     bedload_ratio,
 )
+from bedarmor.measure.kinematics.files import read_kinematics, write_kinematics_files
 from bedarmor.measure.kinematics.msd import (
     EXPONENT_KEYS,
     MsdFit,
@@ -108,12 +110,14 @@ __all__ = [
     "msd_fits_by_depth",
     "newey_west_lags",
     "peclet",
+    "read_kinematics",
     "segregation_velocity",
     "span",
     "squared_displacement_sums",
     "time_blocks",
     "track_velocities",
     "velocity_profiles",
+    "write_kinematics_files",
     "z_bins",
     "zones_found",
 ]
