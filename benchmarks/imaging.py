@@ -186,21 +186,29 @@ def render_set(name, look, config, particles, n_frames=None):
     return folder
 
 
-def size_scores(look, folder, workers):
+def size_scores(look, folder, workers, centre_fit=False):
     """Detection scores of a rendered set, the detections and the small grains' centre Cramer-Rao bound."""
     truth = pd.read_parquet(folder / "truth.parquet")
     paths = sorted((folder / "frames").glob("*.tif"))
     times = pd.read_csv(folder / "times.csv")["t"].to_numpy()
-    found = detect_record(paths, CAL, times, folder / "detections.parquet", workers=workers, progress=False)
+    found = detect_record(
+        paths,
+        CAL,
+        times,
+        folder / "detections.parquet",
+        workers=workers,
+        progress=False,
+        centre_fit=centre_fit,
+    )
     scores, matches, scored = score.detection_scores(truth, found, SHAPE, CAL.px_per_m, R_MIN)
     small = truth[(truth["species"] == "small") & (0.5 * truth["d"] * CAL.px_per_m >= R_MIN)]
     bound = score.centre_crb(look, float(np.median(0.5 * small["d"] * CAL.px_per_m)))
     return scores, matches, scored, truth, found, bound
 
 
-def evaluate(name, look, config, particles, workers):
+def evaluate(name, look, config, particles, workers, centre_fit=False):
     folder = render_set(name, look, config, particles)
-    scores, matches, scored, truth, found, bound = size_scores(look, folder, workers)
+    scores, matches, scored, truth, found, bound = size_scores(look, folder, workers, centre_fit)
     paths = sorted((folder / "frames").glob("*.tif"))
     interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
     phi_rms, _ = score.concentration_rms(
@@ -310,11 +318,16 @@ def main():
     parser.add_argument("--skip-sweep", action="store_true")
     parser.add_argument("--only-speed", action="store_true")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument(
+        "--looks", nargs="+", choices=list(PRESET_LOOKS), help="the looks scored (default all)"
+    )
+    parser.add_argument("--centre-fit", action="store_true", help="detect with `images detect --centre-fit`")
     args = parser.parse_args()
     config, particles = bed(args.frames)
     if not args.only_speed:
         for name, make in PRESET_LOOKS.items():
-            evaluate(name, make(), config, particles, args.workers)
+            if args.looks is None or name in args.looks:
+                evaluate(name, make(), config, particles, args.workers, args.centre_fit)
         if not args.skip_sweep:
             sweep(config, particles, args.workers)
     if not args.skip_speed:

@@ -46,6 +46,13 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     ensemble = pd.read_csv(out / "ensemble.csv")
     assert ensemble["seeds"].tolist() == [1] and ensemble["q_se"].isna().all()  # one seed: no spread
     assert "2 legs, t = 0.60 of 0.6 s" in capsys.readouterr().out
+    joined_at = (out / "numbers.csv").stat().st_mtime_ns  # the join is a runner stage (stages/join.json)
+    assert json.loads((out / "stages" / "join.json").read_text())["inputs"]["legs"]["u_top_0.08-seed_3"]
+    assert main(["dem", "study", str(spec), "--out", str(out), "--quiet"]) == 0  # ended, same legs
+    assert (out / "numbers.csv").stat().st_mtime_ns == joined_at  # not joined again
+    assert main(["dem", "study", str(spec), "--out", str(out), "--join"]) == 0  # asked for: joined again
+    assert (out / "numbers.csv").stat().st_mtime_ns > joined_at
+    capsys.readouterr()
     # the ended run joins another study (seeds 3 and 4) without being sheared again
     wider = tmp_path / "wider.toml"
     wider.write_text(SPEC.replace("seeds = [3]", "seeds = [3, 4]"))

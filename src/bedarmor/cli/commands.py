@@ -277,7 +277,7 @@ def study_call(args, spec):
     elif args.measure:
         measure_study(spec, args.out)
     elif args.join:
-        join_study(spec, args.out)
+        join_study(spec, args.out, force=True)
     else:
         budget = parse_budget(args.budget) if args.budget else None
         run_study(

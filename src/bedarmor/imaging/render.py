@@ -257,8 +257,9 @@ def render(
     truth : DataFrame
         frame, t, x, z [m], d (apparent) [m], species, particle, column, row [px]. With
         look.partial_cuts and a thickness, d is the disk in which the grain is at least half as dark
-        as a whole one (`half_dark_diameter`; 0 for fainter cuts, which are then not scored), and
-        d_cut the largest cut inside the sheet.
+        as a whole one (`half_dark_diameter`: the sphere's section at the sheet's mid-plane), and
+        d_cut the largest cut inside the sheet; cuts that never reach half darkness are drawn but
+        left out of the truth (they have no such disk, and the detector finds none of them).
     """
     if look.partial_cuts:  # the sphere and its offset from the sheet, for the share of the sheet it fills
         particles = particles.assign(sphere_d=particles["d"], sheet_offset=particles["y"] - y0)
@@ -297,6 +298,7 @@ def render(
     if look.partial_cuts and thickness > 0:
         half = half_dark_diameter(truth["sphere_d"].to_numpy(), truth["sheet_offset"].to_numpy(), thickness)
         truth = truth.assign(d_cut=truth["d"], d=half)
+        truth = truth[truth["d"] > 0].reset_index(drop=True)  # fainter cuts: drawn, not in the truth
     return np.stack(frames), truth
 
 

@@ -3,9 +3,11 @@ outputs and its compute, the files a cache.
 
 A finished stage leaves stages/NAME.json (its inputs and their hash) beside its outputs; run again with
 the same inputs it is skipped, with other inputs it is refused in one sentence naming the first input
-that changed. `bedarmor reproduce` (`reproduce.Stages`, whose stages' outputs are their claims rows)
-and `bedarmor experiment` (`experiment.ExperimentStages`, whose stages chain by the hashes of the
-stages they follow) run on it.
+that changed (or, for a folder whose inputs grow, computed again: changed="recompute").
+`bedarmor reproduce` (`reproduce.Stages`, whose stages' outputs are their claims rows), `bedarmor
+experiment` (`experiment.ExperimentStages`, whose stages chain by the hashes of the stages they
+follow) and `bedarmor dem study` (`study.join_study`, whose join's inputs are the runs' leg
+records) run on it.
 """
 
 import hashlib
@@ -37,13 +39,15 @@ def first_difference(old, new, where=""):
 
 class StageRunner:
     """The stages of one output folder `out`. `what` names the folder in messages ("a reproduction"),
-    `again` says how to start over; `base` inputs are shared by every stage."""
+    `again` says how to start over; `base` inputs are shared by every stage; changed: "refuse" a
+    stage finished from other inputs (one sentence), or "recompute" it."""
 
-    def __init__(self, out, what, again, base=None):
+    def __init__(self, out, what, again, base=None, changed="refuse"):
         self.out = Path(out)
         self.folder = self.out / "stages"
         self.folder.mkdir(parents=True, exist_ok=True)
         self.what, self.again, self.base = what, again, dict(base or {})
+        self.changed = changed
         self.hashes = {}
 
     def inputs_of(self, inputs=None, after=()):
@@ -58,6 +62,8 @@ class StageRunner:
         if not record.exists():
             return False
         saved = read_json(record, what=f"the record of stage {name}")
+        if saved.get("hash") != digest(inputs) and self.changed == "recompute":
+            return False
         if saved.get("hash") != digest(inputs):
             change = first_difference(saved.get("inputs", {}), json.loads(json.dumps(inputs, default=str)))
             raise InputError(
@@ -75,10 +81,10 @@ class StageRunner:
         write_text_atomic(self.folder / f"{name}.json", json.dumps(record, indent=2, default=str))
         self.hashes[name] = digest(inputs)
 
-    def run(self, name, inputs, outputs, compute):
-        """compute() unless the stage finished from `inputs` with its `outputs`; then mark it. Returns
-        True where it computed."""
-        if self.finished(name, inputs, outputs):
+    def run(self, name, inputs, outputs, compute, force=False):
+        """compute() unless the stage finished from `inputs` with its `outputs` (force: compute it
+        anyway); then mark it. Returns True where it computed."""
+        if not force and self.finished(name, inputs, outputs):
             return False
         compute()
         self.mark(name, inputs)

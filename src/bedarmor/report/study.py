@@ -57,6 +57,7 @@ from bedarmor.report.ensemble import (
 from bedarmor.report.kinematics import write_kinematics
 from bedarmor.report.legs import case_numbers
 from bedarmor.report.reproduce import mpi_rank
+from bedarmor.report.runner import StageRunner, digest
 from bedarmor.settings import read_toml
 
 
@@ -371,9 +372,36 @@ def mpi_size():
     return 1
 
 
-def join_study(spec, out):
-    """numbers.csv (one row per run, `case_numbers` of its legs) and ensemble.csv (per speed: mean,
-    standard error over seeds and count of each ENSEMBLE_KEYS number)."""
+JOINED = ("numbers.csv", "ensemble.csv", "claims.csv")
+
+
+def join_study(spec, out, *, force=False):
+    """numbers.csv (one row per run, `case_numbers` of its legs), ensemble.csv (per speed: mean,
+    standard error over seeds and count of each ENSEMBLE_KEYS number), claims.csv and the figures:
+    the `join` stage of the study folder (`runner.StageRunner`), whose inputs are the spec, every
+    run's legs.json and bedarmor's version. Joined already from the same inputs, the tables are read
+    back (force: join again). Returns (numbers, ensemble)."""
+    out = Path(out)
+    runner = StageRunner(out, "a study", "join it with --join", changed="recompute")
+    runner.run("join", join_inputs(spec, out), JOINED, lambda: _join(spec, out), force=force)
+    return pd.read_csv(out / "numbers.csv"), pd.read_csv(out / "ensemble.csv")
+
+
+def join_inputs(spec, out):
+    """What a study's join is computed from: its spec, each run's leg records (their text's hash) and
+    bedarmor's version."""
+    from bedarmor import __version__
+
+    legs = {}
+    for name in spec.runs():
+        path = Path(out) / "runs" / name / "legs.json"
+        legs[name] = digest(path.read_text()) if path.exists() else None
+    described = {"preset": spec.preset, "speeds": list(spec.speeds), "seeds": list(spec.seeds)}
+    return {"spec": {**described, "overrides": spec.overrides}, "legs": legs, "version": __version__}
+
+
+def _join(spec, out):
+    """The join itself (see join_study)."""
     rows, measured = [], {}
     for name, config in spec.runs().items():
         measured[name] = case_numbers(Path(out) / "runs" / name, config)
@@ -386,7 +414,6 @@ def join_study(spec, out):
     config = next(iter(spec.runs().values()))
     write_csv_atomic(ensemble_claims(table, out, spec.preset, config), Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
-    return table, ensemble
 
 
 def pair_claims(spec, out, measured):
