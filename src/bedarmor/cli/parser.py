@@ -354,7 +354,7 @@ def build_parser():
         "--centre-fit",
         action="store_true",
         help="also fit each centre to the grain's whole edge: smaller centre errors on noisy, "
-        "low-contrast frames (index-matched beds), about twice the time",
+        "low-contrast frames (index-matched beds), about three times the time",
     )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=commands.cmd_images_detect)

@@ -28,7 +28,7 @@ from bedarmor.imaging.edges import bilinear, measure_edge
 class DetectorSettings:
     """Radii in full-resolution pixels; ray count and the radial-symmetry parameters; centre_fit: the
     centre averaged with a least-squares fit of the grain's edge (`disk_fit.fitted_centres`: smaller
-    centre errors on noisy, low-contrast frames at about twice the cost of a frame)."""
+    centre errors on noisy, low-contrast frames at about three times the cost of a frame)."""
 
     r_min: float
     r_max: float
@@ -38,7 +38,7 @@ class DetectorSettings:
     gradient_threshold: float = 0.1  # relative to the largest gradient
     min_rays: int = 10
     scale: int = 2  # the radial-symmetry vote runs on the grain map reduced by this factor
-    centre_fit: bool = False  # centres also fitted to every pixel of the edge (`disk_fit`; ~2x slower)
+    centre_fit: bool = False  # centres also fitted to every pixel of the edge (`disk_fit`; ~3x slower)
 
 
 def probe_radii(settings, scale=2):

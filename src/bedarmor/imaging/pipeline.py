@@ -77,7 +77,7 @@ def detections_table(found, frame, t, calibration, threshold):
 
 
 def record_optics(source, settings):
-    """(edge model, block background) of a record, measured on its first frame (detected twice there,
+    """(edge model, block background) of a record, measured on its first frame (detected until its background settles,
     see `detect_in_record`); (None, None) if that frame cannot be read. The edge model is None where
     the frame holds no grain to measure it on; the chunks then measure their own."""
     try:
@@ -204,7 +204,7 @@ def detect_record(
         the default threshold and the cut correction follow them.
     centre_fit : bool
         Average each centre with a least-squares fit of the grain's edge (`disk_fit`): smaller centre
-        errors on noisy, low-contrast frames (e.g. index-matched beds) at about twice the time.
+        errors on noisy, low-contrast frames (e.g. index-matched beds) at about three times the time.
 
     Returns
     -------
