@@ -121,16 +121,19 @@ def command_rate(paths, workers, folder):
 
 
 def write_formats(folder):
-    """The 16-bit TIFF frames of a rendering also as 8-bit PNGs (fluid at ~200 of 255): {format: paths}."""
+    """The 16-bit TIFF frames of a rendering also as 8-bit PNGs (the first frame's brightest 0.01 % at
+    250 of 255, so that no look saturates; before 2026-12-22 the fluid sat at 200, which clipped the
+    index-matched look's bright stripes): {format: paths}."""
     import imageio.v3 as iio
 
     tiffs = sorted((folder / "frames").glob("*.tif"))
     (folder / "png8").mkdir()
     pngs = []
+    scale = 250.0 / max(float(np.percentile(FrameSource([tiffs[0]])[0] / FULL_SCALE, 99.99)), 1e-6)
     for path in tiffs:
         image = FrameSource([path])[0] / FULL_SCALE
         target = folder / "png8" / (path.stem + ".png")
-        iio.imwrite(target, np.clip(image * 200, 0, 255).astype(np.uint8))
+        iio.imwrite(target, np.clip(image * scale, 0, 255).astype(np.uint8))
         pngs.append(target)
     return {"8-bit PNG": pngs, "16-bit TIFF": tiffs}
 
@@ -280,10 +283,12 @@ PRESET_LOOKS = {
 }
 
 
-def speed(config, particles, workers, steady):
+def speed(config, particles, workers, steady, looks=None):
     """Steady frames/s of `images detect` on 8-bit PNG and 16-bit TIFF frames of every preset look."""
     print(f"\nspeed ({SHAPE[1]} x {SHAPE[0]}, {workers} processes, {steady} frames after a 24-frame start):")
     for name, make in PRESET_LOOKS.items():
+        if looks is not None and name not in looks:
+            continue
         folder = render_set(f"speed-{name}", make(), config, particles)
         interval = float(np.median(np.diff(pd.read_csv(folder / "times.csv")["t"].to_numpy())))
         for label, paths in write_formats(folder).items():
@@ -331,7 +336,7 @@ def main():
         if not args.skip_sweep:
             sweep(config, particles, args.workers)
     if not args.skip_speed:
-        speed(config, particles, args.workers, args.steady)
+        speed(config, particles, args.workers, args.steady, args.looks)
 
 
 if __name__ == "__main__":

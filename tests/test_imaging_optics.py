@@ -140,3 +140,49 @@ def test_isolated_disk_centres_sit_between_the_cramer_rao_bound_and_three_times_
     rms = float(np.sqrt(np.mean(np.concatenate(errors) ** 2)))
     bound = score.centre_crb(look, radius)
     assert bound < rms < 3 * bound
+
+
+def index_matched_scores(bed, thickness):
+    """Scores of the index-matched look's three frames (`render.SHEET_INDEX_MATCHED` or a thin sheet)."""
+    from bedarmor.imaging.render import SHEET_INDEX_MATCHED
+
+    config, particles = bed
+    look = Look.index_matched()
+    sheet = SHEET_INDEX_MATCHED if thickness else 0.0
+    images, truth = render(
+        particles, config.width_y / 2, CAL, SHAPE, look=look, thickness=sheet, x_period=config.length_x
+    )
+    settings, threshold = settings_for(CAL), cl.default_threshold(0.4 / CAL.px_per_m)
+    tables = [
+        detections_table(detect_frame(image, settings), int(n), float(n), CAL, threshold)
+        for n, image in zip(sorted(truth["frame"].unique()), images)
+    ]
+    scores, _, _ = score.detection_scores(
+        truth, pd.concat(tables, ignore_index=True), SHAPE, CAL.px_per_m, 4.0
+    )
+    return scores
+
+
+def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(bed):
+    """Issue 34 part 7's targets (F1 >= 0.98, small-grain centre RMS <= 0.35 px, diameter RMS <= 0.5 px)
+    on the index-matched look with a thin sheet (measured 0.997, 0.344, 0.327 px)."""
+    s = index_matched_scores(bed, thickness=False)
+    assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
+
+
+def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
+    """With the paper's d/10 sheet (faint polar cuts) F1 and diameters meet the targets (0.981, 0.493 px);
+    the centres do not (0.435 px): held to what was measured, so a loss shows."""
+    s = index_matched_scores(bed, thickness=True)
+    assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.5
+    assert s["small_centre_rms_px"] <= 0.45
+
+
+@pytest.mark.parametrize("inner, outer", [(1.0, 1.5), (3.5, 0.0), (-1.5, 0.0)])
+def test_an_edge_profile_outside_the_models_range_gives_no_correction_not_a_crash(inner, outer):
+    """`images detect` on an 8-bit index-matched record whose bright stripes clip at 255 once ended in
+    scipy's "Initial guess is outside of provided bounds": the frame's edge profile had levels the
+    edge model's fit does not allow. Such a profile now gives no radius correction."""
+    esf = np.where(edges.OFFSETS < 0, inner, outer).astype(float)
+    fitted = edges.fit_edge(esf, np.full(50, 15.0))
+    assert fitted.grains == 0 and fitted.corrected_radius(10.0) == 10.0

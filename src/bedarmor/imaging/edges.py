@@ -146,8 +146,10 @@ def fit_edge(esf, radii):
         return EdgeModel()
     x, y = OFFSETS[ok], esf[ok]
     inner, outer = float(np.median(y[:3])), float(np.median(y[-3:]))
-    start = [inner, outer, 0.0, 1.0, 0.05, 2.0]
     bounds = ([-1, -1, -4, 0.2, 0.0, MIN_HALO_WIDTH], [3, 1, 4, 5.0, 3.0, MAX_HALO_WIDTH])
+    if not (bounds[0][0] < inner < bounds[1][0] and bounds[0][1] < outer < bounds[1][1]):
+        return EdgeModel()  # no grain-and-fluid step to fit (a saturated or badly lit frame): no correction
+    start = [inner, outer, 0.0, 1.0, 0.05, 2.0]
     from scipy.optimize import least_squares  # here: 0.4 s to import, used once per record
 
     fit = least_squares(lambda p: blurred_edge(x, *p) - y, start, bounds=bounds, x_scale="jac")

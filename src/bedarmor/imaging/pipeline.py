@@ -77,9 +77,9 @@ def detections_table(found, frame, t, calibration, threshold):
 
 
 def record_optics(source, settings):
-    """(edge model, block background) of a record, measured on its first frame (detected until its background settles,
-    see `detect_in_record`); (None, None) if that frame cannot be read. The edge model is None where
-    the frame holds no grain to measure it on; the chunks then measure their own."""
+    """(edge model, block background) of a record, measured on its first frame (detected until its
+    background settles, see `detect_in_record`); (None, None) if that frame cannot be read. The edge
+    model is None where the frame holds no grain to measure it on; the chunks then measure their own."""
     try:
         image = source[0]
     except Exception:  # the chunk that holds it reports the frame
