@@ -27,6 +27,14 @@ def launcher_rank():
     return 0
 
 
+def launcher_size():
+    """The number of MPI ranks from the launcher's environment (1 when not under mpirun)."""
+    for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
+        if name in os.environ:
+            return int(os.environ[name])
+    return 1
+
+
 @contextlib.contextmanager
 def one_writer(folder):
     """Hold the folder's lock while a command writes into it: a second bedarmor process that asks

@@ -8,8 +8,6 @@ DIR/stages/NAME.json; a rerun skips finished stages and refuses, in one sentence
 stages came from other inputs (--fresh starts over).
 """
 
-import base64
-import html
 import json
 import sys
 from dataclasses import asdict, dataclass
@@ -25,6 +23,7 @@ import pandas as pd
 from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.errors import InputError
+from bedarmor.report.page import figure_html, table_rows, write_page
 from bedarmor.report.reproduce import remove_outputs
 from bedarmor.report.runner import StageRunner
 
@@ -343,29 +342,13 @@ def write_report(out, summary, settings, n_frames):
         ),
         ("RMS of model - measured thickness", f"{summary['thickness_rms'] / settings.d_small:.2f} d_s"),
     ]
-    table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>" for a, b in rows)
-    figures = "\n".join(
-        f"<figure><img alt='{html.escape(caption)}' "
-        f"src='data:image/png;base64,{base64.b64encode((out / name).read_bytes()).decode()}'>"
-        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
-        for name, caption in FIGURES
-        if (out / name).exists()
-    )
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>bedarmor experiment report</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; }}
-table {{ border-collapse: collapse; }} td {{ border: 1px solid #999; padding: 4px 8px; }}
-figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
-</style></head>
-<body>
-<h1>bedarmor experiment report</h1>
+    shown = [(name, caption) for name, caption in FIGURES if (out / name).exists()]
+    figures = "\n".join(figure_html(out / name, caption) for name, caption in shown)
+    body = f"""<h1>bedarmor experiment report</h1>
 <p>bedarmor {__version__}; {n_frames} frames at {settings.fps:g} Hz, {settings.px_per_mm:g} px/mm.
 The model is calibrated from this experiment's own kinematics (`bedarmor model calibrate`) and run
 from its first measured profile.</p>
-<table id="numbers">{table}</table>
+<table id="numbers">{table_rows(rows)}</table>
 <h2>Figures</h2>
-{figures}
-</body></html>
-"""
-    (out / "report.html").write_text(page)
+{figures}"""
+    write_page(out / "report.html", "bedarmor experiment report", body)

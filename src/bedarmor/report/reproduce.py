@@ -9,9 +9,7 @@ from; a rerun with the same inputs skips it, one with other inputs is refused un
 Under mpirun only the DEM runs use every rank; rank 0 does the rest.
 """
 
-import base64
 import html
-import os
 import shutil
 import time
 from pathlib import Path
@@ -22,9 +20,10 @@ from bedarmor import physics
 from bedarmor._version import __version__
 from bedarmor.continuum.paper import estimates, table_s1
 from bedarmor.errors import InputError
-from bedarmor.fileio import launcher_rank, write_csv_atomic, write_text_atomic
+from bedarmor.fileio import launcher_rank, launcher_size, write_csv_atomic, write_text_atomic
 from bedarmor.report import verdicts
 from bedarmor.report.continuum import reproduce_continuum
+from bedarmor.report.page import figure_html, table_rows, write_page
 from bedarmor.report.runner import StageRunner, digest, first_difference  # noqa: F401
 from bedarmor.report.verdicts import claim_row
 from bedarmor.settings import to_toml
@@ -161,7 +160,7 @@ def run_stages(out_dir, scale, progress=True):
     from bedarmor.report.images import reproduce_images
 
     out_dir = Path(out_dir)
-    under_mpi = int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1
+    under_mpi = launcher_size() > 1
     if mpi_rank() > 0:
         run_dem_stage(out_dir / "dem", scale, progress=False, parallel=False)
         wait_for_rank_zero(out_dir)
@@ -300,15 +299,15 @@ def write_markdown(out_dir, table, scale, elapsed):
 
 
 def write_html(out_dir, table, scale, elapsed):
-    """report.html: one self-contained page (figures embedded as base64 PNG)."""
-
-    def cells(row):
-        verdict = row.verdict + (f" ({row.why})" if isinstance(row.why, str) and row.why else "")
-        values = (row.id, row.claim, row.measured, row.paper, row.source, verdict)
-        return "".join(f"<td>{html.escape(str(value))}</td>" for value in values)
-
+    """report.html: one self-contained page (`report.page.write_page`, figures embedded)."""
     kind = {"yes": "holds", "NO": "fails", "not judged": "unjudged"}
-    rows = "\n".join(f"<tr class='{kind[row.verdict]}'>{cells(row)}</tr>" for row in table.itertuples())
+    rows = table_rows(
+        [
+            (row.id, row.claim, row.measured, row.paper, row.source, verdict_text(row))
+            for row in table.itertuples()
+        ],
+        [kind[row.verdict] for row in table.itertuples()],
+    )
     sensitivity = sensitivity_table(out_dir)
     sensitivity_html = (
         "<h2>Model consistency: sensitivity to the estimated creep diffusivity</h2>"
@@ -317,25 +316,9 @@ def write_html(out_dir, table, scale, elapsed):
         if sensitivity is not None
         else ""
     )
-    figures = "\n".join(
-        f"<figure><img alt='{html.escape(name)}' "
-        f"src='data:image/png;base64,{base64.b64encode((Path(out_dir) / name).read_bytes()).decode()}'>"
-        f"<figcaption>{html.escape(name)}</figcaption></figure>"
-        for name in figure_list(out_dir)
-    )
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>bedarmor reproduction report</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; max-width: 1200px; }}
-table {{ border-collapse: collapse; }}
-td, th {{ border: 1px solid #999; padding: 4px 8px; vertical-align: top; }}
-tr.holds td:last-child {{ background: #d8f0d8; }} tr.fails td:last-child {{ background: #f4d0d0; }}
-tr.unjudged td:last-child {{ background: #eeeeee; }}
-figure {{ display: inline-block; margin: 1em; }} img {{ max-width: 560px; }}
-</style></head>
-<body>
-<h1>bedarmor reproduction report</h1>
-<p>bedarmor {__version__}, scale <code>{scale}</code>, {elapsed:.0f} s in this call
+    figures = "\n".join(figure_html(Path(out_dir) / name, name) for name in figure_list(out_dir))
+    body = f"""<h1>bedarmor reproduction report</h1>
+<p>bedarmor {__version__}, scale <code>{html.escape(scale)}</code>, {elapsed:.0f} s in this call
 (finished stages are kept).
 Every verdict is computed from this run's numbers.</p>
 <table id="claims"><thead>
@@ -346,18 +329,13 @@ Every verdict is computed from this run's numbers.</p>
 </tbody></table>
 {sensitivity_html}
 <h2>Figures</h2>
-{figures}
-<script>
-window.addEventListener("load", function () {{
-  var images = Array.prototype.slice.call(document.images);
-  document.body.setAttribute("data-figures", images.length);
-  var rendered = images.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }});
-  document.body.setAttribute("data-figures-rendered", rendered.length);
-}});
-</script>
-</body></html>
-"""
-    (Path(out_dir) / "report.html").write_text(page)
+{figures}"""
+    write_page(Path(out_dir) / "report.html", "bedarmor reproduction report", body)
+
+
+def verdict_text(row):
+    """A claim's verdict with its reason, as the report shows it."""
+    return row.verdict + (f" ({row.why})" if isinstance(row.why, str) and row.why else "")
 
 
 def reproduce(

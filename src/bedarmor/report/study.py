@@ -34,7 +34,6 @@ Under mpirun every rank shears each run in turn and rank 0 measures; a budget is
 
 import contextlib
 import itertools
-import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -48,7 +47,7 @@ from bedarmor.dem.legs import legs_of, measure_leg, restore
 from bedarmor.dem.measurement import MSD_SPAN
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import one_writer, write_csv_atomic, write_text_atomic
+from bedarmor.fileio import launcher_size, one_writer, write_csv_atomic, write_text_atomic
 from bedarmor.report.ensemble import (
     ensemble_claims,
     ensemble_table,
@@ -198,7 +197,7 @@ def run_study(
         {run name: its legs so far (legs.json records)}.
     """
     runs = spec.runs()
-    ranks = mpi_size()
+    ranks = launcher_size()
     if ranks > 1 and budget:
         raise InputError(
             "under mpirun a study takes no --budget (the ranks could not agree when to stop); let each "
@@ -364,14 +363,6 @@ def measure_study(spec, out):
     return records
 
 
-def mpi_size():
-    """The number of MPI ranks from the launcher's environment (1 when not under mpirun)."""
-    for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
-        if name in os.environ:
-            return int(os.environ[name])
-    return 1
-
-
 JOINED = ("numbers.csv", "ensemble.csv", "claims.csv")
 
 
@@ -390,7 +381,7 @@ def join_study(spec, out, *, force=False):
 def join_inputs(spec, out):
     """What a study's join is computed from: its spec, each run's leg records (their text's hash) and
     bedarmor's version."""
-    from bedarmor import __version__
+    from bedarmor._version import __version__
 
     legs = {}
     for name in spec.runs():
