@@ -150,7 +150,8 @@ def calibration_for(settings, rows):
 
 
 def experiment_steps(source, times, calibration, settings, out, quiet):
-    """(name, outputs, compute, stages it depends on) of each stage, in order."""
+    """(name, outputs, compute, stages it depends on) of each stage, in order. A stage hands its
+    result to the next as an object (`kept`); its files are the cache a resumed call reads instead."""
     from bedarmor.continuum.calibrate import calibrate, write_calibrated
     from bedarmor.continuum.model import run as run_model
     from bedarmor.continuum.settings import load_config
@@ -168,6 +169,13 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
     interval = float(np.median(np.diff(times)))
     window = settings.time_bin or 10 * interval
     dz = settings.dz or settings.d_small / 2
+    kept = {}
+
+    def kept_or(name, read):
+        """This call's object of stage `name`, or its file read back (a resumed call)."""
+        if name not in kept:
+            kept[name] = read()
+        return kept[name]
 
     def detect():
         detect_record(
@@ -209,7 +217,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         tracks = read_particles(out / "tracks.parquet")
         z_s = read_field(out / "phi_l.nc").attrs["z_s"]
         n_frames = tracks["frame"].nunique()
-        result = kin.analyze(
+        kept["kinematics"] = kin.analyze(
             tracks,
             z_s,
             dz=dz,
@@ -217,19 +225,19 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
             max_lag=max(n_frames // 3, 2),
             d_large=settings.d_large,
         )
-        write_kinematics(result, out / "kinematics")
+        write_kinematics(kept["kinematics"], out / "kinematics")
 
     def model_calibrate():
-        config = calibrate(
-            read_kinematics(out / "kinematics"),
+        kept["config"] = calibrate(
+            kept_or("kinematics", lambda: read_kinematics(out / "kinematics")),
             field=out / "phi_l.nc",
             diffusivity=settings.diffusivity,
             ratio=settings.ratio,
         )
-        write_calibrated(config, out / "model.toml")
+        write_calibrated(kept["config"], out / "model.toml")
 
     def model_run():
-        field = run_model(load_config(out / "model.toml"))
+        field = run_model(kept_or("config", lambda: load_config(out / "model.toml")))
         start = float(read_field(out / "phi_l.nc")["t"].values[0])  # the model starts from this profile
         field = field.assign_coords(t=field["t"].values + start).assign_attrs(field.attrs, t_start=start)
         field.to_netcdf(out / "model.nc")
