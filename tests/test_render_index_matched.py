@@ -80,3 +80,19 @@ def test_a_cut_that_never_fills_half_the_sheet_has_no_truth_disk():
     assert half_dark_diameter(np.array([d]), np.array([d / 2 + 1e-6]), thickness)[0] == 0.0
     centred = half_dark_diameter(np.array([d]), np.array([0.0]), thickness)[0]
     assert centred == pytest.approx(2 * np.sqrt((d / 2) ** 2 - (thickness / 4) ** 2))
+
+
+def test_images_render_draws_the_index_matched_look_with_the_papers_sheet(tmp_path):
+    """`images render --look index-matched` without --thickness cuts with the paper's d/10 sheet (its
+    truth has d_cut beside the half-dark d); --thickness 0 gives plane cuts (no d_cut)."""
+    from bedarmor.cli import main
+
+    grains = pd.concat([sphere(0.01, 0.005, 0.0), sphere(0.02, 0.005, 1.2e-3).assign(particle=2)])
+    grains.to_parquet(tmp_path / "grains.parquet", index=False)
+    base = ["images", "render", str(tmp_path / "grains.parquet"), "--y0", "0", "--shape", "200", "400"]
+    calibration = ["--px-per-mm", "20", "--bottom-row", "199.5", "--look", "index-matched"]
+    assert main([*base, *calibration, "-o", str(tmp_path / "sheet")]) == 0
+    truth = pd.read_parquet(tmp_path / "sheet" / "truth.parquet").set_index("particle")
+    assert truth.loc[2, "d"] < truth.loc[2, "d_cut"] < 3e-3  # the off-centre grain: a partial cut
+    assert main([*base, *calibration, "--thickness", "0", "-o", str(tmp_path / "plane")]) == 0
+    assert "d_cut" not in pd.read_parquet(tmp_path / "plane" / "truth.parquet")

@@ -329,9 +329,18 @@ def build_parser():
     p.add_argument("particles", type=Path, help="3-D ParticleTable (with y), e.g. a DEM run's frames")
     p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     p.add_argument("--y0", type=float, required=True, help="sheet position [m]")
-    p.add_argument("--thickness", type=non_negative, default=0.0, help="sheet thickness [m] (default 0)")
+    p.add_argument(
+        "--thickness",
+        type=non_negative,
+        help="sheet thickness [m] (default 0; for the index-matched look the paper's d/10, 1.5e-4)",
+    )
     p.add_argument("--shape", type=int, nargs=2, default=[600, 1200], metavar=("ROWS", "COLS"))
-    p.add_argument("--look", choices=("clean", "realistic", "hard"), default="realistic")
+    p.add_argument(
+        "--look",
+        choices=("clean", "realistic", "hard", "noisy", "index-matched"),
+        default="realistic",
+        help="the camera's optics and noise (index-matched: a real index-matched bed's, with partial cuts)",
+    )
     p.add_argument("--x-period", type=positive, help="periodic cell length [m] to tile in x")
     p.add_argument("--seed", type=int, default=0)
     add_calibration(p)

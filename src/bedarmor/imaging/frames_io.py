@@ -7,20 +7,29 @@ import numpy as np
 import pandas as pd
 import tifffile
 
-from bedarmor.imaging.render import Look, render
+from bedarmor.imaging.render import SHEET_INDEX_MATCHED, Look, render
 
 FULL_SCALE = 30000  # fluid brightness 1 is written as this 16-bit grey level
 
 
 def write_rendering(
-    particles, out_dir, y0, calibration, shape, look="realistic", thickness=0.0, x_period=None, seed=0
+    particles, out_dir, y0, calibration, shape, look="realistic", thickness=None, x_period=None, seed=0
 ):
     """Render every frame of a 3-D ParticleTable into out_dir: frames/frame-NNNNNN.tif (16-bit, uncompressed:
-    fast to read), truth.parquet, times.csv."""
+    fast to read), truth.parquet, times.csv. look: a preset's name or a Look; thickness [m]: the
+    sheet's (default: the paper's d/10 for a look with partial cuts, else 0)."""
     out = Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
-    presets = {"clean": Look.clean, "realistic": Look.realistic, "hard": Look.hard}
+    presets = {
+        "clean": Look.clean,
+        "realistic": Look.realistic,
+        "hard": Look.hard,
+        "noisy": Look.noisy,
+        "index-matched": Look.index_matched,
+    }
     style = presets[look]() if isinstance(look, str) else look
+    if thickness is None:  # the paper's sheet where the look draws partial cuts, else a plane
+        thickness = SHEET_INDEX_MATCHED if style.partial_cuts else 0.0
     frames, truth = render(
         particles, y0, calibration, shape, look=style, thickness=thickness, x_period=x_period, seed=seed
     )
