@@ -436,3 +436,91 @@ def test_two_calls_may_shear_different_runs_of_one_study_but_never_one_run_twice
     with one_writer(out):  # a whole-study call (join, adopt, measure) holds the study: a run's leg goes on
         with study.run_locks(out, ["u_top_0.08-seed_3"]):
             pass
+
+
+def held_out_study(tmp_path, rng, scale=2.0, predicted_scale=2.0):
+    """(numbers, spec) of three synthetic seeds at 0.065 m/s whose armor is `scale` x the synthetic
+    study's 0.05 m/s armor, a peer study (the synthetic 0.05 and 0.08 m/s, whose interpolation at
+    0.065 is 1.25 x) and a prediction of `predicted_scale` x."""
+    from bedarmor.report.study import StudySpec
+
+    peer = tmp_path / "peer"
+    synthetic_study(peer, rng).to_csv(peer / "numbers.csv", index=False)
+    truth = lambda t, s: s * np.where(t < 10, 2e-4 * t, 2e-3 + 2e-5 * (t - 10))  # noqa: E731
+    t = np.arange(0.0, 60.0, 0.5)
+    prediction = tmp_path / "prediction"
+    prediction.mkdir()
+    pd.DataFrame(
+        {"t": t, "thickness": truth(t, predicted_scale), "thickness_solid": truth(t, predicted_scale)}
+    ).to_csv(prediction / "armor.csv", index=False)
+    rows = []
+    for seed in (7, 8, 9):
+        name = f"u_top_0.065-seed_{seed}"
+        jitter = rng.normal(0, 1e-5, t.size)
+        h = lambda x, n=jitter: np.maximum(truth(x, scale) + n, 0.0)  # noqa: E731
+        write_run(tmp_path / "held" / "runs" / name / "joined", h, h, two_zone_profile(rng, gamma=150.0))
+        rows.append({"run": name, "u_top": 0.065, "seed": seed})
+    spec = StudySpec("column", (0.065,), (7, 8, 9), {}, prediction, peer)
+    return pd.DataFrame(rows), spec
+
+
+@pytest.mark.parametrize(
+    "predicted, verdict",
+    [(2.0, "yes"), (1.25, "NO"), (0.0, "NO")],
+    ids=["the right armor", "the interpolation itself", "no armor"],
+)
+def test_a_held_out_study_judges_its_committed_prediction_against_interpolation(tmp_path, predicted, verdict):
+    """Issue 32 part 3: seeds at 0.065 m/s whose armor is 2x the 0.05 m/s seeds' (not the 1.25x that
+    interpolating 0.05 and 0.08 gives): a prediction of 2x beats no armor, straight growth and the
+    interpolation (yes); predicting the interpolation itself, or no armor, is no better than one of
+    them (NO)."""
+    numbers, spec = held_out_study(tmp_path, np.random.default_rng(7), predicted_scale=predicted)
+    row = ensemble.prediction_claim(numbers, tmp_path / "held", spec, D_SMALL)
+    assert row["id"] == "predict" and row["verdict"] == verdict, row["why"]
+    assert "interpolation" in row["measured"]
+
+
+def test_a_held_out_study_with_too_few_seeds_is_not_judged(tmp_path):
+    numbers, spec = held_out_study(tmp_path, np.random.default_rng(8))
+    row = ensemble.prediction_claim(numbers.iloc[:2], tmp_path / "held", spec, D_SMALL)
+    assert row["verdict"] == "not judged" and "at least 3 seeds" in row["why"]
+
+
+def test_the_prediction_figure_draws_the_held_out_seeds(tmp_path):
+    numbers, spec = held_out_study(tmp_path, np.random.default_rng(9))
+    (spec.prediction / "band.csv").write_text(
+        "t,thickness_solid_low,thickness_solid_high\n0,0,0\n30,0.001,0.002\n59.5,0.002,0.003\n"
+    )
+    folders = ensemble.runs_joined(numbers, tmp_path / "held")
+    path = ensemble.figure_prediction(
+        spec.peer, spec.prediction, 0.065, tmp_path / "p.png", D_SMALL, seeds=folders
+    )
+    assert path.stat().st_size > 10_000
+
+
+def test_a_study_spec_names_its_prediction_and_peer_relative_to_itself(tmp_path):
+    from bedarmor.report.study import load_study
+
+    (tmp_path / "prediction").mkdir()
+    (tmp_path / "prediction" / "armor.csv").write_text("t,thickness_solid\n0,0\n")
+    (tmp_path / "peer").mkdir()
+    spec = tmp_path / "spec.toml"
+    head = '[study]\npreset = "tiny"\nspeeds = [0.065]\nseeds = [7]\n'
+    spec.write_text(head + 'prediction = "prediction"\npeer = "peer"\n')
+    loaded = load_study(spec)
+    assert (
+        loaded.prediction == (tmp_path / "prediction").resolve()
+        and loaded.peer == (tmp_path / "peer").resolve()
+    )
+    plain = tmp_path / "plain.toml"
+    plain.write_text(head)
+    assert load_study(plain).prediction is None and load_study(plain).peer is None
+    for bad, words in [
+        ('prediction = "prediction"\n', "go together"),
+        ('prediction = "nowhere"\npeer = "peer"\n', "holds no armor.csv"),
+        ('prediction = "prediction"\npeer = "nowhere"\n', "is not a folder"),
+        ("prediction = 3\npeer = 4\n", "go together"),
+    ]:
+        spec.write_text(head + bad)
+        with pytest.raises(InputError, match=words):
+            load_study(spec)

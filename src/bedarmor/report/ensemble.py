@@ -410,9 +410,65 @@ def interpolation_peer(study, u_top, column="thickness_solid"):
     return pd.Series((1 - w) * means[low].to_numpy(float) + w * upper, index=means[low].index)
 
 
-def figure_prediction(study, prediction, u_top, path, d_small, column="thickness_solid"):
+def runs_joined(numbers, out):
+    """The joined folders of a study's runs (numbers.csv's order)."""
+    return [Path(out) / "runs" / name / "joined" for name in numbers["run"]]
+
+
+def prediction_claim(numbers, out, spec, d_small):
+    """The `predict` row of a held-out study (docs/parameters.md, row "predict"): the committed
+    prediction (spec.prediction/armor.csv, solid-equivalent) against each held-out seed's
+    solid-equivalent armor (every bed grain's where every seed has it), by `ensemble_skill` with the
+    references no armor, straight growth and the trivial peer (`interpolation_peer` of spec.peer at
+    the study's one speed); not judged with fewer than MIN_SEEDS seeds, more than one speed, or a
+    peer that is not joined."""
+    from bedarmor.measure.intervals import MIN_SEEDS
+    from bedarmor.measure.score import ensemble_skill, score_prediction
+    from bedarmor.report import verdicts as v
+
+    row = {"id": "predict", "seeds": str(len(numbers)), "per_seed": ""}
+    speeds = sorted(numbers["u_top"].unique())
+    if len(speeds) != 1 or len(numbers) < MIN_SEEDS or not (spec.peer / "numbers.csv").exists():
+        why = (
+            f"a held-out study judges one speed over at least {MIN_SEEDS} seeds against a joined peer "
+            f"(here {len(speeds)} speeds, {len(numbers)} seeds, peer joined: "
+            f"{(spec.peer / 'numbers.csv').exists()})"
+        )
+        return {**row, "verdict": "not judged", "why": why, "measured": ""}
+    folders = runs_joined(numbers, out)
+    armor_name, _, signal = armor_source(folders)
+    predicted = pd.read_csv(spec.prediction / "armor.csv", index_col="t")["thickness_solid"]
+    peer = interpolation_peer(spec.peer, speeds[0])
+    scores = [
+        score_prediction(
+            predicted,
+            pd.read_csv(folder / armor_name, index_col="t")["thickness_solid"],
+            {"the interpolation of the peer's speeds": peer},
+            scale=d_small,
+            seed=k,
+        )
+        for k, folder in enumerate(folders)
+    ]
+    skill = ensemble_skill(scores)
+    verdict = v.skill_verdict(skill)
+    measured = (
+        f"the prediction at u_top {speeds[0]:g} m/s against {len(folders)} seeds' armor ({signal}, "
+        f"solid-equivalent), power {skill['power']:.2f}: "
+        + "; ".join(f"against {k} {v.interval_text(i)}" for k, i in skill["skill"].items())
+    )
+    per_seed = "; ".join(
+        f"seed {seed}: rms {score['rms']:.2f} d_s, skill against no armor "
+        f"{score['skill']['no armor']['skill']:.2f}"
+        for seed, score in zip(numbers["seed"], scores)
+        if "no armor" in score["skill"]
+    )
+    return {**row, "verdict": verdict.text, "why": verdict.why, "measured": measured, "per_seed": per_seed}
+
+
+def figure_prediction(study, prediction, u_top, path, d_small, column="thickness_solid", seeds=()):
     """The armor predicted at a drive (prediction/armor.csv with its band.csv), the interpolation peer
-    and the study's speeds' mean series, against time, in d_s."""
+    and the study's speeds' mean series, against time, in d_s; seeds: joined folders of runs at that
+    drive (a held-out study's), drawn each and as their mean on top."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -437,6 +493,19 @@ def figure_prediction(study, prediction, u_top, path, d_small, column="thickness
             lw=1,
             label=f"u_top {speed:g} m/s, mean of {len(group)} seeds",
         )
+    if seeds:
+        armor_name = armor_source(seeds)[0]
+        for k, folder in enumerate(seeds):
+            series = pd.read_csv(Path(folder) / armor_name, index_col="t")[column]
+            ax.plot(
+                series.index,
+                series / d_small,
+                color="0.5",
+                lw=0.6,
+                label="held-out seeds" if k == 0 else None,
+            )
+        mean = mean_series(seeds, armor_name, column)
+        ax.plot(mean.index, mean / d_small, color="k", lw=2, label=f"held-out mean of {len(seeds)} seeds")
     ax.set(xlabel="t [s]", ylabel="solid-equivalent armor / d_s", title="armor at a drive never run")
     ax.legend(fontsize=7)
     fig.savefig(path, dpi=110)

@@ -51,7 +51,10 @@ from bedarmor.fileio import launcher_size, one_writer, write_csv_atomic, write_t
 from bedarmor.report.ensemble import (
     ensemble_claims,
     ensemble_table,
+    figure_prediction,
     figure_seeds,
+    prediction_claim,
+    runs_joined,
 )
 from bedarmor.report.kinematics import write_kinematics
 from bedarmor.report.legs import case_numbers
@@ -63,12 +66,15 @@ from bedarmor.settings import read_toml
 @dataclass(frozen=True)
 class StudySpec:
     """preset: a DEM preset; speeds [m/s] and seeds: the runs are their product; overrides: [dem]
-    keys for every run."""
+    keys for every run; prediction and peer: folders (`bedarmor model predict`'s output, another
+    study) for a held-out study's `predict` claim."""
 
     preset: str
     speeds: tuple
     seeds: tuple
     overrides: dict
+    prediction: Path | None = None  # a committed prediction (armor.csv, band.csv) the runs judge
+    peer: Path | None = None  # the study whose speeds' means, interpolated, are its trivial peer
 
     def runs(self):
         """{name: DemConfig} of every run, speeds first."""
@@ -110,9 +116,11 @@ def load_study(path) -> StudySpec:
     if unknown or "study" not in document:
         raise InputError(f"{where} it needs a [study] table (and may have [dem]); found {sorted(document)}.")
     study, overrides = document["study"], document.get("dem", {})
-    extra = sorted(set(study) - {"preset", "speeds", "seeds"})
+    extra = sorted(set(study) - {"preset", "speeds", "seeds", "prediction", "peer"})
     if extra:
-        raise InputError(f"{where} unknown [study] key {extra[0]!r}; the keys are preset, speeds, seeds.")
+        raise InputError(
+            f"{where} unknown [study] key {extra[0]!r}; the keys are preset, speeds, seeds, prediction, peer."
+        )
     preset = study.get("preset", "column")
     if preset not in PRESETS:
         raise InputError(f"{where} [study] preset {preset!r} must be one of {', '.join(PRESETS)}.")
@@ -120,9 +128,31 @@ def load_study(path) -> StudySpec:
         raise InputError(f"{where} [dem] may not set u_top or seed: [study] speeds and seeds do.")
     speeds = _numbers(study.get("speeds"), "speeds", float, where)
     seeds = _numbers(study.get("seeds", [12345]), "seeds", int, where)
-    spec = StudySpec(preset, speeds, seeds, dict(overrides))
+    spec = StudySpec(
+        preset, speeds, seeds, dict(overrides), *prediction_folders(study, Path(path).parent, where)
+    )
     spec.runs()  # every run's settings are checked now, not hours later
     return spec
+
+
+def prediction_folders(study, base, where):
+    """(prediction, peer) folders of a [study] table (None, None where it has neither): paths relative
+    to the spec's folder, read as data; the prediction must hold armor.csv, the peer be a folder."""
+    given = [study.get(key) for key in ("prediction", "peer")]
+    if given == [None, None]:
+        return None, None
+    if not all(isinstance(value, str) and value for value in given):
+        raise InputError(f"{where} [study] prediction and peer go together, each a folder's path (a string).")
+    prediction, peer = ((base / value).resolve() for value in given)
+    if not (prediction / "armor.csv").is_file():
+        raise InputError(
+            f"{where} [study] prediction {given[0]!r} holds no armor.csv (`bedarmor model predict`)."
+        )
+    if not peer.is_dir():
+        raise InputError(
+            f"{where} [study] peer {given[1]!r} is not a folder (the study the prediction came from)."
+        )
+    return prediction, peer
 
 
 def parse_budget(text):
@@ -388,7 +418,17 @@ def join_inputs(spec, out):
         path = Path(out) / "runs" / name / "legs.json"
         legs[name] = digest(path.read_text()) if path.exists() else None
     described = {"preset": spec.preset, "speeds": list(spec.speeds), "seeds": list(spec.seeds)}
+    if spec.prediction is not None:
+        described.update(
+            prediction=digest((spec.prediction / "armor.csv").read_text()),
+            peer=digest(_read_or_none(spec.peer / "numbers.csv")),
+        )
     return {"spec": {**described, "overrides": spec.overrides}, "legs": legs, "version": __version__}
+
+
+def _read_or_none(path):
+    """A file's text, or None where it is not there."""
+    return path.read_text() if path.exists() else None
 
 
 def _join(spec, out):
@@ -403,7 +443,12 @@ def _join(spec, out):
     ensemble = ensemble_table(table)
     ensemble.to_csv(Path(out) / "ensemble.csv", index=False)
     config = next(iter(spec.runs().values()))
-    write_csv_atomic(ensemble_claims(table, out, spec.preset, config), Path(out) / "claims.csv", index=False)
+    claims = ensemble_claims(table, out, spec.preset, config)
+    if spec.prediction is not None:  # a held-out study: its runs judge a committed prediction
+        claims = pd.concat([claims, pd.DataFrame([prediction_claim(table, out, spec, config.d_small)])])
+        figure_prediction(spec.peer, spec.prediction, spec.speeds[0], Path(out) / "prediction.png",
+                          config.d_small, seeds=runs_joined(table, out))  # fmt: skip
+    write_csv_atomic(claims, Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
 
 
