@@ -524,3 +524,17 @@ def test_a_study_spec_names_its_prediction_and_peer_relative_to_itself(tmp_path)
         spec.write_text(head + bad)
         with pytest.raises(InputError, match=words):
             load_study(spec)
+
+
+def test_a_call_with_a_longest_leg_keeps_a_leg_each_time_it_passes(tmp_path, capsys):
+    """`--leg 1s` (no budget): the run goes to its end in one call, a leg measured and carried at the
+    first restart after each second of wall time, the legs back to back."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "study"
+    assert main(["dem", "study", str(spec), "--out", str(out), "--leg", "1s", "--quiet"]) == 0
+    legs = json.loads((out / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text())
+    assert len(legs) >= 2 and legs[-1]["t1"] == pytest.approx(0.6)
+    assert all(b["first_frame"] == a["last_frame"] + 1 for a, b in zip(legs, legs[1:]))
+    assert main(["dem", "study", str(spec), "--out", str(tmp_path / "other"), "--leg", "0"]) == 2
+    assert "--leg '0' must be a positive time" in capsys.readouterr().err

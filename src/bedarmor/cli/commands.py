@@ -280,8 +280,15 @@ def study_call(args, spec):
         join_study(spec, args.out, force=True)
     else:
         budget = parse_budget(args.budget) if args.budget else None
+        leg = parse_budget(args.leg, "--leg") if args.leg else None
         run_study(
-            spec, args.out, budget=budget, only=args.only, progress=not args.quiet, parallel=not args.serial
+            spec,
+            args.out,
+            budget=budget,
+            only=args.only,
+            progress=not args.quiet,
+            parallel=not args.serial,
+            leg=leg,
         )
 
 

@@ -297,6 +297,11 @@ def build_parser():
     p.add_argument("spec", type=Path, help="the study spec (TOML)")
     p.add_argument("--out", type=Path, required=True, help="the study folder")
     p.add_argument("--budget", help="wall time for this call, e.g. 90m or 2h (default: run to the end)")
+    p.add_argument(
+        "--leg",
+        help="longest leg, e.g. 45m: within the budget each leg ends, is measured and carried after this "
+        "(a machine that goes down loses at most one leg; default: one leg a budget)",
+    )
     p.add_argument("--only", help="one run of the study (a cluster job array: one run per task)")
     p.add_argument("--list", action="store_true", help="print the study's run names and stop")
     p.add_argument("--join", action="store_true", help="join and judge the measured legs now")

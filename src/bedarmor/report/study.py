@@ -155,8 +155,8 @@ def prediction_folders(study, base, where):
     return prediction, peer
 
 
-def parse_budget(text):
-    """A wall-time budget [s] from '90m', '2h', '3600s' or '3600'."""
+def parse_budget(text, what="budget"):
+    """A wall-time budget [s] from '90m', '2h', '3600s' or '3600' (what: its name in the message)."""
     units = {"s": 1.0, "m": 60.0, "h": 3600.0}
     value = str(text).strip().lower()
     factor = units.get(value[-1:], None)
@@ -165,7 +165,7 @@ def parse_budget(text):
     except ValueError:
         seconds = float("nan")
     if not seconds > 0:
-        raise InputError(f"budget {text!r} must be a positive time such as 90m, 2h or 3600s.")
+        raise InputError(f"{what} {text!r} must be a positive time such as 90m, 2h or 3600s.")
     return seconds
 
 
@@ -202,6 +202,7 @@ def run_study(
     only: str | None = None,
     progress: bool = True,
     parallel: bool = True,
+    leg: float | None = None,
 ) -> dict:
     """One leg of a study: shear its unfinished runs, measure and carry each; join when all end.
 
@@ -220,6 +221,9 @@ def run_study(
         Show the runs' progress.
     parallel : bool
         Shear the runs side by side in local processes.
+    leg : float, optional
+        Longest leg [s of wall time]: within the budget a leg ends (and is measured and carried) at
+        the first restart after this, so a machine that goes down loses at most one leg.
 
     Returns
     -------
@@ -228,10 +232,12 @@ def run_study(
     """
     runs = spec.runs()
     ranks = launcher_size()
-    if ranks > 1 and budget:
+    if leg is not None and not leg > 0:
+        raise InputError(f"--leg must be a positive wall time (got {leg!r} s).")
+    if ranks > 1 and (budget or leg):
         raise InputError(
-            "under mpirun a study takes no --budget (the ranks could not agree when to stop); let each "
-            "call run its legs to the end, or give the job's wall time to the scheduler and rerun."
+            "under mpirun a study takes no --budget or --leg (the ranks could not agree when to stop); "
+            "let each call run its legs to the end, or give the job's wall time to the scheduler and rerun."
         )
     if only is not None:
         if only not in runs:
@@ -243,7 +249,10 @@ def run_study(
             todo = unfinished(runs, out)
             if not todo:
                 break
-            measured = shear_leg(todo, out, len(runs), deadline, progress, parallel and ranks == 1)
+            ends = [t for t in (deadline, time.time() + leg if leg else None) if t is not None]
+            measured = shear_leg(
+                todo, out, len(runs), min(ends, default=None), progress, parallel and ranks == 1
+            )
             if mpi_rank() > 0:  # the other ranks only shear; rank 0 measures and writes
                 return {}
             if not measured or ranks > 1 or (deadline is not None and time.time() >= deadline):
