@@ -71,9 +71,9 @@ def test_no_circles_no_centres():
     assert fitted_centres(np.zeros((20, 20)), np.empty((0, 3)), 1.0).shape == (0, 2)
 
 
-@pytest.mark.parametrize("shift", [3.0])
-def test_a_fit_that_runs_away_keeps_the_ray_centre(shift):
-    """A start far from any edge (a flat map) keeps its centre: the fit has nothing to move it by."""
-    start = np.array([[30.0 + shift, 30.0, 10.0]])
+def test_a_fit_that_fails_keeps_the_ray_centre():
+    """On a flat map (no edge at all) the fit's levels collapse (inside no darker than outside): the
+    ray fit's centre is kept, not a wandering one."""
+    start = np.array([[33.0, 30.0, 10.0]])
     found = edge_fit_centres(np.zeros((60, 60)), start, 1.0)
     assert found[0] == pytest.approx(start[0, :2])

@@ -456,19 +456,18 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     (`background.grain_map_around`), which tells a grain from a stripe's trough where the blocks' own
     brightness cannot (few grains, low contrast, stripes as dark as a grain), until B settles
     (SETTLED, at most MAX_ROUNDS times); later frames start from that B."""
-    carried = True
+    settled = True  # a background carried from the frame before needs no second look
     if grain is None:
-        grain, background, carried = grain_map_and_background(image, 2 * settings.r_max, background)
+        grain, background, settled = grain_map_and_background(image, 2 * settings.r_max, background)
     refined, measured = _detections(grain, settings, edge)
     first, rounds = background, 0
-    while not carried and len(refined) and rounds < MAX_ROUNDS:
+    while not settled and len(refined) and rounds < MAX_ROUNDS:
         grain, blocks = grain_map_around(
             image, refined[:, :3], measured.sigma, grain, 2 * settings.r_max, first
         )
         refined, measured = _detections(grain, settings, edge)
-        change = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1)))
+        settled = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1))) < SETTLED
         background, rounds = blocks, rounds + 1
-        carried = change < SETTLED
     refined = deduplicate(refined)
     if settings.centre_fit and len(refined):
         refined[:, :2] = fitted_centres(grain, refined, measured.sigma)

@@ -62,9 +62,9 @@ class StageRunner:
         if not record.exists():
             return False
         saved = read_json(record, what=f"the record of stage {name}")
-        if saved.get("hash") != digest(inputs) and self.changed == "recompute":
-            return False
         if saved.get("hash") != digest(inputs):
+            if self.changed == "recompute":
+                return False
             change = first_difference(saved.get("inputs", {}), json.loads(json.dumps(inputs, default=str)))
             raise InputError(
                 f"{str(self.out)!r} holds {self.what} whose {name} stage was computed from other inputs "

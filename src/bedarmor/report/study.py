@@ -455,8 +455,9 @@ def _join(spec, out):
     claims = ensemble_claims(table, out, spec.preset, config)
     if spec.prediction is not None:  # a held-out study: its runs judge a committed prediction
         claims = pd.concat([claims, pd.DataFrame([prediction_claim(table, out, spec, config.d_small)])])
-        figure_prediction(spec.peer, spec.prediction, spec.speeds[0], Path(out) / "prediction.png",
-                          config.d_small, seeds=runs_joined(table, out))  # fmt: skip
+        figure = Path(out) / "prediction.png"
+        seeds = runs_joined(table, out)
+        figure_prediction(spec.peer, spec.prediction, spec.speeds[0], figure, config.d_small, seeds=seeds)
     write_csv_atomic(claims, Path(out) / "claims.csv", index=False)
     figure_seeds(table, out, config.d_small, Path(out) / "thickness_seeds.png")
 
