@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+import bedarmor as ba
 from bedarmor.measure import stages
 from bedarmor.measure.score import ensemble_skill, noise_of, score_prediction
 from bedarmor.measure.stages import binned, fit_forms, refined, simulate, stage_test
 from bedarmor.report import verdicts as v
-from bedarmor.report.ensemble import armor_source, mean_series, paper_model_series
+from bedarmor.report.ensemble import armor_source, interpolation_peer, mean_series, paper_model_series
 
 D_SMALL = 1.5e-3
 
@@ -136,6 +137,59 @@ def skill_rows(folders, other_folders, speed, trials, rng):
     return rows
 
 
+def seed_noise(folders):
+    """(sd, rho) [d_s] of each seed's binned solid-equivalent series about its best form."""
+    name = armor_source(folders)[0]
+    out = []
+    for folder in folders:
+        source = pd.read_csv(Path(folder) / name, index_col="t")["thickness_solid"] / D_SMALL
+        _, sd, rho, _ = noise_of(*binned(source.index, source.to_numpy()))
+        out.append((sd, rho))
+    return out
+
+
+def predict_rows(study, prediction, u_top, folders_of, trials, rng):
+    """predict (issue 32): the committed prediction at u_top judged by the ensemble skill rule against
+    no armor, straight growth and the interpolation peer, on simulated held-out seeds (a true curve
+    plus the AR(1) noise of the study's seeds, cycled over all its speeds' seeds) whose truth is the
+    prediction (power) or a look-alike the rule must not pass: the peer itself, half way between the
+    prediction and the peer (equal expected error), straight growth to the prediction's end, no armor."""
+    peer = interpolation_peer(study, u_top) / D_SMALL
+    t = peer.index.to_numpy(float)
+    armor = pd.read_csv(Path(prediction) / "armor.csv", index_col="t")["thickness_solid"] / D_SMALL
+    predicted = np.interp(t, armor.index.to_numpy(float), armor.to_numpy(float))
+    noise = [n for speed in sorted(folders_of) for n in seed_noise(folders_of[speed])]
+    truths = {
+        "the prediction (power)": predicted,
+        "the interpolation peer": peer.to_numpy(float),
+        "half way between prediction and peer": 0.5 * (predicted + peer.to_numpy(float)),
+        "straight growth to the prediction's end": np.linspace(0.0, predicted[-1], t.size),
+        "no armor": np.zeros_like(t),
+    }
+    refs = {"the interpolation of the peer's speeds": peer}
+    text = "per seed SD " + ", ".join(f"{sd:.3f}" for sd, _ in noise) + " d_s (the study's seeds, cycled)"
+    rows = []
+    for seeds in (3, 6):
+        for case, truth in truths.items():
+            started = time.perf_counter()
+            flags = []
+            for k in range(trials):
+                scores = []
+                for j in range(seeds):
+                    sd, rho = noise[j % len(noise)]
+                    measured = simulate(rng, 1, truth, t[0], t, sd, rho, 0.0)[0]
+                    scores.append(
+                        score_prediction(
+                            pd.Series(predicted, index=t), pd.Series(measured, index=t), refs, seed=k * 7 + j
+                        )
+                    )
+                flags.append(ensemble_skill(scores)["verdict"] == "yes")
+            kind = "power" if "power" in case else "false positive"
+            rows.append(row("predict", u_top, seeds, case, kind, flags, text, started))
+            print(rows[-1], flush=True)
+    return rows
+
+
 def interval_rows(numbers, folders_of, trials, rng):
     """3a, 3c, 5, 6: each number drawn per seed from a normal of the seeds' mean and SD (true case)
     or with the look-alike's mean, the rule's interval verdict counted, for 3 and 6 seeds."""
@@ -225,7 +279,13 @@ def main():
     parser.add_argument("--study", type=Path, default=Path("docs/studies/column-seeds"))
     parser.add_argument("--trials", type=int, default=40, help="trials per cell for 3d and 4b (default 40)")
     parser.add_argument("--interval-trials", type=int, default=4000, help="trials per cell for 3a, 3c, 5, 6")
-    parser.add_argument("--only", choices=["3d", "4b", "intervals"], action="append")
+    parser.add_argument("--only", choices=["3d", "4b", "intervals", "predict"], action="append")
+    parser.add_argument(
+        "--held-out",
+        type=Path,
+        default=Path("docs/studies/heldout-speed"),
+        help="a held-out study (spec.toml with prediction and peer) whose predict rule is characterised",
+    )
     parser.add_argument("--out", type=Path, default=Path("docs/rule_characteristics.csv"))
     parser.add_argument("--markdown", action="store_true", help="print --out as a markdown table and stop")
     args = parser.parse_args()
@@ -239,7 +299,7 @@ def main():
         for speed, group in numbers.groupby("u_top")
     }
     speeds = sorted(folders_of)
-    only = set(args.only or ["3d", "4b", "intervals"])
+    only = set(args.only or ["3d", "4b", "intervals", "predict"])
     rows = []
     if "intervals" in only:
         rows += interval_rows(numbers, folders_of, args.interval_trials, rng)
@@ -249,6 +309,11 @@ def main():
             rows += stage_rows(folders_of[speed], speed, args.trials, rng)
         if "4b" in only:
             rows += skill_rows(folders_of[speed], other, speed, args.trials, rng)
+    if "predict" in only:
+        held_out = ba.load_study(args.held_out / "spec.toml")
+        rows += predict_rows(
+            args.study, held_out.prediction, held_out.speeds[0], folders_of, args.trials, rng
+        )
     table = pd.DataFrame(rows)
     if args.out.exists() and args.only:
         old = pd.read_csv(args.out)

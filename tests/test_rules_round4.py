@@ -7,7 +7,7 @@ import pytest
 
 from bedarmor.errors import InputError
 from bedarmor.measure import stages
-from bedarmor.measure.score import score_prediction
+from bedarmor.measure.score import ensemble_skill, score_prediction
 
 T = np.linspace(0.0, 60.0, 1201)  # a column run's frames: 60 s at 20 Hz
 ONSET = 9.0  # s, the DEM series' first armor (4-23 s)
@@ -135,3 +135,31 @@ def test_a_perfect_reference_leaves_nothing_to_judge():
 def test_a_prediction_off_the_measured_span_is_one_sentence():
     with pytest.raises(InputError, match="covers"):
         score_prediction(series(CURVED[:5], T[:5]), series(CURVED))
+
+
+PEER = 0.8 * CURVED  # a trivial peer 20 % thinner than the truth (an interpolation between drives)
+
+
+def held_out_skill(truth, seed):
+    """The predict rule (ensemble_skill over 3 held-out seeds) of the prediction CURVED against no
+    armor, straight growth and PEER, on seeds whose truth is `truth`."""
+    scores = [
+        score_prediction(
+            series(CURVED), series(noisy(truth, 0.03, 0.9, 40 + 3 * seed + j)), {"peer": series(PEER)}, seed=j
+        )
+        for j in range(3)
+    ]
+    return ensemble_skill(scores)["verdict"]
+
+
+def test_the_predict_rule_passes_a_right_prediction_that_beats_its_peer():
+    assert [held_out_skill(CURVED, s) for s in range(4)].count("yes") >= 3
+
+
+@pytest.mark.parametrize(
+    "truth",
+    [PEER, 0.5 * (CURVED + PEER), np.linspace(0.0, CURVED[-1], T.size)],
+    ids=["peer", "half way", "ramp"],
+)
+def test_the_predict_rule_never_passes_a_prediction_no_better_than_a_trivial_one(truth):
+    assert all(held_out_skill(truth, s) != "yes" for s in range(4))
