@@ -442,7 +442,7 @@ def test_every_subcommand_answers_malformed_files_in_one_sentence(tmp_path, comm
     assert err.strip().splitlines()[-1].startswith(("bedarmor", "usage:")), err
 
 
-@pytest.mark.parametrize("where", ["folder", "under-a-file", "existing-file-for-a-folder"])
+@pytest.mark.parametrize("where", ["folder", "under-a-file", "existing-file-for-a-folder", "missing-folder"])
 def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
     config = tmp_path / "run.toml"
     config.write_text(GOOD_MODEL)
@@ -452,6 +452,7 @@ def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
         "folder": tmp_path,  # an existing folder where a file is to go
         "under-a-file": blocker / "phi.nc",  # a parent that is a file
         "existing-file-for-a-folder": blocker,
+        "missing-folder": tmp_path / "nope" / "phi.nc",  # outputs never create folders
     }[where]
     argv = (
         ["model", "run", config, "-o", target]
@@ -461,7 +462,7 @@ def test_an_output_path_that_cannot_be_written_is_one_sentence(tmp_path, where):
     code, err = run(argv)
     assert_one_sentence(code, err)
     if where != "existing-file-for-a-folder":  # model run names the path given, never a partial file
-        named = blocker if where == "under-a-file" else target
+        named = {"under-a-file": blocker, "missing-folder": tmp_path / "nope"}.get(where, target)
         assert str(named) in err and ".partial" not in err
 
 
@@ -695,3 +696,15 @@ def test_fuzzed_initial_profiles_give_a_bounded_field_or_one_sentence(tmp_path, 
         phi = xr.load_dataset(tmp_path / "out.nc")["phi_l"].values
         assert phi.min() >= -1e-7 and phi.max() <= 1 + 1e-7
         assert np.allclose(phi.mean(axis=1), phi[0].mean(), atol=1e-6)
+
+
+FILE_OUTPUTS = ["model run", "model calibrate", "analyze armor", "analyze concentration", "images detect"]
+FILE_OUTPUTS += ["images track", "dem read-dumps"]
+
+
+@pytest.mark.parametrize("command", FILE_OUTPUTS)
+def test_a_file_output_in_a_missing_folder_names_that_folder(tmp_path, command):
+    inp = malformed_file(tmp_path, MALFORMED[0], SUFFIX.get(command, ".csv"))
+    code, err = run(commands(inp, tmp_path / "nope" / "out.file")[command])
+    assert code == 2 and "Traceback" not in err
+    assert f"its folder {str(tmp_path / 'nope')!r} does not exist" in err and ".partial" not in err

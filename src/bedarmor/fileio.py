@@ -9,10 +9,19 @@ from pathlib import Path
 from bedarmor.errors import InputError, brief
 
 
+def writable(path):
+    """path as a Path whose folder exists; else one sentence (an output never creates folders)."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        what = "is not a folder" if path.parent.exists() else "does not exist"
+        raise InputError(f"cannot write {str(path)!r}: its folder {str(path.parent)!r} {what}.")
+    return path
+
+
 def write_text_atomic(path, text):
     """Write text to path through a temporary file in the same folder and a rename (atomic on POSIX);
     return the path."""
-    path = Path(path)
+    path = writable(path)
     partial = path.with_name(f".{path.name}.partial")
     partial.write_text(text)
     os.replace(partial, path)
@@ -65,7 +74,7 @@ def one_writer(folder):
 
 def write_csv_atomic(table, path, **options):
     """A DataFrame written as CSV whole or not at all (a kill never leaves a torn or empty table)."""
-    path = Path(path)
+    path = writable(path)
     partial = path.with_name(f".{path.name}.partial")
     table.to_csv(partial, **options)
     os.replace(partial, path)
@@ -101,9 +110,7 @@ def write_netcdf(layout, path):
     path = Path(path)
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
-    if not path.parent.is_dir():  # HDF5 would only say "permission denied"
-        code = errno.ENOTDIR if path.parent.exists() else errno.ENOENT
-        raise OSError(code, os.strerror(code), str(path.parent))
+    writable(path)  # HDF5 would only say "permission denied"
     partial = path.with_name(f".{path.name}.partial")
     try:
         with netCDF4.Dataset(partial, "w", format="NETCDF4") as out:

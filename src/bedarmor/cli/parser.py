@@ -74,6 +74,17 @@ def non_negative(text):
     return value
 
 
+def output_file(text):
+    """A file to write, in a folder that exists (argparse type): outputs never create folders."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file name")
+    if not path.parent.is_dir():
+        what = "is not a folder" if path.parent.exists() else "does not exist"
+        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(path.parent)!r} {what}")
+    return path
+
+
 def positive(text):
     value = float(text)
     if not math.isfinite(value) or value <= 0:
@@ -97,13 +108,13 @@ def build_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("config", type=Path)
-    p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF file for phi_l(t, z)")
+    p.add_argument("-o", "--output", type=output_file, required=True, help="NetCDF file for phi_l(t, z)")
     p.set_defaults(func=commands.cmd_model_run)
     p = model.add_parser("fit", help="fit D_r (and S_rn/D_rn) to a measured armor series")
     p.add_argument("config", type=Path, help="TOML config; its D_r (or ratio) is the starting guess")
     p.add_argument("series", type=Path, help="CSV with columns t and the quantity (s and m with [scales])")
     p.add_argument("--quantity", choices=("z_i", "thickness"), default="z_i")
-    p.add_argument("-o", "--output", type=Path, help="CSV for the estimate")
+    p.add_argument("-o", "--output", type=output_file, help="CSV for the estimate")
     p.set_defaults(func=commands.cmd_model_fit)
 
     p = model.add_parser("calibrate", help="a model config from a source's measured kinematics (and field)")
@@ -113,7 +124,7 @@ def build_parser():
         type=Path,
         help="the source's ConcentrationField: phi0 from its first time, t_end from its span",
     )
-    p.add_argument("-o", "--output", type=Path, required=True, help="model config (TOML) to write")
+    p.add_argument("-o", "--output", type=output_file, required=True, help="model config (TOML) to write")
     add_model_diffusivity(p)
     p.add_argument(
         "--length", type=positive, default=1.068, help="L [m]: only sets the time unit (default 1.068)"
@@ -136,7 +147,7 @@ def build_parser():
         "--unit", type=positive, default=D_SMALL, help="unit of RMS and end gap (default d_s in m)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the power's simulations (default 0)")
-    p.add_argument("-o", "--output", type=Path, help="JSON of the score and its verdict")
+    p.add_argument("-o", "--output", type=output_file, help="JSON of the score and its verdict")
     p.set_defaults(func=commands.cmd_model_score)
 
     p = model.add_parser(
@@ -156,7 +167,7 @@ def build_parser():
         help="the drive as tau*_s / tau*_cs (2.7-4.7): the u_top whose bed surface moves at Table S1's U_sf",
     )
     p.add_argument(
-        "-o", "--output", type=Path, required=True, help="model TOML (armor and band CSV beside it)"
+        "-o", "--output", type=output_file, required=True, help="model TOML (armor and band CSV beside it)"
     )
     p.add_argument("--extrapolate", action="store_true", help="allow a drive outside the study's speeds")
     p.add_argument("--seed", type=int, default=0, help="seed of the band's parameter draws (default 0)")
@@ -167,7 +178,7 @@ def build_parser():
     ).add_subparsers(dest="action", required=True)
     p = analyze.add_parser("armor", help="armor top, interface, thickness, J/A and J/J(0) of a field")
     p.add_argument("field", type=Path, help="NetCDF ConcentrationField with phi_l(t, z)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="CSV of the metrics")
+    p.add_argument("-o", "--output", type=output_file, required=True, help="CSV of the metrics")
     p.add_argument("--z-s", type=positive, help="surface elevation (units of z); default: the field's z_s")
     p.add_argument("--smooth", type=positive, help="running-mean window on z_sa and z_i (units of t)")
     p.add_argument("--t-adv", type=positive, help="advection time h_bl/(a U_sf) for t/t_adv (units of t)")
@@ -185,13 +196,15 @@ def build_parser():
         "armor", type=Path, help="CSV with columns t and the thickness (as `analyze armor` writes)"
     )
     p.add_argument("--column", default="thickness", help="the column to test (default thickness)")
-    p.add_argument("-o", "--output", type=Path, help="JSON of the result (verdict, rates, p-value, power)")
+    p.add_argument(
+        "-o", "--output", type=output_file, help="JSON of the result (verdict, rates, p-value, power)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulations (default 0)")
     p.add_argument("--simulations", type=positive_int, default=200, help="simulations each for p and power")
     p.set_defaults(func=commands.cmd_analyze_stages)
     p = analyze.add_parser("concentration", help="phi_l(t, z) and packing C(t, z) of a ParticleTable")
     p.add_argument("particles", type=Path, help="ParticleTable (Parquet or CSV)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="NetCDF ConcentrationField")
+    p.add_argument("-o", "--output", type=output_file, required=True, help="NetCDF ConcentrationField")
     p.add_argument("--dz", type=positive, default=2.5e-4, help="bin height [m] (default 2.5e-4)")
     p.add_argument("--slice-y", type=float, help="cut 3-D particles by a virtual laser sheet at y [m]")
     p.add_argument(
@@ -324,7 +337,7 @@ def build_parser():
     p.set_defaults(func=commands.cmd_dem_study)
     p = dem.add_parser("read-dumps", help="a deck's text dumps as a ParticleTable (Parquet)")
     p.add_argument("deck_dir", type=Path)
-    p.add_argument("-o", "--output", type=Path, required=True)
+    p.add_argument("-o", "--output", type=output_file, required=True)
     p.set_defaults(func=commands.cmd_dem_read_dumps)
 
     images = sub.add_parser("images", help="the laser-sheet image pipeline").add_subparsers(
@@ -352,7 +365,9 @@ def build_parser():
     p.set_defaults(func=commands.cmd_images_render)
     p = images.add_parser("detect", help="detect and classify grains in frames")
     p.add_argument("frames", type=Path, nargs="+", help="a TIFF stack, a video, or image files")
-    p.add_argument("-o", "--output", type=Path, required=True, help="Parquet ParticleTable of detections")
+    p.add_argument(
+        "-o", "--output", type=output_file, required=True, help="Parquet ParticleTable of detections"
+    )
     add_calibration(p)
     add_times(p)
     p.add_argument(
@@ -374,7 +389,7 @@ def build_parser():
     p.set_defaults(func=commands.cmd_images_detect)
     p = images.add_parser("track", help="link detections into tracks (trackpy, channel-flow predictor)")
     p.add_argument("detections", type=Path)
-    p.add_argument("-o", "--output", type=Path, required=True)
+    p.add_argument("-o", "--output", type=output_file, required=True)
     p.add_argument("--search-range", type=positive, default=8.0, help="search radius after prediction [px]")
     p.add_argument("--profile", type=Path, help="u_x(z) CSV from `images velocity` for the first prediction")
     p.add_argument("--memory", type=int, default=0, help="frames a grain may vanish and keep its id")
@@ -389,7 +404,7 @@ def build_parser():
     p.set_defaults(func=commands.cmd_images_overlay)
     p = images.add_parser("velocity", help="u_x(z) by row-wise cross-correlation of successive frames")
     p.add_argument("frames", type=Path, nargs="+")
-    p.add_argument("-o", "--output", type=Path, required=True, help="CSV with z [m], u_x [m/s]")
+    p.add_argument("-o", "--output", type=output_file, required=True, help="CSV with z [m], u_x [m/s]")
     add_calibration(p)
     add_times(p)
     p.add_argument(
