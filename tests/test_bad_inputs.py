@@ -235,6 +235,52 @@ def test_a_field_under_other_names_is_told_what_it_has(tmp_path):
     assert "needs a variable phi_l(t, z); it has phi(time, z)" in err
 
 
+@pytest.mark.parametrize(
+    "attrs, words",
+    [
+        ({"z_s": "abc"}, "attribute z_s must be one number"),
+        ({"z_s": np.array([0.01, 0.02])}, "attribute z_s must be one number"),
+        ({"z_s": 0.02, "packing_saturated": "0.6"}, "attribute packing_saturated must be one number"),
+    ],
+    ids=["text", "list", "text-packing"],
+)
+def test_a_field_attribute_that_is_not_a_number_is_one_sentence(tmp_path, attrs, words):
+    code, err = run(
+        [
+            "analyze",
+            "armor",
+            field_file(tmp_path, np.linspace(0.0, 0.02, 40), attrs),
+            "-o",
+            tmp_path / "m.csv",
+        ]
+    )
+    assert_one_sentence(code, err)
+    assert words in err
+
+
+@pytest.mark.parametrize("packing", [0.0, np.nan, -0.5], ids=["zero", "nan", "negative"])
+def test_a_packing_that_cannot_weigh_the_armor_is_one_sentence(tmp_path, packing):
+    path = field_file(tmp_path, np.linspace(0.0, 0.02, 40), {"z_s": 0.02})
+    field = xr.load_dataset(path)
+    field["packing"] = (("t", "z"), np.full(field["phi_l"].shape, packing))
+    field.to_netcdf(tmp_path / "p.nc")
+    code, err = run(["analyze", "armor", tmp_path / "p.nc", "-o", tmp_path / "m.csv"])
+    assert_one_sentence(code, err)
+    assert "its packing must be finite, at least 0 and not all 0" in err
+
+
+def test_a_packing_weighs_the_solid_thickness_in_proportion(tmp_path):
+    path = field_file(tmp_path, np.linspace(0.0, 0.02, 40), {"z_s": 0.02, "packing_saturated": 0.6})
+    field = xr.load_dataset(path)
+    thickness = {}
+    for packing in (0.6, 0.3):  # saturated, then half of it: the same phi_l fills half the height
+        field["packing"] = (("t", "z"), np.full(field["phi_l"].shape, packing))
+        field.to_netcdf(tmp_path / "p.nc")
+        assert run(["analyze", "armor", tmp_path / "p.nc", "-o", tmp_path / "m.csv"])[0] == 0
+        thickness[packing] = pd.read_csv(tmp_path / "m.csv")["thickness_solid"].iloc[-1]
+    assert thickness[0.6] > 0 and thickness[0.3] == pytest.approx(0.5 * thickness[0.6], rel=1e-9)
+
+
 def test_a_field_file_that_is_not_netcdf(tmp_path):
     path = tmp_path / "f.nc"
     path.write_text("not netcdf")

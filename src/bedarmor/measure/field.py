@@ -82,7 +82,43 @@ def check_field(field, name="concentration field"):
         field = field.sortby("z")
         if np.any(np.diff(field["z"].values) <= 0):
             raise InputError(f"{name}: its elevations z are not monotonic.")
+    check_number_attrs(field, name)
+    check_packing(field, name)
     return field.transpose("t", "z", ...)
+
+
+NUMBER_ATTRS = ("z_s", "packing_saturated", "surface_packing", "dz", "width")  # read as numbers downstream
+
+
+def check_number_attrs(field, name):
+    """One sentence where an attribute the measurements read as a number (NUMBER_ATTRS) is not one
+    (a text, a list); NaN is allowed (unknown)."""
+    for key in NUMBER_ATTRS:
+        if key not in field.attrs:
+            continue
+        value = np.asarray(field.attrs[key])
+        if value.size != 1 or value.dtype.kind not in "iuf":
+            raise InputError(
+                f"{name}: its attribute {key} must be one number (it holds {field.attrs[key]!r})."
+            )
+        field.attrs[key] = float(value.item())
+
+
+def check_packing(field, name):
+    """One sentence where a packing C(t, z) is given but is not finite and >= 0 wherever phi_l is
+    finite, or is 0 there everywhere (the solid-equivalent thickness would be 0 or negative)."""
+    if "packing" not in field:
+        return
+    if set(field["packing"].dims) != {"t", "z"}:
+        raise InputError(f"{name}: its packing must be a variable packing(t, z), like phi_l.")
+    defined = np.isfinite(field["phi_l"].transpose("t", "z").values)
+    packing = field["packing"].transpose("t", "z").values[defined]
+    if packing.size and not (np.all(np.isfinite(packing)) and packing.min() >= 0 and packing.max() > 0):
+        low, high = (f(packing) if np.isfinite(packing).any() else np.nan for f in (np.nanmin, np.nanmax))
+        raise InputError(
+            f"{name}: its packing must be finite, at least 0 and not all 0 wherever phi_l is defined (it "
+            f"holds {low:.3g} to {high:.3g}); drop the variable to weigh every bin alike."
+        )
 
 
 def read_field(path) -> "xr.Dataset":
