@@ -98,6 +98,9 @@ def test_a_study_folder_refuses_another_spec(tmp_path):
         ("[dem]\nu_top = 0.05\n", r"needs a \[study\] table"),
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [1.5]\n', "whole numbers"),
         ('[study]\npreset = "tiny"\nspeeds = [0.05]\nseeds = [0]\n', "seed = 0 is outside the allowed range"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05]\n[[dem]]\nskin = 1e-4\n', r"one table of overrides"),
+        ('[study]\npreset = "paper"\nspeeds = [1e9]\n', "small-grain diameters a step"),
+        ('[study]\npreset = "tiny"\nspeeds = [0.05, 2.0]\n', "0.013 small-grain diameters a step"),
     ],
 )
 def test_a_bad_spec_is_one_sentence(tmp_path, text, message):

@@ -197,6 +197,9 @@ def preset(name):
     return tomllib.loads(text)[name]
 
 
+DRIVE_STEP = 0.01  # most small-grain diameters the driven layer may move in one step (the paper: 1e-4)
+
+
 def dem_config(values: dict | None = None, preset_name: str | None = None) -> DemConfig:
     """A validated DemConfig from [dem] values laid over a preset's values.
 
@@ -230,6 +233,13 @@ def dem_config(values: dict | None = None, preset_name: str | None = None) -> De
         raise InputError(
             f"[dem] the time step {config.timestep:.3g} s exceeds 0.2 x the Rayleigh time "
             f"({config.rayleigh_time:.3g} s); contacts would not be resolved."
+        )
+    if config.u_top * config.timestep > DRIVE_STEP * config.d_small:
+        raise InputError(
+            f"[dem] u_top = {config.u_top:g} m/s moves the driven layer "
+            f"{config.u_top * config.timestep / config.d_small:.2g} small-grain diameters a step (dt "
+            f"{config.timestep:.3g} s), over {DRIVE_STEP:g}: its contacts would not be resolved; lower u_top "
+            "or dt."
         )
     ratio = config.restart_interval / config.output_interval
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -124,7 +124,9 @@ def load_study(path) -> StudySpec:
     preset = study.get("preset", "column")
     if preset not in PRESETS:
         raise InputError(f"{where} [study] preset {preset!r} must be one of {', '.join(PRESETS)}.")
-    if not isinstance(overrides, dict) or {"u_top", "seed"} & set(overrides):
+    if not isinstance(overrides, dict):
+        raise InputError(f"{where} [dem] must be one table of overrides ([dem], not [[dem]]).")
+    if {"u_top", "seed"} & set(overrides):
         raise InputError(f"{where} [dem] may not set u_top or seed: [study] speeds and seeds do.")
     speeds = _numbers(study.get("speeds"), "speeds", float, where)
     seeds = _numbers(study.get("seeds", [12345]), "seeds", int, where)
