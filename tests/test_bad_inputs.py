@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bedarmor.cli import main
+from bedarmor.imaging.frames import grey_frame
 
 GOOD_MODEL = (
     "[model]\nbeta_hat = 13.0\nS_r = 0.35\nratio = 318\nz_c_hat = 0.58\nphi0 = 0.3333\n"
@@ -99,6 +100,31 @@ def test_an_msd_window_backwards_or_outside_the_record(tmp_path, window):
     code, err = run(argv)
     assert_one_sentence(code, err)
     assert "MSD window" in err
+
+
+@pytest.mark.parametrize(
+    "pixels, words",
+    [
+        (np.where(np.eye(80, 120) > 0, np.nan, 100.0).astype(np.float32), "NaN or infinite pixels"),
+        (np.full((80, 120), -5.0, np.float32), "negative pixels (down to -5)"),
+        (np.full((80, 120), 1 + 1j, np.complex64), "complex numbers"),
+    ],
+    ids=["nan", "negative", "complex"],
+)
+def test_a_frame_that_is_not_brightness_is_one_sentence(tmp_path, pixels, words):
+    tifffile.imwrite(tmp_path / "f.tif", pixels)
+    code, err = run(
+        ["images", "detect", tmp_path / "f.tif", "--px-per-mm", "5", "-o", tmp_path / "d.parquet"]
+    )
+    assert_one_sentence(code, err)
+    assert words in err
+
+
+def test_planar_and_interleaved_colour_frames_read_as_the_same_grey():
+    grey = np.arange(80 * 120, dtype=np.float32).reshape(80, 120) % 251
+    colour = np.stack([grey, grey + 3, grey - 3 + 6], axis=-1)  # mean grey + 2
+    np.testing.assert_allclose(grey_frame(colour), grey + 2, rtol=1e-6)
+    np.testing.assert_allclose(grey_frame(np.moveaxis(colour, -1, 0)), grey + 2, rtol=1e-6)
 
 
 def test_detect_chunk_zero(tmp_path):

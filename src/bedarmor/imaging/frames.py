@@ -93,12 +93,27 @@ class FrameSource:
             import imageio.v3 as iio
 
             image = iio.imread(self.paths[0], index=index, plugin="pyav")
-        image = np.asarray(image, dtype=np.float32)
-        if image.ndim == 3:
-            image = image[..., :3].mean(axis=2)
-        if image.ndim != 2 or image.size == 0:
-            raise ValueError(f"frame has shape {image.shape}, not a 2-D image")
-        return image
+        return grey_frame(image)
+
+
+def grey_frame(image):
+    """A frame's pixels as a 2-D float32 brightness (colour averaged: samples last, or planar first);
+    ValueError where they are not one (complex, NaN or infinite, negative, or not 2-D)."""
+    image = np.asarray(image)
+    if np.iscomplexobj(image):
+        raise ValueError("its pixels are complex numbers, not brightness")
+    image = image.astype(np.float32)
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = image[..., :3].mean(axis=2)
+    elif image.ndim == 3 and image.shape[0] in (3, 4):  # planar colour
+        image = image[:3].mean(axis=0)
+    if image.ndim != 2 or image.size == 0:
+        raise ValueError(f"frame has shape {image.shape}, not a 2-D image")
+    if not np.all(np.isfinite(image)):
+        raise ValueError("it holds NaN or infinite pixels")
+    if image.min() < 0:
+        raise ValueError(f"it holds negative pixels (down to {image.min():.3g}): brightness is never below 0")
+    return image
 
 
 def check_frame_size(shape, grain_px, name="the record"):
