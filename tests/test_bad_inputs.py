@@ -780,3 +780,14 @@ def test_a_file_output_in_a_missing_folder_names_that_folder(tmp_path, command):
     code, err = run(commands(inp, tmp_path / "nope" / "out.file")[command])
     assert code == 2 and "Traceback" not in err
     assert f"its folder {str(tmp_path / 'nope')!r} does not exist" in err and ".partial" not in err
+
+
+def test_a_bad_frame_inside_a_record_is_one_sentence_for_the_velocity(tmp_path):
+    good = np.full((80, 120), 100.0, np.float32)
+    good[30:50, 40:60] = 20.0
+    paths = [tmp_path / f"f{k}.tif" for k in range(3)]
+    for path, pixels in zip(paths, [good, np.where(good > 50, np.nan, good), good]):
+        tifffile.imwrite(path, pixels)
+    code, err = run(["images", "velocity", *paths, "--px-per-mm", "5", "-o", tmp_path / "v.csv"])
+    assert_one_sentence(code, err)
+    assert f"frame {str(paths[1])!r} could not be read" in err and "NaN" in err

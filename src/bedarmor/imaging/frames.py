@@ -67,11 +67,16 @@ class FrameSource:
 
     def first(self):
         """Frame 0, or one sentence saying why it cannot be read (for what needs the frame size)."""
+        return self.read(0)
+
+    def read(self, index):
+        """Frame `index`, or one sentence saying why it cannot be read (for a command that needs every
+        frame; `images detect` skips such frames and lists them)."""
         try:
-            return self[0]
+            return self[index]
         except Exception as err:  # the readers raise many kinds for a damaged file
             raise InputError(
-                f"frame {self.name(0)!r} could not be read as an image ({brief(err)})."
+                f"frame {self.name(index)!r} could not be read as an image ({brief(err)})."
             ) from None
 
     def __getitem__(self, index):

@@ -152,7 +152,7 @@ def record_velocity_profile(
         shape = source.first().shape
         frames = (binary_image(table[table["frame"] == k], shape) for k in range(len(source)))
     else:
-        frames = (grain_map(source[k], d_large * calibration.px_per_m) for k in range(len(source)))
+        frames = (grain_map(source.read(k), d_large * calibration.px_per_m) for k in range(len(source)))
     return velocity_profile(frames, interval, calibration, max_shift, estimator)
 
 

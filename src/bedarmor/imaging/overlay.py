@@ -57,7 +57,7 @@ def write_overlays(source, detections, out_dir, video=False, fps=24.0, progress=
         raise InputError(f"none of the detections' frames lies among the {len(source)} frames given.")
     written, images = [], []
     for frame in tqdm(frames, desc="overlays", unit="frame", disable=not progress):
-        picture = draw_detections(source[frame], detections[detections["frame"] == frame])
+        picture = draw_detections(source.read(frame), detections[detections["frame"] == frame])
         path = out / f"overlay-{frame:06d}.png"
         iio.imwrite(path, picture)
         written.append(path)

@@ -313,7 +313,7 @@ def write_figures(out, source, settings):
     plt.close(fig)
     detections = pd.read_parquet(out / "tracks.parquet")
     first = int(detections["frame"].min())
-    overlay = draw_detections(source[first], detections[detections["frame"] == first])
+    overlay = draw_detections(source.read(first), detections[detections["frame"] == first])
     import imageio.v3 as iio
 
     iio.imwrite(folder / "overlay.png", overlay)
