@@ -791,3 +791,19 @@ def test_a_bad_frame_inside_a_record_is_one_sentence_for_the_velocity(tmp_path):
     code, err = run(["images", "velocity", *paths, "--px-per-mm", "5", "-o", tmp_path / "v.csv"])
     assert_one_sentence(code, err)
     assert f"frame {str(paths[1])!r} could not be read" in err and "NaN" in err
+
+
+@pytest.mark.parametrize("scale, words", [(1e3, "1e+03 x the d_small"), (0.1, "0.1 x the d_small")])
+def test_a_particle_table_in_other_units_than_the_grain_sizes_is_one_sentence(tmp_path, scale, words):
+    path = particles(tmp_path, d=np.array([1.5e-3, 3e-3, 1.5e-3, 3e-3]) * scale)
+    code, err = run(["analyze", "kinematics", path, "-o", tmp_path / "k"])
+    assert_one_sentence(code, err)
+    assert words in err and "--d-small" in err
+
+
+def test_a_table_of_other_grains_is_measured_with_their_sizes(tmp_path):
+    path = particles(tmp_path, d=[5e-3, 10e-3, 5e-3, 10e-3])  # 3.3x the paper's: refused without sizes
+    argv = ["analyze", "kinematics", path, "-o", tmp_path / "k"]
+    assert "3.33 x the d_small" in run(argv)[1]
+    code, err = run(argv + ["--d-small", "5e-3", "--d-large", "10e-3"])
+    assert "x the d_small" not in err  # past the size check (this 2-frame table then says what it lacks)

@@ -3,6 +3,7 @@ issue 21, part 2): synthetic profiles with a known z_c, with and without a linea
 driving boundary, at the DEM's and the experiment's noise, and the column's measured profiles."""
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +18,13 @@ BETA, GAMMA, U_C = 1200.0, 150.0, 5e-5  # 1/m, 1/m, m/s
 COLUMN = Path(__file__).resolve().parents[1] / "docs" / "dem_column"
 
 
-def profile(linear_top=True):
+def profile(linear_top=True, z=Z):
     """Creep below Z_C, bed load above; with linear_top, u linear in z above Z_L with the bed load's
     shear rate there (the near-linear flow under a driving layer)."""
-    u = U_C * np.exp(np.where(Z >= Z_C, BETA, GAMMA) * (Z - Z_C))
+    u = U_C * np.exp(np.where(z >= Z_C, BETA, GAMMA) * (z - Z_C))
     if linear_top:
         u_l = U_C * np.exp(BETA * (Z_L - Z_C))
-        u = np.where(Z >= Z_L, u_l * (1 + BETA * (Z - Z_L)), u)
+        u = np.where(z >= Z_L, u_l * (1 + BETA * (z - Z_L)), u)
     return u
 
 
@@ -100,3 +101,21 @@ def test_z_c_at_a_random_height_between_bins_is_found_within_a_twentieth_of_a_bi
     u, sigma = noisy(u, *NOISE["experiment"], seed)
     fit = kin.fit_velocity_profile(Z, u, TOP, sigma)
     assert fit.accepted and abs(fit.z_c - z_c) < 0.05 * 0.75e-3
+
+
+def test_a_profile_of_thousands_of_bins_is_fitted_as_well_and_in_seconds():
+    """The starting grid spreads MAX_BREAKS breakpoints over the samples (it tried every pair: a
+    profile binned 50x finer than the column's hung for minutes)."""
+    fine = np.arange(0.0075e-3, 30.4e-3, 0.015e-3)  # 2,026 bins
+    u, sigma = noisy(profile(True, fine), *NOISE["DEM"], 3)
+    started = time.process_time()
+    fit = kin.fit_velocity_profile(fine, u, TOP, sigma)
+    assert time.process_time() - started < 60
+    assert fit.accepted, fit.why
+    assert abs(fit.z_c - Z_C) < 0.75e-3 and abs(fit.beta - BETA) < 0.1 * BETA
+
+
+def test_the_breakpoint_grid_keeps_every_sample_of_a_short_profile():
+    assert list(kin.velocity_fit.break_indices(40)) == list(range(2, 38))
+    many = kin.velocity_fit.break_indices(5000)
+    assert many.size == kin.velocity_fit.MAX_BREAKS and many[0] == 2 and many[-1] == 4997

@@ -202,12 +202,13 @@ def cmd_analyze_concentration(args):
 def cmd_analyze_kinematics(args):
     from bedarmor.errors import check_grain_diameters
     from bedarmor.measure import kinematics
-    from bedarmor.measure.particles import read_particles
+    from bedarmor.measure.particles import check_table_sizes, read_particles
     from bedarmor.report.kinematics import write_kinematics
 
     check_grain_diameters(args.d_small, args.d_large)
     dz = args.dz or args.d_small / 2
     tracks = read_particles(args.tracks, threshold=args.threshold)
+    check_table_sizes(tracks, args.d_small, args.d_large, f"particle file {str(args.tracks)!r}")
     result = kinematics.analyze(
         tracks,
         args.z_s,

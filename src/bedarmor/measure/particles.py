@@ -179,3 +179,21 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
     except (OSError, ValueError) as err:
         raise InputError(f"particle file {str(path)!r} could not be read ({brief(err)}).") from None
     return particle_table(data, threshold=threshold, name=f"particle file {str(path)!r}")
+
+
+SIZE_FACTOR = 3.0  # a species' median table diameter may differ from the size given by this factor at most
+
+
+def check_table_sizes(table, d_small, d_large, name="particle table"):
+    """One sentence where a species' median diameter in the table is more than SIZE_FACTOR from the
+    size the measurement takes (d_small, d_large [m]): the table is in other units (mm), or the
+    sizes given are not its grains'. A laser sheet's cut disks (apparent diameters, 0.5-1 x the
+    true) stay well inside the factor."""
+    for species, size in (("small", d_small), ("large", d_large)):
+        median = float(table.loc[table["species"] == species, "d"].median())
+        if np.isfinite(median) and not size / SIZE_FACTOR <= median <= size * SIZE_FACTOR:
+            raise InputError(
+                f"{name}: its {species} grains are {median:.3g} across (median d), {median / size:.3g} x the "
+                f"d_{species} = {size:g} m the measurement takes; give the table in metres, or --d-small "
+                "and --d-large of its grains."
+            )

@@ -84,17 +84,30 @@ def _slope(z, y):
     return np.polyfit(z, y, 1)[0]
 
 
+MAX_BREAKS = 64  # breakpoints the starting grid tries at most (evenly spread over the samples)
+
+
+def break_indices(n, start=2):
+    """Sample indices a breakpoint may take, from `start` to n - 3: every one up to MAX_BREAKS of
+    them, else MAX_BREAKS evenly spread (the grid costs MAX_BREAKS^2 line fits, not n^2)."""
+    every = np.arange(start, n - 2)
+    if every.size <= MAX_BREAKS:
+        return every
+    return np.unique(np.linspace(start, n - 3, MAX_BREAKS).round().astype(int))
+
+
 def _grid_guess(z, log_u, log_sigma, form):
-    """Best starting parameters of a form through log u: its breakpoints at every sample (pair),
-    slopes of separate line fits, the cheapest continuous profile kept."""
+    """Best starting parameters of a form through log u: its breakpoints at every sample (pair), or
+    at MAX_BREAKS spread over them (`break_indices`), slopes of separate line fits, the cheapest
+    continuous profile kept."""
     n = z.size
     candidates = []
-    for k in range(2, n - 2):
+    for k in break_indices(n):
         head = [log_u[k], _slope(z[k:], log_u[k:]), _slope(z[: k + 1], log_u[: k + 1]), z[k]]
         if form == "two-part":
             candidates.append(head)
             continue
-        for m in range(k + 2, n - 2):
+        for m in break_indices(n, k + 2):
             head[1] = _slope(z[k : m + 1], log_u[k : m + 1])
             tail = [z[m], _slope(z[m:], log_u[m:])] if form == "log-linear top" else [z[m]]
             candidates.append(head + tail)
