@@ -6,7 +6,11 @@ tables through the CLI, which must answer 0 or 2.
 
 import contextlib
 import io
+import json
 import math
+import shutil
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -807,3 +811,35 @@ def test_a_table_of_other_grains_is_measured_with_their_sizes(tmp_path):
     assert "3.33 x the d_small" in run(argv)[1]
     code, err = run(argv + ["--d-small", "5e-3", "--d-large", "10e-3"])
     assert "x the d_small" not in err  # past the size check (this 2-frame table then says what it lacks)
+
+
+KINEMATICS = (
+    Path(__file__).resolve().parents[1] / "docs/studies/column-seeds/runs/u_top_0.05-seed_5/joined/kinematics"
+)
+
+
+@pytest.mark.parametrize(
+    "name, text, words",
+    [
+        ("summary.json", "[1, 2]", "must each hold one JSON object"),
+        ("summary.json", '{"z_s": "x"}', "no 'q'"),
+        ("velocity_fit.json", "not json", "Expecting value"),
+        ("velocity_fit.json", '{"beta": "abc"}', "beta = 'abc' is not a float"),
+        ("msd.nc", "x", "did not write"),
+    ],
+    ids=["list", "keys", "json", "type", "netcdf"],
+)
+def test_an_edited_kinematics_folder_is_one_sentence(tmp_path, name, text, words):
+    folder = tmp_path / "kinematics"
+    shutil.copytree(KINEMATICS, folder)
+    (folder / name).write_text(text)
+    code, err = run(["model", "calibrate", folder, "-o", tmp_path / "m.toml"])
+    assert_one_sentence(code, err)
+    assert words in err and "analyze the tracks again" in err
+
+
+def test_the_committed_kinematics_folder_reads_back_whole(tmp_path):
+    assert run(["model", "calibrate", KINEMATICS, "-o", tmp_path / "m.toml"])[0] == 0
+    written = tomllib.loads((tmp_path / "m.toml").read_text())["model"]
+    fit = json.loads((KINEMATICS / "velocity_fit.json").read_text())
+    assert written["beta_hat"] == pytest.approx(fit["beta"] * fit["H"], rel=1e-9)

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.measure.kinematics.bedload import BedloadKinematics
 from bedarmor.measure.kinematics.msd import EXPONENT_KEYS
 from bedarmor.measure.kinematics.rates import Rate
@@ -31,11 +31,45 @@ def read_kinematics(folder):
             f"{str(folder)!r} lacks {', '.join(missing)}; give the output folder of `bedarmor analyze "
             "kinematics`."
         )
+    try:
+        return _parsed(folder)
+    except (KeyError, TypeError, ValueError, AttributeError, OSError) as err:  # json's errors are ValueErrors
+        detail = f"no {err}" if isinstance(err, KeyError) else brief(err)
+        raise InputError(
+            f"kinematics folder {str(folder)!r} holds files that `bedarmor analyze kinematics` did not write "
+            f"({detail}); analyze the tracks again."
+        ) from None
+
+
+def typed_fields(record, cls):
+    """The keys of a JSON record that name fields of dataclass `cls`, each as its field's type (float
+    from a number or null; str; bool); ValueError where a value is not of it."""
+    out = {}
+    for name, field in cls.__dataclass_fields__.items():
+        if name not in record:
+            continue
+        value = record[name]
+        kind = field.type if isinstance(field.type, str) else field.type.__name__
+        if kind == "float" and (
+            value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+        ):
+            out[name] = float("nan") if value is None else float(value)
+        elif kind in ("str", "bool") and type(value).__name__ == kind:
+            out[name] = value
+        else:
+            raise ValueError(f"{name} = {value!r} is not a {kind}")
+    return out
+
+
+def _parsed(folder):
+    """read_kinematics's result from a folder that has every file (raises on malformed contents)."""
     summary = json.loads((folder / "summary.json").read_text())
     fitted = json.loads((folder / "velocity_fit.json").read_text())
+    if not isinstance(summary, dict) or not isinstance(fitted, (dict, type(None))):
+        raise ValueError("summary.json and velocity_fit.json must each hold one JSON object")
     fit = None
     if fitted is not None:
-        fit = VelocityFit(**{k: v for k, v in fitted.items() if k in VelocityFit.__dataclass_fields__})
+        fit = VelocityFit(**typed_fields(fitted, VelocityFit))
         if "accepted" not in fitted:
             fit.why = zones_found(fit.beta, fit.gamma, fit.z_c, -np.inf, fit.H, MIN_BEDLOAD_BINS)
             fit.accepted = not fit.why
