@@ -3,6 +3,7 @@ folder keeps, joined when all end (issue 22, part 2)."""
 
 import json
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -541,3 +542,18 @@ def test_a_call_with_a_longest_leg_keeps_a_leg_each_time_it_passes(tmp_path, cap
     assert all(b["first_frame"] == a["last_frame"] + 1 for a, b in zip(legs, legs[1:]))
     assert main(["dem", "study", str(spec), "--out", str(tmp_path / "other"), "--leg", "0"]) == 2
     assert "--leg '0' must be a positive time" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("late, started", [(True, 1), (False, 3)])
+def test_one_after_another_no_run_begins_after_the_deadline(tmp_path, monkeypatch, late, started):
+    """--serial: the first run always shears to its first restart; the others begin only before the
+    deadline (they began after it and each sheared to its first restart: a 45-min leg ran 25 min long)."""
+    from bedarmor.dem import batch
+
+    calls = []
+    monkeypatch.setattr(batch, "_run_one", lambda job: calls.append(job[1]))
+    config = dem_config({"shear_time": 1.0}, "tiny")
+    runs = [(config, tmp_path / f"run{k}") for k in range(3)]
+    deadline = time.time() + (-1.0 if late else 3600.0)
+    batch.run_many(runs, progress=False, parallel=False, deadline=deadline)
+    assert calls == [tmp_path / f"run{k}" for k in range(started)]

@@ -23,8 +23,9 @@ def finished(out):
 
 def run_many(runs, progress=True, parallel=True, deadline=None, stop_times=None):
     """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to;
-    each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given, and at
-    its restart at or after its entry of `stop_times` (time of shear [s], None: no stop)."""
+    each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given (one
+    after another, a run not begun by then is left for the next call), and at its restart at or
+    after its entry of `stop_times` (time of shear [s], None: no stop)."""
     for config, out in runs:
         check_same_config(out, config)
     stops = stop_times or [None] * len(runs)
@@ -38,7 +39,9 @@ def run_many(runs, progress=True, parallel=True, deadline=None, stop_times=None)
             running = [pool.submit(_run_one, job) for job in todo]
             watch_frames(todo, running, progress)
     else:
-        for job in todo:
+        for k, job in enumerate(todo):
+            if k and deadline is not None and time.time() >= deadline:
+                break  # one after another: a run not begun by the deadline waits for the next leg
             _run_one(job)
 
 
