@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bedarmor.cli import main
+from bedarmor.errors import InputError
 from bedarmor.imaging.frames import grey_frame
 
 GOOD_MODEL = (
@@ -843,3 +844,20 @@ def test_the_committed_kinematics_folder_reads_back_whole(tmp_path):
     written = tomllib.loads((tmp_path / "m.toml").read_text())["model"]
     fit = json.loads((KINEMATICS / "velocity_fit.json").read_text())
     assert written["beta_hat"] == pytest.approx(fit["beta"] * fit["H"], rel=1e-9)
+
+
+@pytest.mark.parametrize("damage, words", [("torn", "could not be read"), ("columns", "lacks the columns d")])
+def test_a_damaged_frame_file_of_a_run_is_one_sentence(tmp_path, damage, words):
+    from bedarmor.dem.run import read_frames
+
+    folder = tmp_path / "particles"
+    folder.mkdir()
+    frame = pd.read_parquet(particles(tmp_path))
+    frame.assign(driven=False).to_parquet(folder / "frame-000000.parquet")
+    if damage == "torn":
+        (folder / "frame-000001.parquet").write_bytes(b"PAR1 torn")
+    else:
+        frame.drop(columns=["d"]).to_parquet(folder / "frame-000001.parquet")
+    with pytest.raises(InputError, match=words):
+        read_frames(tmp_path)
+    assert len(read_frames(tmp_path, frames=[0])) == len(frame)  # the sound frame still reads

@@ -29,7 +29,7 @@ from bedarmor.dem import deck
 from bedarmor.dem.contact import contact_model, lean_coefficients
 from bedarmor.dem.engine import lammps_errors, lammps_message, lammps_path, new_lammps
 from bedarmor.dem.settings import load_dem_config
-from bedarmor.errors import InputError
+from bedarmor.errors import InputError, brief
 from bedarmor.fileio import one_writer, read_json, write_text_atomic
 from bedarmor.measure.concentration import concentration_field
 from bedarmor.measure.particles import SPECIES
@@ -508,9 +508,26 @@ def read_frames(out_dir, frames=None, dense: bool = False) -> pd.DataFrame:
         paths = [p for p in paths if int(p.stem.split("-")[1]) in wanted]
     if not paths:
         raise InputError(f"no particle frames in {str(folder)!r}.")
-    table = pd.concat([pd.read_parquet(p) for p in paths], ignore_index=True)
+    table = pd.concat([read_frame_file(p) for p in paths], ignore_index=True)
     table["species"] = table["species"].astype(SPECIES)
     return table.sort_values(["frame", "particle"], ignore_index=True)
+
+
+FRAME_COLUMNS = ("frame", "t", "x", "z", "d", "species", "particle")
+
+
+def read_frame_file(path):
+    """One frame file of a run; one sentence where it is damaged or lacks a ParticleTable's columns."""
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as err:  # pyarrow raises its own kinds for a torn or foreign file
+        raise InputError(
+            f"frame file {str(path)!r} could not be read ({brief(err)}); run the leg again."
+        ) from None
+    missing = [c for c in FRAME_COLUMNS if c not in frame.columns]
+    if missing:
+        raise InputError(f"frame file {str(path)!r} lacks the columns {', '.join(missing)}.")
+    return frame
 
 
 DUMP_COLUMNS = ["id", "type", "radius", "xu", "y", "z", "vx", "vz"]
