@@ -7,6 +7,7 @@ import pytest
 
 from bedarmor.continuum.fit import fit_diffusivity, model_series
 from bedarmor.continuum.settings import ModelParams, RunConfig, Scales, SolverParams
+from bedarmor.errors import InputError
 
 
 def test_recovers_a_known_diffusivity_from_a_noisy_interface_series():
@@ -54,3 +55,17 @@ def test_the_model_before_its_armor_forms_has_its_interface_at_the_surface():
     )
     early = model_series(config, config.model.D_r, np.array([0.0, 1e-3]), "z_i")
     assert early == pytest.approx([0.02325, 0.02325])  # not 0 m
+
+
+@pytest.mark.parametrize("scale, quantity", [(1e3, "z_i"), (1e3, "thickness"), (-1.0, "thickness")])
+def test_a_series_outside_the_bed_is_one_sentence_before_any_solve(scale, quantity):
+    """A series in mm against a config in m (or a negative thickness) lies outside the bed's depth."""
+    config = RunConfig(
+        ModelParams(beta_hat=13.0, S_r=0.35, D_r=0.35 * 13 / 318, z_c_hat=0.58, phi0=1 / 3),
+        SolverParams(t_end=1.0, n_cells=80),
+        Scales(H=0.02325, L=1.068, u_mean=3.3e-3),
+    )
+    t_obs = np.geomspace(300.0, 3e4, 10)
+    observed = scale * np.linspace(0.002, 0.02, t_obs.size)
+    with pytest.raises(InputError, match=r"outside the bed's depth 0-0\.02325 m"):
+        fit_diffusivity(config, t_obs, observed, quantity=quantity)

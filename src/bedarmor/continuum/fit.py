@@ -84,6 +84,7 @@ def fit_diffusivity(
         raise InputError(
             "the observed series needs at least three measured points at strictly increasing times t >= 0."
         )
+    check_within_bed(observed, config, quantity)
     guess = D_r_guess or config.model.D_r
     residuals = lambda log_D: model_series(config, np.exp(log_D[0]), t_obs, quantity) - observed
     solution = least_squares(residuals, [np.log(guess)], diff_step=0.03, x_scale=[1.0])
@@ -101,6 +102,22 @@ def fit_diffusivity(
         rms_residual=float(np.sqrt(np.mean(solution.fun**2))),
         n_points=int(t_obs.size),
     )
+
+
+BED_SLACK = 0.05  # share of the bed's depth an observed armor may lie outside it (another top's round-off)
+
+
+def check_within_bed(observed, config, quantity):
+    """One sentence where an observed z_i or thickness lies outside the bed's depth 0-H (H of the
+    config's [scales], else 1): a series in other units (mm for m), or of another bed."""
+    depth = config.scales.H if config.scales else 1.0
+    low, high = float(np.min(observed)), float(np.max(observed))
+    if low < -BED_SLACK * depth or high > (1 + BED_SLACK) * depth:
+        unit = "m" if config.scales else "units of H"
+        raise InputError(
+            f"the observed {quantity} spans {low:.4g} to {high:.4g} {unit}, outside the bed's depth "
+            f"0-{depth:.4g} {unit}; give the series in the config's units (m with [scales]), of this bed."
+        )
 
 
 def read_series(path, quantity):
