@@ -133,8 +133,10 @@ def test_resume_after_kill_loses_and_duplicates_no_frame(tmp_path):
 
 def test_ctrl_c_ends_a_run_in_one_sentence_and_leaves_it_resumable(tmp_path):
     out = tmp_path / "run"
+    config = tmp_path / "long.toml"
+    config.write_text("[dem]\nshear_time = 6.0\n")  # 10x the tiny preset's: still shearing when Ctrl-C comes
     process = subprocess.Popen(
-        dem_run_command(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        dem_run_command(out, config), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
     deadline = time.time() + 300
     while time.time() < deadline and not (out / "state.json").exists():
