@@ -163,3 +163,10 @@ def test_the_predict_rule_passes_a_right_prediction_that_beats_its_peer():
 )
 def test_the_predict_rule_never_passes_a_prediction_no_better_than_a_trivial_one(truth):
     assert all(held_out_skill(truth, s) != "yes" for s in range(4))
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+def test_a_noise_free_line_has_no_noise_to_test_against_at_any_scale(scale):
+    """Its residual SD is round-off (1e-16 of the series): the test says so, not a power of 0."""
+    result = stages.stage_test(T, scale * np.maximum(T - 20.0, 0.0) * 0.05, n_sim=40)
+    assert result.verdict == "not judged" and "no noise" in result.why

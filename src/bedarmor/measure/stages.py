@@ -319,6 +319,9 @@ def what_would_decide(fit, sd, rho, floor, rng, n_sim=N_SIMULATIONS // 2):
     return decide
 
 
+ROUND_OFF = 1e-9  # residual SD under this share of the series' largest value is round-off, not noise
+
+
 def stage_test(t, h, *, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True, seeds=1) -> StageResult:
     """The two-stage rule on one armor series h(t), with its p-value and power at its own noise.
 
@@ -353,9 +356,13 @@ def stage_test(t, h, *, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True,
         onset=onset, rapid=rapid, slow=slow, t_break=t_break, ratio=ratio, statistic=fit.statistic,
         noise_sd=sd, noise_rho=rho, bins=int(times.size), one_stage=one_stage,
     )  # fmt: skip
-    if not sd > 0:
+    if not sd > ROUND_OFF * max(float(np.nanmax(np.abs(values))), np.finfo(float).tiny):
         return StageResult(
-            "not judged", "the series has no noise to test against", p_value=np.nan, power=np.nan, **common
+            "not judged",
+            "the series has no noise to test against (none beyond round-off)",
+            p_value=np.nan,
+            power=np.nan,
+            **common,
         )
     null_d, p, power = operating_point(fit, times, sd, rho, floor, rng, n_sim)
     if not power >= POWER:
