@@ -136,7 +136,13 @@ def test_ctrl_c_ends_a_run_in_one_sentence_and_leaves_it_resumable(tmp_path):
     config = tmp_path / "long.toml"
     config.write_text("[dem]\nshear_time = 6.0\n")  # 10x the tiny preset's: still shearing when Ctrl-C comes
     process = subprocess.Popen(
-        dem_run_command(out, config), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        dem_run_command(out, config),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        # a suite started in the background of a shell inherits SIGINT ignored, and Python then keeps it
+        # ignored: the run would never see the Ctrl-C. A terminal's Ctrl-C reaches a run started there.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 300
     while time.time() < deadline and not (out / "state.json").exists():
