@@ -557,3 +557,12 @@ def test_one_after_another_no_run_begins_after_the_deadline(tmp_path, monkeypatc
     deadline = time.time() + (-1.0 if late else 3600.0)
     batch.run_many(runs, progress=False, parallel=False, deadline=deadline)
     assert calls == [tmp_path / f"run{k}" for k in range(started)]
+
+
+def test_a_run_not_begun_has_no_leg_to_measure(tmp_path):
+    """One after another, a run left for the next leg has no scratch folder yet: its measure is
+    'nothing measured', not a TypeError (which ended a --serial call after its first leg)."""
+    from bedarmor.dem.legs import measure_leg
+
+    (tmp_path / "kept").mkdir()
+    assert measure_leg(tmp_path / "scratch-not-begun", tmp_path / "kept", CONFIG) is None

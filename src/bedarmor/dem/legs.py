@@ -48,8 +48,12 @@ def legs_of(case_dir):
 
 def frames_to_measure(folder, config, after_frame):
     """(frames, dense frames or None, restart step): the frames after `after_frame` up to the newest
-    restart file, and the dense frames of the same span."""
-    step, _ = Outputs(folder, rank=1).latest_restart()
+    restart file, and the dense frames of the same span (none where the run has no restart yet, or
+    has not begun: one after another, a run may wait for the next leg)."""
+    latest = Outputs(folder, rank=1).latest_restart()
+    if latest is None:
+        return pd.DataFrame(columns=["frame"]), None, 0
+    step, _ = latest
     per_frame = config.steps(config.output_interval)
     if step // per_frame <= after_frame:  # nothing written since the last leg
         return pd.DataFrame(columns=["frame"]), None, step
