@@ -555,8 +555,9 @@ def test_one_after_another_no_run_begins_after_the_deadline(tmp_path, monkeypatc
     config = dem_config({"shear_time": 1.0}, "tiny")
     runs = [(config, tmp_path / f"run{k}") for k in range(3)]
     deadline = time.time() + (-1.0 if late else 3600.0)
-    batch.run_many(runs, progress=False, parallel=False, deadline=deadline)
+    walls = batch.run_many(runs, progress=False, parallel=False, deadline=deadline)
     assert calls == [tmp_path / f"run{k}" for k in range(started)]
+    assert sorted(walls) == calls and all(w >= 0 for w in walls.values())  # each run's own wall time
 
 
 def test_a_run_not_begun_has_no_leg_to_measure(tmp_path):

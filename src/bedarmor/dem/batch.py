@@ -25,7 +25,8 @@ def run_many(runs, progress=True, parallel=True, deadline=None, stop_times=None)
     """Run (or resume) each (config, folder) not yet finished; in parallel processes unless told not to;
     each stops at its first restart after `deadline` (wall-clock `time.time()` s) where given (one
     after another, a run not begun by then is left for the next call), and at its restart at or
-    after its entry of `stop_times` (time of shear [s], None: no stop)."""
+    after its entry of `stop_times` (time of shear [s], None: no stop). Returns {folder: wall time
+    [s] it ran in this call} of the runs that ran."""
     for config, out in runs:
         check_same_config(out, config)
     stops = stop_times or [None] * len(runs)
@@ -34,15 +35,21 @@ def run_many(runs, progress=True, parallel=True, deadline=None, stop_times=None)
         for (config, out), stop in zip(runs, stops)
         if not finished(out)
     ]
+    walls = {}
     if parallel and len(todo) > 1:
+        started = time.time()
         with ProcessPoolExecutor(len(todo)) as pool:
             running = [pool.submit(_run_one, job) for job in todo]
             watch_frames(todo, running, progress)
+        walls = {job[1]: time.time() - started for job in todo}  # side by side: each had all of it
     else:
         for k, job in enumerate(todo):
             if k and deadline is not None and time.time() >= deadline:
                 break  # one after another: a run not begun by the deadline waits for the next leg
+            started = time.time()
             _run_one(job)
+            walls[job[1]] = time.time() - started
+    return walls
 
 
 def watch_frames(jobs, running, progress):

@@ -319,15 +319,13 @@ def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
     print(f"study {out}: {len(todo)} of {n_runs} runs to shear ({', '.join(todo)})", flush=True)
     jobs = [(config, scratch) for config, _, scratch in todo.values()]
     stops = [msd_span_stop(kept, config) for config, kept, _ in todo.values()]
-    started = time.time()
-    run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline, stops)
-    wall = time.time() - started  # side by side (or alone), each run had the whole of it
-    leg_wall = wall if side_by_side or len(todo) == 1 else None
+    walls = run_many(jobs, progress and mpi_rank() == 0, side_by_side, deadline, stops)
     if mpi_rank() > 0:
         return 0
     measured = 0
     for name, (config, kept, scratch) in todo.items():
-        record = measure_leg(scratch, kept, config, wall_s=leg_wall, write_kinematics=write_kinematics)
+        wall = walls.get(Path(scratch))
+        record = measure_leg(scratch, kept, config, wall_s=wall, write_kinematics=write_kinematics)
         measured += bool(record)
         done = ended(kept, config)
         if done and finished(scratch):
