@@ -94,7 +94,7 @@ def _owned_pixels(grain, circles, k, others, reach):
     return xs[:n], ys[:n], vs[:n]
 
 
-N_OUT, N_IN = 3, 3  # level terms: outside 1, u, v, u^2, u v, v^2; inside 1, u, v (u, v: offsets / R)
+N_OUT, N_IN = 3, 3  # level terms used outside and inside: 1, u, v (a plane; u, v: offsets / R)
 N_PARAMS = 4 + N_OUT + N_IN  # cx, cy, R, w, then the levels
 
 
@@ -111,8 +111,10 @@ def _basis(u, v, scale, phi, d_cx, d_cy):
 @numba.njit(cache=True)
 def _fit_one(grain, circles, k, others, width, reach):
     """Gauss-Newton fit of the erf edge (see the module) to circle k's owned pixels: (cx, cy). The
-    outside level is a quadratic and the inside level a plane in the offsets from the centre, so that
-    what the background estimate leaves across a grain (a stripe's residue) is not read as a shift."""
+    outside and inside levels are each a plane in the offsets from the centre, so that what the
+    background estimate leaves across a grain (a stripe's residue) is not read as a shift (a quadratic
+    outside level, or inside, gave larger centre errors on the index-matched look: 0.397 and 0.408
+    px against 0.389, docs/imaging.md)."""
     x0, y0 = circles[k, 0], circles[k, 1]
     xs, ys, vs = _owned_pixels(grain, circles, k, others, reach)
     if xs.size < 3 * N_PARAMS:
