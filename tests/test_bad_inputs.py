@@ -635,6 +635,12 @@ def test_a_bin_height_that_would_fill_the_memory_is_one_sentence(tmp_path):
     assert "at most 100000 bins" in err
 
 
+def test_a_bin_height_over_the_bed_is_one_sentence_that_says_how_small(tmp_path):
+    code, err = run(["analyze", "concentration", particles(tmp_path), "-o", tmp_path / "f.nc", "--dz", "10"])
+    assert_one_sentence(code, err)
+    assert "gives one bin" in err and "at least two bins" in err
+
+
 @pytest.mark.parametrize("verb", ["detect", "velocity"])
 @pytest.mark.parametrize("side", [1, 3, 29])
 def test_a_frame_smaller_than_one_large_grain_is_one_sentence(tmp_path, verb, side):

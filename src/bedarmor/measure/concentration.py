@@ -154,6 +154,11 @@ def concentration_field(
             f"bin height dz = {dz:g} gives {n_bins:.3g} bins over {z_max - z_min:.3g} (units of z); give "
             f"dz >= {(z_max - z_min) / MAX_BINS:.3g} (at most {MAX_BINS} bins)."
         )
+    if n_bins < 2:  # a profile needs two bins
+        raise InputError(
+            f"bin height dz = {dz:g} gives one bin over {z_max - z_min:.3g} (units of z); give dz <= "
+            f"{(z_max - z_min) / 2:.3g} (a profile needs at least two bins)."
+        )
     frames, frame_index = np.unique(table["frame"].to_numpy(), return_inverse=True)
     amounts = _bin_amounts(
         frame_index,
