@@ -75,14 +75,17 @@ def non_negative(text):
 
 
 def output_file(text):
-    """A file to write, in a folder that exists (argparse type): outputs never create folders."""
-    path = Path(text)
-    if path.is_dir():
+    """A file to write, in a folder that exists (argparse type): outputs never create folders
+    (`fileio.writable`)."""
+    from bedarmor.errors import InputError
+    from bedarmor.fileio import writable
+
+    if Path(text).is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file name")
-    if not path.parent.is_dir():
-        what = "is not a folder" if path.parent.exists() else "does not exist"
-        raise argparse.ArgumentTypeError(f"{text!r}: its folder {str(path.parent)!r} {what}")
-    return path
+    try:
+        return writable(text)
+    except InputError as err:
+        raise argparse.ArgumentTypeError(str(err).rstrip(".")) from None
 
 
 def positive(text):
