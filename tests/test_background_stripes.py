@@ -64,3 +64,15 @@ def test_the_oriented_fill_carries_a_stripe_across_a_grain():
     in_fluid = fluid & (cols > 10) & (cols < 110)
     assert error(oriented, grain) < 1.1 * error(oriented, in_fluid)
     assert error(isotropic, grain) > 5 * error(oriented, grain)
+
+
+@pytest.mark.parametrize("shape, half", [((37, 53), 4), ((10, 90), 7)])
+def test_the_fft_correlator_matches_scipy_signal(shape, half):
+    """The oriented window's correlation equals scipy.signal's 'same' convolution with the flipped kernel
+    (zero outside the array), for odd and even sizes and a kernel larger than a side."""
+    from scipy import signal
+
+    rng = np.random.default_rng(3)
+    array, kernel = rng.random(shape), rng.random((2 * half + 1, 2 * half + 1))
+    expected = signal.fftconvolve(array, kernel[::-1, ::-1], mode="same")
+    np.testing.assert_allclose(bg.correlator(array, half)(kernel), expected, atol=1e-10)

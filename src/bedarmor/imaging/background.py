@@ -11,7 +11,7 @@ map" g = (1 - I/B) / contrast: about 0 in the fluid and 1 inside grains, whateve
 import numba
 import numpy as np
 import pandas as pd
-from scipy import ndimage, signal
+from scipy import fft, ndimage
 from skimage.filters import threshold_otsu
 
 LIGHTING_CHANGE = 0.02  # median relative change of B between frames that restarts its estimate
@@ -326,14 +326,27 @@ def oriented_moments(values, weight, direction, along, across):
     g = np.exp(-0.5 * (u / along) ** 2 - 0.5 * (v / across) ** 2)
     g[g < 1e-4] = 0.0
 
-    def window(array, kernel):  # sum over offsets of array(x + offset) kernel(offset)
-        return signal.fftconvolve(array, kernel[::-1, ::-1], mode="same")
-
-    w, wv = weight.astype(np.float64), (weight * values).astype(np.float64)
+    w = correlator(weight.astype(np.float64), half)
+    wv = correlator((weight * values).astype(np.float64), half)
     kernels = {"1": g, "x": u * g, "y": v * g, "xx": u * u * g, "xy": u * v * g, "yy": v * v * g}
-    out = {name: window(w, kernel) for name, kernel in kernels.items()}
-    out.update(v=window(wv, g), vx=window(wv, u * g), vy=window(wv, v * g))
+    out = {name: w(kernel) for name, kernel in kernels.items()}
+    out.update(v=wv(g), vx=wv(u * g), vy=wv(v * g))
     return out
+
+
+def correlator(array, half):
+    """A function of a (2 half + 1)-square kernel: the sum over offsets of array(x + offset) kernel(offset),
+    the array's size, zero outside it; by FFT, the array's transform made once for every kernel
+    (scipy.fft, not scipy.signal.fftconvolve: importing scipy.signal costs ~1 s of a command's start)."""
+    rows, cols = array.shape
+    size = [fft.next_fast_len(n + 2 * half, real=True) for n in array.shape]
+    spectrum = fft.rfft2(array, size)
+
+    def correlate(kernel):
+        full = fft.irfft2(spectrum * fft.rfft2(kernel[::-1, ::-1], size), size)
+        return full[half : half + rows, half : half + cols]
+
+    return correlate
 
 
 def stripe_direction(blocks, grain_px, factor=4):
