@@ -542,7 +542,7 @@ def test_shot_noise_does_not_restart_the_background_but_a_change_of_lighting_doe
     )
     frames, _ = rendered(bed, look)
     grain_px = 2 * settings_for(CAL).r_max
-    _, previous, _ = grain_map_and_background(np.round(frames[0] * 255), grain_px)
+    _, previous, _, _ = grain_map_and_background(np.round(frames[0] * 255), grain_px)
     kept = [grain_map_and_background(np.round(f * 255), grain_px, previous)[2] for f in frames[1:6]]
     assert all(kept)
     columns = np.linspace(0.9, 1.1, frames[1].shape[1])[None, :]  # the lighting tilts by 20 % across

@@ -166,7 +166,7 @@ DARK = 0.8  # grain-map level (5-px mean) above which an undetected patch is kep
 
 
 def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
-    """(grain map, block B) with B read around detected grains (circles: column, row, radius [px];
+    """(grain map, block B, contrast) with B read around detected grains (circles: column, row, radius [px];
     sigma: the measured PSF [px]; grain: the first grain map): fluid beyond every grain's blurred rim
     and not where a 5-px mean of the grain map is over DARK (grains missed, disks cut by the border; found
     twice, the second time on the better map), and the grains' interiors (`masked_brightness`).
@@ -178,8 +178,8 @@ def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
     for _ in range(2):
         dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > DARK, iterations=int(np.ceil(rim)))
         full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px, stripes=stripes)
-        grain = darkness_map(image, full)
-    return grain, blocks
+        grain, contrast = darkness_and_contrast(image, full)
+    return grain, blocks, contrast
 
 
 @numba.njit(cache=True)
@@ -386,16 +386,24 @@ def grain_map(image, grain_px, previous=None):
 
 
 def grain_map_and_background(image, grain_px, previous=None):
-    """(grain map, block B, whether `previous` was kept) of a frame (see grain_map, fluid_brightness)."""
+    """(grain map, block B, whether `previous` was kept, contrast) of a frame (see grain_map,
+    fluid_brightness, darkness_and_contrast)."""
     full, blocks, carried = fluid_brightness(image, grain_px, previous=previous)
-    return darkness_map(image, full), blocks, carried
+    grain, contrast = darkness_and_contrast(image, full)
+    return grain, blocks, carried, contrast
 
 
 def darkness_map(image, full):
-    """(1 - I / B) / contrast, the contrast measured from one pixel in 36 (the median darkness of those
-    darker than half the 99th percentile)."""
+    """(1 - I / B) / contrast (see darkness_and_contrast)."""
+    return darkness_and_contrast(image, full)[0]
+
+
+def darkness_and_contrast(image, full):
+    """(grain map (1 - I / B) / contrast, float32; contrast, the darkness 1 - I / B of a whole grain), the
+    contrast measured from one pixel in 36 (the median darkness of those darker than half the 99th
+    percentile)."""
     darkness = 1.0 - image / full
     sample = darkness[::6, ::6]
     solid = sample > 0.5 * np.percentile(sample, 99)
-    contrast = np.median(sample[solid]) if solid.any() else 1.0
-    return (darkness / max(contrast, 1e-6)).astype(np.float32)
+    contrast = float(np.median(sample[solid])) if solid.any() else 1.0
+    return (darkness / max(contrast, 1e-6)).astype(np.float32), contrast

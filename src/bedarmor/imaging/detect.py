@@ -204,6 +204,7 @@ def strongest_apart(positions, radii):
     return kept
 
 
+FAINT = 0.8  # a grain whose interior's median grain map is under this is a faint (polar) cut
 MAX_ROUNDS = 4  # detections and the B read around them, at most this many times on a record's first frame
 SETTLED = 0.005  # ... until B moves by less than this (median relative change of its blocks)
 PEAK_FRACTION = 0.04  # candidates: local maxima of the response above this share of the strongest
@@ -291,12 +292,18 @@ def _median_in_place(values, n):
 
 
 @numba.njit(cache=True)
-def _local_levels(grain, cx, cy, radius, directions, inset=4.0, reach=3):
+def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=3):
     """Per ray, the level half-way between this grain's interior and the fluid around it: the grain map
     `inset` px inside and outside the circle (outside samples darker than 1/2, neighbours, left out),
     each the median over the ray and its `reach` neighbours on either side. It cancels the error of
     the background estimate, including its variation around the grain (stripes). 0.5 where a ray's
-    neighbourhood has no sample on one side."""
+    neighbourhood has no sample on one side.
+
+    A faint cut (a grain cut near its pole by a thick sheet: its interior's median under FAINT) is
+    measured where it is half as dark as a whole grain, its truth, not half as dark as itself (which
+    put its edge outside by ~0.5 px in radius, docs/imaging.md): with B read too bright by e, the fluid
+    reads e / c and a whole grain 1 + (1 - c) e / c (c: the frame's contrast), so the half-way level is
+    1/2 + (1 - c / 2) x the outside level. contrast 0 (unknown) keeps the interior's level."""
     n_rays = directions.shape[0]
     inside = np.full(n_rays, np.nan)
     outside = np.full(n_rays, np.nan)
@@ -310,6 +317,8 @@ def _local_levels(grain, cx, cy, radius, directions, inset=4.0, reach=3):
         if b != -1.0 and b < 0.5:
             outside[k] = b
     levels = np.full(n_rays, 0.5)
+    finite = inside[np.isfinite(inside)]
+    faint = contrast > 0 and finite.size > 0 and np.median(finite) < FAINT
     window_in = np.empty(2 * reach + 1)
     window_out = np.empty(2 * reach + 1)
     for k in range(n_rays):
@@ -326,9 +335,11 @@ def _local_levels(grain, cx, cy, radius, directions, inset=4.0, reach=3):
             if np.isfinite(outside[q]):
                 window_out[n_out] = outside[q]
                 n_out += 1
-        if n_in > 0 and n_out > 0:
-            level = 0.5 * (_median_in_place(window_in, n_in) + _median_in_place(window_out, n_out))
-            levels[k] = min(max(level, 0.3), 0.7)
+        if n_out == 0 or (n_in == 0 and not faint):
+            continue
+        out = _median_in_place(window_out, n_out)
+        level = 0.5 + (1 - 0.5 * contrast) * out if faint else 0.5 * (_median_in_place(window_in, n_in) + out)
+        levels[k] = min(max(level, 0.3), 0.7)
     return levels
 
 
@@ -390,7 +401,7 @@ def fit_circle(x, y):
 
 
 @numba.njit(cache=True)
-def _refine(grain, cx, cy, radius, placing, measuring, min_rays):
+def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
     failure. The first round (the `placing` rays, half of them, level 1/2, from 0.5 R) places the
     circle; the second (the `measuring` rays, each at its local level, from 0.8 R) measures it."""
@@ -401,7 +412,7 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays):
             levels = np.full(placing.shape[0], 0.5)
         else:
             directions, start = measuring, 0.8
-            levels = _local_levels(grain, cx, cy, radius, measuring)
+            levels = _local_levels(grain, cx, cy, radius, measuring, contrast)
         points, is_open = _edge_points(grain, cx, cy, radius, directions, levels, start)
         ok = np.isfinite(points[:, 0])
         if is_open.sum() >= min_rays:
@@ -422,13 +433,14 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays):
 
 
 @numba.njit(cache=True)
-def refine_all(grain, found, n_rays, min_rays, r_low, r_high):
-    """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected."""
+def refine_all(grain, found, n_rays, min_rays, r_low, r_high, contrast):
+    """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected.
+    contrast: the frame's (0: unknown; see `_local_levels`)."""
     out = np.zeros((found.shape[0], 5))
     placing, measuring = ray_directions(max(n_rays // 2, min_rays + 2)), ray_directions(n_rays)
     for k in range(found.shape[0]):
         cx, cy, radius, used, rms = _refine(
-            grain, found[k, 0], found[k, 1], found[k, 2], placing, measuring, min_rays
+            grain, found[k, 0], found[k, 1], found[k, 2], placing, measuring, min_rays, contrast
         )
         if not (r_low <= radius <= r_high) or not np.isfinite(cx):
             used = 0
@@ -456,16 +468,16 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     (`background.grain_map_around`), which tells a grain from a stripe's trough where the blocks' own
     brightness cannot (few grains, low contrast, stripes as dark as a grain), until B settles
     (SETTLED, at most MAX_ROUNDS times); later frames start from that B."""
-    settled = True  # a background carried from the frame before needs no second look
+    settled, contrast = True, 0.0  # a background carried from the frame before needs no second look
     if grain is None:
-        grain, background, settled = grain_map_and_background(image, 2 * settings.r_max, background)
-    refined, measured = _detections(grain, settings, edge)
+        grain, background, settled, contrast = grain_map_and_background(image, 2 * settings.r_max, background)
+    refined, measured = _detections(grain, settings, edge, contrast if settled else 0.0)
     first, rounds = background, 0
     while not settled and len(refined) and rounds < MAX_ROUNDS:
-        grain, blocks = grain_map_around(
+        grain, blocks, contrast = grain_map_around(
             image, refined[:, :3], measured.sigma, grain, 2 * settings.r_max, first
         )
-        refined, measured = _detections(grain, settings, edge)
+        refined, measured = _detections(grain, settings, edge, contrast)
         settled = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1))) < SETTLED
         background, rounds = blocks, rounds + 1
     refined = deduplicate(refined)
@@ -475,9 +487,10 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
     return table, measured, background
 
 
-def _detections(grain, settings, edge=None):
+def _detections(grain, settings, edge=None, contrast=0.0):
     """(refined detections (n, 5) with corrected radii, edge model) of a grain map; the edge model is
-    measured on it unless given."""
+    measured on it unless given. contrast: the frame's (darkness of a whole grain; 0: unknown), which
+    sets the edge level of faint polar cuts (`_local_levels`)."""
     response, radii = radial_symmetry(grain, settings, settings.scale)
     grain = grain.astype(np.float64)
     refined = refine_all(
@@ -487,6 +500,7 @@ def _detections(grain, settings, edge=None):
         settings.min_rays,
         0.8 * settings.r_min,
         1.2 * settings.r_max,
+        contrast,
     )
     refined = well_fitted(refined[refined[:, 3] > 0])
     if edge is None:

@@ -13,7 +13,8 @@ grain interior that is not fully dark moves it further. So each frame measures i
    EMG the exponentially modified Gaussian: a bright rim a exp(-(x - x0) / w) beyond the edge,
    blurred by the same point-spread function (a = 0 fits a plain blurred step).
 3. The detector's own measurement (a crossing of 1/2, the local level half-way between the grain's
-   interior and the fluid around it, a crossing of that level) is simulated on the exact radial
+   interior and the fluid around it, a crossing of that level; not a faint polar cut's level,
+   `detect._local_levels`: a whole disk of R >= 2.5 sigma never reads faint) is simulated on the exact radial
    profile of a disk with that blur and halo (a Gaussian blur in polar coordinates: the Hankel form
    with the Bessel I0 kernel), for true radii from 2 to 80 px. That table of true - measured radius
    holds the halo's pull (a bright rim moves the crossing inward), the curvature's (the blur moves a
