@@ -172,8 +172,8 @@ def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(be
 
 def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
     """With the paper's d/10 sheet (faint polar cuts) F1 and diameters meet the targets on these frames
-    (0.983, 0.463 px; 0.981, 0.493 before faint cuts were measured at half a whole grain); the centres
-    do not (0.432 px): held to what was measured, so a loss shows."""
+    (0.983, 0.465 px; 0.981, 0.493 before faint cuts were measured at half a whole grain); the centres
+    do not (0.438 px): held to what was measured, so a loss shows."""
     s = index_matched_scores(bed, thickness=True)
     assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.5
     assert s["small_centre_rms_px"] <= 0.45

@@ -317,8 +317,12 @@ def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=
         if b != -1.0 and b < 0.5:
             outside[k] = b
     levels = np.full(n_rays, 0.5)
-    finite = inside[np.isfinite(inside)]
-    faint = contrast > 0 and finite.size > 0 and np.median(finite) < FAINT
+    n_inside = n_low = 0  # faint: over half the interior samples under FAINT (their median, unsorted)
+    for k in range(n_rays):
+        if np.isfinite(inside[k]):
+            n_inside += 1
+            n_low += inside[k] < FAINT
+    faint = contrast > 0 and 2 * n_low > n_inside
     window_in = np.empty(2 * reach + 1)
     window_out = np.empty(2 * reach + 1)
     for k in range(n_rays):
