@@ -547,3 +547,26 @@ def test_shot_noise_does_not_restart_the_background_but_a_change_of_lighting_doe
     assert all(kept)
     columns = np.linspace(0.9, 1.1, frames[1].shape[1])[None, :]  # the lighting tilts by 20 % across
     assert not grain_map_and_background(np.round(frames[1] * 255 * columns), grain_px, previous)[2]
+
+
+def test_blank_frames_in_a_record_give_no_grains_and_no_warnings(tmp_path, bed):
+    """A frame with no light (the laser off) or saturated white holds no grains: the record still reads
+    its real frames as it would alone, with no division warnings, and the command counts every frame
+    (it said "0 frames" for a blank record, and a black first frame raised ZeroDivisionError)."""
+    import warnings
+
+    real = tiff_frames(tmp_path, bed, 1)[0]
+    black, white = tmp_path / "black.tif", tmp_path / "white.tif"
+    shape = tifffile.imread(real).shape
+    tifffile.imwrite(black, np.zeros(shape, np.uint16))
+    tifffile.imwrite(white, np.full(shape, 65535, np.uint16))
+    alone = detect_record([real], CAL, [0.0], tmp_path / "alone.parquet", workers=1, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mixed = detect_record(
+            [black, real, white], CAL, [0.0, 0.1, 0.2], tmp_path / "mixed.parquet", workers=1, progress=False
+        )
+    assert len(alone) > 100
+    assert set(mixed["frame"]) == {1}
+    assert len(mixed) == len(alone)
+    assert main(["images", "detect", str(black), "--px-per-mm", "20", "-o", str(tmp_path / "b.parquet")]) == 0

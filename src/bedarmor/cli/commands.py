@@ -374,7 +374,7 @@ def cmd_images_detect(args):
         d_large=args.d_large,
         centre_fit=args.centre_fit,
     )
-    print(f"wrote {args.output}: {len(table)} grains in {table['frame'].nunique()} frames")
+    print(f"wrote {args.output}: {len(table)} grains in {len(source)} frames")
 
 
 def cmd_images_track(args):

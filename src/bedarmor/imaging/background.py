@@ -89,7 +89,7 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     small = block_mean(image, factor).astype(float)
     coarse = grain_px / factor
     brightness = None
-    if previous is not None and previous.shape == small.shape:
+    if previous is not None and previous.shape == small.shape and previous.max() > 0:
         ratio = small / np.maximum(previous, 1e-12)
         fluid = fluid_blocks(ratio)
         if fluid.any():
@@ -401,8 +401,9 @@ def darkness_map(image, full):
 def darkness_and_contrast(image, full):
     """(grain map (1 - I / B) / contrast, float32; contrast, the darkness 1 - I / B of a whole grain), the
     contrast measured from one pixel in 36 (the median darkness of those darker than half the 99th
-    percentile)."""
-    darkness = 1.0 - image / full
+    percentile). Where there is no light at all (B = 0) the map is 0: nothing to detect."""
+    lit = full > 0
+    darkness = np.where(lit, 1.0 - image / np.where(lit, full, 1.0), 0.0)
     sample = darkness[::6, ::6]
     solid = sample > 0.5 * np.percentile(sample, 99)
     contrast = float(np.median(sample[solid])) if solid.any() else 1.0

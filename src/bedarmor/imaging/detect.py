@@ -75,7 +75,8 @@ def radial_symmetry(grain, settings, scale=2):
     gy, gx = ndimage.sobel(reduced, axis=0), ndimage.sobel(reduced, axis=1)
     magnitude = np.hypot(gx, gy)
     radii = probe_radii(settings, scale)
-    O, M = _vote(gx, gy, magnitude, settings.gradient_threshold * magnitude.max(), radii)
+    threshold = max(settings.gradient_threshold * float(magnitude.max()), 1e-30)  # a flat map has no edge
+    O, M = _vote(gx, gy, magnitude, threshold, radii)
     widths = np.array([box_width(0.25 * n) for n in radii], dtype=np.int64)
     return _response(O, M, radii.astype(np.float32), widths, np.float32(settings.alpha)), radii
 
