@@ -170,3 +170,19 @@ def test_a_noise_free_line_has_no_noise_to_test_against_at_any_scale(scale):
     """Its residual SD is round-off (1e-16 of the series): the test says so, not a power of 0."""
     result = stages.stage_test(T, scale * np.maximum(T - 20.0, 0.0) * 0.05, n_sim=40)
     assert result.verdict == "not judged" and "no noise" in result.why
+
+
+@pytest.mark.parametrize("form", ["two stages", "relaxation"])
+def test_the_stage_test_does_not_depend_on_the_thickness_unit(form):
+    """The same series in m, mm and um gives the same p-value, power and verdict, and rates in its own
+    units. scipy's least-squares tolerances are absolute: before the residuals were scaled, the null's
+    refinement stopped early on small numbers (a model series of 1e-4 m: p 0.46 in m, 1.00 in mm)."""
+    truth = two_stages() if form == "two stages" else LOOK_ALIKES["relaxation"](T)
+    series = 1e-4 * noisy(truth, 0.01, 0.5, 7)
+    results = [stages.stage_test(T, k * series, seed=3, n_sim=100, decide=False) for k in (1.0, 1e3, 1e-3)]
+    base = results[0]
+    for k, other in zip((1e3, 1e-3), results[1:]):
+        assert other.verdict == base.verdict
+        assert other.p_value == pytest.approx(base.p_value, abs=1e-12)
+        assert other.power == pytest.approx(base.power, abs=1e-12)
+        assert other.rapid == pytest.approx(k * base.rapid, rel=1e-6)

@@ -273,13 +273,15 @@ def refined(form, params, t, h):
     if form in ("relaxation", "power law"):
         low[3], high[3] = params[3] / 2, params[3] * 2
     start = np.clip(params, low + 1e-12, high - 1e-12)
-    try:
-        solution = optimize.least_squares(lambda p: curve(form, p, t) - h, start, bounds=(low, high))
+    scale = max(float(np.max(np.abs(h))), np.finfo(float).tiny)  # residuals in units of the series' size
+    try:  # (scipy's tolerances are absolute: unscaled, a series in um stopped where one in mm went on)
+        solution = optimize.least_squares(
+            lambda p: (curve(form, p, t) - h) / scale, start, bounds=(low, high)
+        )
     except ValueError:
         return tuple(params)
-    return (
-        tuple(solution.x) if solution.cost * 2 <= np.sum((curve(form, params, t) - h) ** 2) else tuple(params)
-    )
+    kept = solution.cost * 2 <= np.sum(((curve(form, params, t) - h) / scale) ** 2)
+    return tuple(solution.x) if kept else tuple(params)
 
 
 def operating_point(fit, t, sd, rho, floor, rng, n_sim=N_SIMULATIONS):
