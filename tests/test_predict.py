@@ -94,6 +94,9 @@ def test_the_command_writes_the_model_its_armor_and_band_and_extrapolates_when_a
     assert main(["model", "predict", str(study), "--u-top", "0.1", "--extrapolate", "-o", str(out)]) == 0
     assert "extrapolated" in capsys.readouterr().out and "extrapolated" in out.read_text()
     assert main(["model", "predict", str(tmp_path), "--u-top", "0.065", "-o", str(out)]) == 2  # not a study
+    assert "not a joined study" in capsys.readouterr().err
+    assert main(["model", "predict", str(tmp_path / "none"), "--u-top", "0.065", "-o", str(out)]) == 2
+    assert "not a study folder" in capsys.readouterr().err
 
 
 def test_table_s1_surface_velocity_is_its_rows_and_log_linear_between():

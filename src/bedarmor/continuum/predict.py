@@ -62,6 +62,10 @@ def study_runs(study):
     study folder with a calibration (U_s from its joined kinematics' velocity fit)."""
     study = Path(study)
     numbers = study / "numbers.csv"
+    if not study.is_dir():
+        raise InputError(
+            f"{str(study)!r} is not a study folder (give the folder `bedarmor dem study` wrote)."
+        )
     if not numbers.exists():
         raise InputError(f"{str(study)!r} is not a joined study (no numbers.csv); join it first (--join).")
     table = pd.read_csv(numbers)
