@@ -136,3 +136,19 @@ def test_an_experiment_on_other_grains_measures_with_their_sizes(tiny_dem, tmp_p
     assert np.sqrt(np.nanmean(gap**2)) < 0.05
     summary = json.loads((out / "summary.json").read_text())
     assert np.isfinite([summary["q"], summary["beta_hat"], summary["z_c"]]).all()
+
+
+def test_frames_without_grains_are_one_sentence_and_leave_no_finished_stage(tmp_path, capsys):
+    """Blank frames (the laser off, a saturated camera) hold no grains: the experiment says so in one
+    sentence (it said the detections file "has no rows") and keeps no empty detections as a done stage."""
+    import imageio.v3 as iio
+
+    frames = []
+    for k, level in enumerate((0, 0, 255, 0)):
+        frames.append(tmp_path / f"f{k}.png")
+        iio.imwrite(frames[-1], np.full((120, 200), level, np.uint8))
+    out = tmp_path / "ex"
+    argv = ["experiment", *map(str, frames), "-o", str(out), "--px-per-mm", "20", "--quiet"]
+    assert main(argv) == 2
+    assert "no grains were found in any of the 4 frames" in capsys.readouterr().err
+    assert not (out / "detections.parquet").exists()

@@ -178,7 +178,7 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
         return kept[name]
 
     def detect():
-        detect_record(
+        found = detect_record(
             source,
             calibration,
             times,
@@ -189,6 +189,12 @@ def experiment_steps(source, times, calibration, settings, out, quiet):
             d_small=settings.d_small,
             d_large=settings.d_large,
         )
+        if found.empty:  # not left as a finished stage: a rerun on other frames or a scale detects again
+            (out / "detections.parquet").unlink()
+            raise InputError(
+                f"no grains were found in any of the {len(source)} frames at "
+                f"{calibration.px_per_mm:g} px/mm; check the frames (lit, in focus) and --px-per-mm."
+            )
 
     def velocity():
         profile = record_velocity_profile(source, times, calibration, detections=out / "detections.parquet")
