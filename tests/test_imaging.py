@@ -570,3 +570,14 @@ def test_blank_frames_in_a_record_give_no_grains_and_no_warnings(tmp_path, bed):
     assert set(mixed["frame"]) == {1}
     assert len(mixed) == len(alone)
     assert main(["images", "detect", str(black), "--px-per-mm", "20", "-o", str(tmp_path / "b.parquet")]) == 0
+
+
+def test_velocimetry_of_frames_without_texture_is_one_sentence(tmp_path, capsys):
+    """Blank frames give no correlation in any row: one sentence, no CSV of NaNs with exit 0."""
+    paths = []
+    for k, level in enumerate((0, 255, 0)):
+        paths.append(tmp_path / f"f{k}.png")
+        iio.imwrite(paths[-1], np.full((120, 200), level, np.uint8))
+    out = tmp_path / "v.csv"
+    assert main(["images", "velocity", *map(str, paths), "--px-per-mm", "20", "-o", str(out)]) == 2
+    assert "could be correlated" in capsys.readouterr().err and not out.exists()
