@@ -581,3 +581,15 @@ def test_velocimetry_of_frames_without_texture_is_one_sentence(tmp_path, capsys)
     out = tmp_path / "v.csv"
     assert main(["images", "velocity", *map(str, paths), "--px-per-mm", "20", "-o", str(out)]) == 2
     assert "could be correlated" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "threshold, ok", [("1.38", False), ("4e-4", False), ("1.38e-3", True), ("3e-3", True)]
+)
+def test_a_species_threshold_in_the_wrong_unit_is_one_sentence(tmp_path, bed, capsys, threshold, ok):
+    """--threshold 1.38 (the paper's value typed in mm) put every grain in the small species with exit 0;
+    a threshold outside d_s / 3 to d_l is refused, the paper's 1.38e-3 m and d_l itself are kept."""
+    frame = tiff_frames(tmp_path, bed, 1)[0]
+    argv = ["images", "detect", str(frame), "--px-per-mm", "20", "--threshold", threshold, "--quiet"]
+    assert main([*argv, "-o", str(tmp_path / "d.parquet")]) == (0 if ok else 2)
+    assert ok or "it is an apparent diameter in metres" in capsys.readouterr().err

@@ -22,7 +22,7 @@ from bedarmor._version import __version__
 from bedarmor.errors import InputError, check_grain_diameters
 from bedarmor.fileio import write_text_atomic
 from bedarmor.imaging.calibration import Calibration
-from bedarmor.imaging.classify import classify, default_threshold
+from bedarmor.imaging.classify import check_threshold, classify, default_threshold
 from bedarmor.imaging.detect import DetectorSettings, detect_in_record
 from bedarmor.imaging.frames import FrameSource, check_frame_size
 from bedarmor.physics import D_LARGE, D_SMALL
@@ -219,6 +219,7 @@ def detect_record(
     settings = settings_for(calibration, d_small, d_large, centre_fit=centre_fit)
     if threshold is None:
         threshold = default_threshold(DIAMETER_ERROR_PX / calibration.px_per_m, d_small)
+    check_threshold(threshold, d_small, d_large)
     output = Path(output)
     work = output.with_suffix(".parts")
     key = chunk_key(source, times, calibration, settings, threshold, chunk, (d_small, d_large))
