@@ -424,8 +424,9 @@ def test_fuzzed_particle_tables_exit_0_or_2(tmp_path, data, command):
 
 def test_a_new_threshold_replaces_the_recorded_one_in_the_cut_correction(tmp_path):
     """`analyze concentration --threshold` on image detections corrects for the threshold it applies,
-    and skips the correction (saying so) below d_s, where it does not hold."""
-    path = particles(tmp_path)
+    and skips the correction (saying so) below d_s, where it does not hold (one small grain cut to 1 mm,
+    so that 1.4e-3 still splits the table: a threshold that puts every grain in one species is refused)."""
+    path = particles(tmp_path, d=[1.0e-3, 3e-3, 1.5e-3, 3e-3])
     table = pd.read_parquet(path)
     table.attrs = {"source": "images", "species_threshold": 1.56e-3}
     table.to_parquet(path)

@@ -74,6 +74,15 @@ def test_species_from_the_paper_threshold():
     assert list(out["species"]) == ["small", "large", "small"]
 
 
+@pytest.mark.parametrize("threshold", [1.38, 3e-3, 0.999e-3])
+def test_a_threshold_that_puts_every_grain_in_one_species_is_one_sentence(threshold):
+    """--threshold 1.38 (mm typed for m) made every grain small and phi_l zero with exit 0; at or above
+    the largest diameter, or below the smallest, the table is refused in one sentence."""
+    data = table(d=[1.2e-3, 3e-3, 1.0e-3]).drop(columns="species")
+    with pytest.raises(InputError, match="puts every grain in one species.*diameter in metres"):
+        particle_table(data, threshold=threshold)
+
+
 def test_parquet_round_trip(tmp_path):
     original = particle_table(table(y=[0.0, 0.001, 0.002], vx=[0.1, 0.2, 0.3]))
     write_particles(original, tmp_path / "p.parquet")

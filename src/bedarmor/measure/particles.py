@@ -77,6 +77,12 @@ def particle_table(data, threshold: float | None = None, name: str = "particle t
         out[column] = _check_finite(table, column, name)
     if (out["d"] <= 0).any():
         raise InputError(f"{name}: diameters must be positive; {(out['d'] <= 0).sum()} rows have d <= 0.")
+    if threshold is not None and len(out) > 1 and not out["d"].min() <= threshold < out["d"].max():
+        raise InputError(
+            f"{name}: a threshold of {threshold:g} m puts every grain in one species (its diameters are "
+            f"{out['d'].min():g}-{out['d'].max():g} m); it is a diameter in metres (the paper's 1.38 mm is "
+            "1.38e-3)."
+        )
     out["species"] = (
         assign_species(out["d"], threshold) if threshold is not None else _species(table["species"], name)
     )
