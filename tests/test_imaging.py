@@ -58,6 +58,10 @@ def test_calibration_round_trip_and_refusal():
     assert CAL.to_metres(column, row) == pytest.approx((0.012, 0.004))
     with pytest.raises(InputError, match="spans 3.0 px"):
         Calibration(px_per_mm=2.0, bottom_row=0).check(1.5e-3)
+    for row in (-5.0, float("nan"), float("inf")):  # above the image every grain had z < 0, exit 0
+        with pytest.raises(InputError, match="channel bottom's row"):
+            Calibration(px_per_mm=20.0, bottom_row=row).check(1.5e-3)
+    assert Calibration(px_per_mm=20.0, bottom_row=-0.5).check(1.5e-3)  # the first row's top edge
 
 
 def test_block_values_are_interpolated_linearly_between_block_centres():

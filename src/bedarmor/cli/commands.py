@@ -332,7 +332,7 @@ def calibration_of(args, rows):
     from bedarmor.imaging.calibration import Calibration
 
     bottom = args.bottom_row if args.bottom_row is not None else rows - 0.5
-    return Calibration(args.px_per_mm, bottom, args.x0)
+    return Calibration(args.px_per_mm, bottom, args.x0).check_bottom_row()
 
 
 def cmd_images_render(args):

@@ -30,14 +30,26 @@ class Calibration:
         return (x - self.x0) * self.px_per_m, self.bottom_row - z * self.px_per_m
 
     def check(self, d_small):
-        """Refuse a scale at which small grains (diameter d_small [m]) span fewer than MIN_GRAIN_PIXELS."""
+        """Refuse a scale at which small grains (diameter d_small [m]) span fewer than MIN_GRAIN_PIXELS, and a
+        channel bottom above the image."""
         if not self.px_per_mm > 0:
             raise InputError(f"the calibration px_per_mm must be positive (got {self.px_per_mm}).")
+        self.check_bottom_row()
         width = d_small * self.px_per_m
         if width < MIN_GRAIN_PIXELS:
             raise InputError(
                 f"at {self.px_per_mm:g} px/mm a small grain spans {width:.1f} px; at least "
                 f"{MIN_GRAIN_PIXELS:g} px are needed."
+            )
+        return self
+
+    def check_bottom_row(self):
+        """Refuse a channel bottom above the image's first row (every z < 0) or not finite."""
+        if not -0.5 <= self.bottom_row < float("inf"):
+            raise InputError(
+                f"the channel bottom's row (--bottom-row {self.bottom_row:g}) must be a finite row at or "
+                "below the image's first (rows count down from 0 at the top; above it every grain would lie "
+                "below the bottom, z < 0)."
             )
         return self
 
