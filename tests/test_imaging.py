@@ -597,3 +597,20 @@ def test_a_species_threshold_in_the_wrong_unit_is_one_sentence(tmp_path, bed, ca
     argv = ["images", "detect", str(frame), "--px-per-mm", "20", "--threshold", threshold, "--quiet"]
     assert main([*argv, "-o", str(tmp_path / "d.parquet")]) == (0 if ok else 2)
     assert ok or "it is an apparent diameter in metres" in capsys.readouterr().err
+
+
+def test_render_keeps_a_frame_with_no_grain_in_view_and_refuses_an_empty_view(tmp_path, bed):
+    """A frame whose grains all lie outside the view is rendered as fluid, so images and times keep the
+    record's length (it was dropped, and times.csv with it); a view that holds no grain at all (a 2 x 3
+    px frame) is one sentence (it was numpy's "need at least one array to stack")."""
+    from bedarmor.imaging.frames_io import write_rendering
+
+    config, particles = bed
+    first = particles[particles["frame"] == particles["frame"].min()]
+    away = first.assign(frame=first["frame"] + 1, t=first["t"] + 0.05, x=first["x"] + 1.0)
+    out = write_rendering(pd.concat([first, away]), tmp_path / "r", config.width_y / 2, CAL, SHAPE, "clean")
+    assert len(list((out / "frames").glob("*.tif"))) == 2
+    assert len(pd.read_csv(out / "times.csv")) == 2
+    assert set(pd.read_parquet(out / "truth.parquet")["frame"]) == {int(first["frame"].iloc[0])}
+    with pytest.raises(InputError, match="no grain the sheet cuts lies inside the 2 x 3 px frame"):
+        render(first, config.width_y / 2, CAL, (2, 3), look=Look.clean())

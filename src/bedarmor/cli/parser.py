@@ -355,7 +355,14 @@ def build_parser():
         type=non_negative,
         help="sheet thickness [m] (default 0; for the index-matched look the paper's d/10, 1.5e-4)",
     )
-    p.add_argument("--shape", type=int, nargs=2, default=[600, 1200], metavar=("ROWS", "COLS"))
+    p.add_argument(
+        "--shape",
+        type=positive_int,
+        nargs=2,
+        default=[600, 1200],
+        metavar=("ROWS", "COLS"),
+        help="frame size [px]",
+    )
     p.add_argument(
         "--look",
         choices=("clean", "realistic", "hard", "noisy", "index-matched"),

@@ -33,15 +33,14 @@ def write_rendering(
     frames, truth = render(
         particles, y0, calibration, shape, look=style, thickness=thickness, x_period=x_period, seed=seed
     )
-    numbers = sorted(truth["frame"].unique())
-    for number, image in zip(numbers, frames):
+    frame_times = truth.attrs.pop("frame_times")  # every image's, frames with no grain in view too
+    for number, image in zip(frame_times, frames):
         tifffile.imwrite(
             out / "frames" / f"frame-{number:06d}.tif",
             np.clip(image * FULL_SCALE, 0, 65535).astype(np.uint16),
         )
     truth.to_parquet(out / "truth.parquet", index=False)
-    times = truth.groupby("frame")["t"].first()
-    pd.DataFrame({"t": times.to_numpy()}).to_csv(out / "times.csv", index=False)
+    pd.DataFrame({"t": list(frame_times.values())}).to_csv(out / "times.csv", index=False)
     (out / "calibration.json").write_text(
         json.dumps(
             {

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage
 
+from bedarmor.errors import InputError
 from bedarmor.measure.concentration import laser_sheet
 
 
@@ -260,6 +261,7 @@ def render(
         as a whole one (`half_dark_diameter`: the sphere's section at the sheet's mid-plane), and
         d_cut the largest cut inside the sheet; cuts that never reach half darkness are drawn but
         left out of the truth (they have no such disk, and the detector finds none of them).
+        attrs["frame_times"]: {frame: t [s]} of every image, a frame with no grain in view included.
     """
     if look.partial_cuts:  # the sphere and its offset from the sheet, for the share of the sheet it fills
         particles = particles.assign(sphere_d=particles["d"], sheet_offset=particles["y"] - y0)
@@ -286,19 +288,32 @@ def render(
         & (rows + radius_px > 0)
         & (rows - radius_px < shape[0] - 1)
     )
+    times = section.groupby("frame")["t"].first().sort_index()  # every cut frame, none in view too
+    numbers = times.index.to_numpy()
     section = section[visible].assign(column=columns[visible], row=rows[visible])
-    frames = []
-    for k, (_, part) in enumerate(section.groupby("frame", sort=True)):
-        frames.append(
-            render_frame(
-                part, calibration, shape, look, seed + 7919 * k, lighting_seed=seed, thickness=thickness
-            )
+    if section.empty:
+        raise InputError(
+            f"no grain the sheet cuts lies inside the {shape[0]} x {shape[1]} px frame at "
+            f"{calibration.px_per_mm:g} px/mm; check --shape, --px-per-mm, --bottom-row and --x0."
         )
+    frames = [
+        render_frame(
+            section[section["frame"] == number],
+            calibration,
+            shape,
+            look,
+            seed + 7919 * k,
+            lighting_seed=seed,
+            thickness=thickness,
+        )
+        for k, number in enumerate(numbers)
+    ]
     truth = section.reset_index(drop=True)
     if look.partial_cuts and thickness > 0:
         half = half_dark_diameter(truth["sphere_d"].to_numpy(), truth["sheet_offset"].to_numpy(), thickness)
         truth = truth.assign(d_cut=truth["d"], d=half)
         truth = truth[truth["d"] > 0].reset_index(drop=True)  # fainter cuts: drawn, not in the truth
+    truth.attrs["frame_times"] = {int(n): float(t) for n, t in times.items()}  # one per image
     return np.stack(frames), truth
 
 
