@@ -868,3 +868,12 @@ def test_a_damaged_frame_file_of_a_run_is_one_sentence(tmp_path, damage, words):
     with pytest.raises(InputError, match=words):
         read_frames(tmp_path)
     assert len(read_frames(tmp_path, frames=[0])) == len(frame)  # the sound frame still reads
+
+
+@pytest.mark.parametrize("memory, words", [("-2", "must be at least 0"), ("x", "must be a whole number")])
+def test_a_negative_track_memory_is_refused(tmp_path, memory, words):
+    """--memory -2 was passed to trackpy as is (exit 0); a whole number >= 0 is required."""
+    code, err = run(
+        ["images", "track", particles(tmp_path), "--memory", memory, "-o", tmp_path / "t.parquet"]
+    )
+    assert code == 2 and words in err

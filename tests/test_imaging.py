@@ -454,7 +454,7 @@ def test_detect_defaults_to_the_papers_24_hz_and_the_image_bottom_and_names_pixe
     np.testing.assert_allclose(default["d_px"], default["d"] * 20e3)
 
 
-def test_overlay_draws_each_detection_and_writes_a_video(tmp_path, bed):
+def test_overlay_draws_each_detection_and_writes_a_video(tmp_path, bed, capsys):
     from bedarmor.imaging.overlay import draw_detections
 
     frames, truth = rendered(bed, Look.clean())
@@ -496,6 +496,11 @@ def test_overlay_draws_each_detection_and_writes_a_video(tmp_path, bed):
     )
     assert len(list((tmp_path / "ov").glob("overlay-*.png"))) == 2
     assert iio.improps(tmp_path / "ov" / "overlay.mp4", plugin="pyav").shape[0] == 2
+    one = tmp_path / "one.tif"  # fewer frames than the detections: the others are named, not drawn
+    tifffile.imwrite(one, (frames[0] * 30000).astype(np.uint16))
+    argv = ["images", "overlay", str(one), "--detections", str(tmp_path / "det.parquet"), "--quiet"]
+    assert main([*argv, "-o", str(tmp_path / "ov1")]) == 0
+    assert "1 of the detections' frames lie beyond the 1 frames given" in capsys.readouterr().out
 
 
 def test_detect_follows_the_grain_sizes_it_is_given(tmp_path, bed):

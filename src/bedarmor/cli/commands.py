@@ -420,15 +420,16 @@ def cmd_images_overlay(args):
     from bedarmor.imaging.overlay import write_overlays
     from bedarmor.measure.particles import read_particles
 
+    source, detections = FrameSource(args.frames), read_particles(args.detections)
     written = write_overlays(
-        FrameSource(args.frames),
-        read_particles(args.detections),
-        args.output,
-        video=args.video,
-        fps=args.fps,
-        progress=not args.quiet,
+        source, detections, args.output, video=args.video, fps=args.fps, progress=not args.quiet
     )
     print(f"wrote {len(written)} files to {args.output}")
+    beyond = int((detections["frame"].drop_duplicates() >= len(source)).sum())
+    if beyond:
+        print(
+            f"note: {beyond} of the detections' frames lie beyond the {len(source)} frames given; not drawn."
+        )
 
 
 def cmd_experiment(args):

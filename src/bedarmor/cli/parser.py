@@ -55,15 +55,20 @@ def add_times(p):
     p.add_argument("--times", type=Path, help="text/CSV file with one time [s] per frame")
 
 
-def positive_int(text):
-    """A whole number of at least 1 (argparse type)."""
+def whole_number(text, least):
+    """int(text), refused by argparse unless a whole number of at least `least`."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} must be a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least {least}")
     return value
+
+
+def positive_int(text):
+    """A whole number of at least 1 (argparse type)."""
+    return whole_number(text, 1)
 
 
 def non_negative(text):
@@ -86,6 +91,11 @@ def output_file(text):
         return writable(text)
     except InputError as err:
         raise argparse.ArgumentTypeError(str(err).rstrip(".")) from None
+
+
+def non_negative_int(text):
+    """A whole number of at least 0 (argparse type)."""
+    return whole_number(text, 0)
 
 
 def positive(text):
@@ -402,7 +412,9 @@ def build_parser():
     p.add_argument("-o", "--output", type=output_file, required=True)
     p.add_argument("--search-range", type=positive, default=8.0, help="search radius after prediction [px]")
     p.add_argument("--profile", type=Path, help="u_x(z) CSV from `images velocity` for the first prediction")
-    p.add_argument("--memory", type=int, default=0, help="frames a grain may vanish and keep its id")
+    p.add_argument(
+        "--memory", type=non_negative_int, default=0, help="frames a grain may vanish and keep its id"
+    )
     p.set_defaults(func=commands.cmd_images_track)
     p = images.add_parser("overlay", help="draw every detection on its frame (PNG, and MP4 with --video)")
     p.add_argument("frames", type=Path, nargs="+", help="the frames the detections came from")
