@@ -877,3 +877,19 @@ def test_a_negative_track_memory_is_refused(tmp_path, memory, words):
         ["images", "track", particles(tmp_path), "--memory", memory, "-o", tmp_path / "t.parquet"]
     )
     assert code == 2 and words in err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["reproduce", "--scale", "tiny", "--out", ""],
+        ["experiment", "f.png", "f.png", "f.png", "--px-per-mm", "20", "-o", " "],
+        ["dem", "run", "--out", ""],
+    ],
+)
+def test_an_empty_output_folder_name_is_refused(tmp_path, monkeypatch, argv):
+    """--out "" (an unset shell variable) was the working folder: a whole reproduction was written there."""
+    monkeypatch.chdir(tmp_path)
+    code, err = run(argv)
+    assert code == 2 and "an empty name" in err
+    assert list(tmp_path.iterdir()) == []

@@ -79,6 +79,14 @@ def non_negative(text):
     return value
 
 
+def output_folder(text):
+    """A folder to write (argparse type): an empty name is refused (Path("") is the working folder, so an
+    unset shell variable wrote a whole reproduction there)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty name; give the folder to write")
+    return Path(text)
+
+
 def output_file(text):
     """A file to write, in a folder that exists (argparse type): outputs never create folders
     (`fileio.writable`)."""
@@ -243,7 +251,7 @@ def build_parser():
         "kinematics", help="velocity profiles, Z_CM separation and q, MSD by depth, beta and z_c"
     )
     p.add_argument("tracks", type=Path, help="ParticleTable with 'particle' track ids (Parquet or CSV)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("-o", "--output", type=output_folder, required=True, help="output folder")
     p.add_argument(
         "--dz", type=positive, help="profile bin height [m] (default d_s/2: 7.5e-4 for the paper's)"
     )
@@ -295,14 +303,14 @@ def build_parser():
     )
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
     p.add_argument("--preset", choices=PRESETS, help="start from a preset (default: small without a config)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_folder, required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run from its last restart file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=commands.cmd_dem_run)
     p = dem.add_parser("deck", help="write a standalone LAMMPS input + data file (lmp -in in.bedarmor)")
     p.add_argument("config", type=Path, nargs="?", help="TOML file with a [dem] table (over the preset)")
     p.add_argument("--preset", choices=PRESETS)
-    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("-o", "--output", type=output_folder, required=True, help="output folder")
     p.set_defaults(func=commands.cmd_dem_deck)
     p = dem.add_parser(
         "measure",
@@ -321,7 +329,7 @@ def build_parser():
         ),
     )
     p.add_argument("spec", type=Path, help="the study spec (TOML)")
-    p.add_argument("--out", type=Path, required=True, help="the study folder")
+    p.add_argument("--out", type=output_folder, required=True, help="the study folder")
     p.add_argument("--budget", help="wall time for this call, e.g. 90m or 2h (default: run to the end)")
     p.add_argument(
         "--leg",
@@ -358,7 +366,7 @@ def build_parser():
     )
     p = images.add_parser("render", help="synthetic laser-sheet frames of 3-D particles, with ground truth")
     p.add_argument("particles", type=Path, help="3-D ParticleTable (with y), e.g. a DEM run's frames")
-    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("-o", "--output", type=output_folder, required=True, help="output folder")
     p.add_argument("--y0", type=float, required=True, help="sheet position [m]")
     p.add_argument(
         "--thickness",
@@ -419,7 +427,7 @@ def build_parser():
     p = images.add_parser("overlay", help="draw every detection on its frame (PNG, and MP4 with --video)")
     p.add_argument("frames", type=Path, nargs="+", help="the frames the detections came from")
     p.add_argument("--detections", type=Path, required=True, help="detections or tracks (Parquet)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    p.add_argument("-o", "--output", type=output_folder, required=True, help="output folder")
     p.add_argument("--video", action="store_true", help="also write overlay.mp4 (PyAV)")
     p.add_argument("--fps", type=positive, default=24.0, help="video frame rate (default 24)")
     p.add_argument("--quiet", action="store_true")
@@ -451,7 +459,7 @@ def build_parser():
         help="frames -> detect, velocity, track, concentration, armor, kinematics, calibrated model, report",
     )
     p.add_argument("frames", type=Path, nargs="+", help="a TIFF stack, a video, or image files (time order)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="experiment folder (resumable)")
+    p.add_argument("-o", "--output", type=output_folder, required=True, help="experiment folder (resumable)")
     add_calibration(p)
     p.add_argument(
         "--fps", type=positive, default=24.0, help="frame rate [1/s] (default 24, the paper's camera)"
@@ -474,7 +482,9 @@ def build_parser():
     p.set_defaults(func=commands.cmd_experiment)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's findings into a report")
-    p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument(
+        "--out", type=output_folder, default=Path("results"), help="output folder (default results/)"
+    )
     p.add_argument(
         "--scale",
         choices=("small", "column", "paper", "tiny"),
