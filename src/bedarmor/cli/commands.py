@@ -404,15 +404,14 @@ def cmd_images_velocity(args):
         d_large=args.d_large,
         estimator=args.estimator,
     )
-    if profile["u_x"].notna().sum() == 0:
+    measured = int(profile["u_x"].notna().sum())
+    if measured == 0:
         raise InputError(
             f"no row of the {len(source)} frames could be correlated from frame to frame (no texture: "
             "blank or saturated frames?); nothing was written."
         )
     profile.to_csv(args.output)
-    print(
-        f"wrote {args.output}: u_x at {profile['u_x'].notna().sum()} rows; max {profile['u_x'].max():.3g} m/s"
-    )
+    print(f"wrote {args.output}: u_x at {measured} rows; max {profile['u_x'].max():.3g} m/s")
 
 
 def cmd_images_overlay(args):

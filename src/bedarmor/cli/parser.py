@@ -71,6 +71,11 @@ def positive_int(text):
     return whole_number(text, 1)
 
 
+def non_negative_int(text):
+    """A whole number of at least 0 (argparse type)."""
+    return whole_number(text, 0)
+
+
 def non_negative(text):
     """A finite number >= 0 (argparse type)."""
     value = float(text)
@@ -99,11 +104,6 @@ def output_file(text):
         return writable(text)
     except InputError as err:
         raise argparse.ArgumentTypeError(str(err).rstrip(".")) from None
-
-
-def non_negative_int(text):
-    """A whole number of at least 0 (argparse type)."""
-    return whole_number(text, 0)
 
 
 def positive(text):

@@ -296,9 +296,10 @@ def render(
             f"no grain the sheet cuts lies inside the {shape[0]} x {shape[1]} px frame at "
             f"{calibration.px_per_mm:g} px/mm; check --shape, --px-per-mm, --bottom-row and --x0."
         )
+    parts = dict(tuple(section.groupby("frame", sort=False)))  # one pass, not a mask per frame
     frames = [
         render_frame(
-            section[section["frame"] == number],
+            parts.get(number, section.iloc[:0]),
             calibration,
             shape,
             look,

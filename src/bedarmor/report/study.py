@@ -324,7 +324,7 @@ def shear_leg(todo, out, n_runs, deadline, progress, side_by_side):
         return 0
     measured = 0
     for name, (config, kept, scratch) in todo.items():
-        wall = walls.get(Path(scratch))
+        wall = walls.get(scratch)
         record = measure_leg(scratch, kept, config, wall_s=wall, write_kinematics=write_kinematics)
         measured += bool(record)
         done = ended(kept, config)
