@@ -165,18 +165,19 @@ def index_matched_scores(bed, thickness):
 
 def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(bed):
     """Issue 34 part 7's targets (F1 >= 0.98, small-grain centre RMS <= 0.35 px, diameter RMS <= 0.5 px)
-    on the index-matched look with a thin sheet (measured 0.997, 0.344, 0.327 px)."""
+    on the index-matched look with a thin sheet (measured 0.995, 0.312, 0.303 px)."""
     s = index_matched_scores(bed, thickness=False)
     assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
 
 
 def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
     """With the paper's d/10 sheet (faint polar cuts) F1 and diameters meet the targets on these frames
-    (0.983, 0.465 px; 0.981, 0.493 before faint cuts were measured at half a whole grain); the centres
-    do not (0.438 px): held to what was measured, so a loss shows."""
+    (0.984, 0.433 px; 0.983, 0.465 px before the rays read three points along the edge; 0.981, 0.493
+    before faint cuts were measured at half a whole grain); the centres do not (0.389 px; 0.438
+    before): held to what was measured, so a loss shows."""
     s = index_matched_scores(bed, thickness=True)
-    assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.5
-    assert s["small_centre_rms_px"] <= 0.45
+    assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.46
+    assert s["small_centre_rms_px"] <= 0.41
 
 
 @pytest.mark.parametrize("inner, outer", [(1.0, 1.5), (3.5, 0.0), (-1.5, 0.0)])
@@ -187,3 +188,19 @@ def test_an_edge_profile_outside_the_models_range_gives_no_correction_not_a_cras
     esf = np.where(edges.OFFSETS < 0, inner, outer).astype(float)
     fitted = edges.fit_edge(esf, np.full(50, 15.0))
     assert fitted.grains == 0 and fitted.corrected_radius(10.0) == 10.0
+
+
+def test_an_arc_sample_is_the_mean_of_three_points_one_pixel_apart_along_its_circle():
+    """On a plane g = a + b x + c y the three points at angles theta and theta +- 1/r about (cx, cy)
+    average to a + b cx + c cy + r (1 + 2 cos(1/r)) / 3 (b cos theta + c sin theta); off the image: -1."""
+    from bedarmor.imaging.detect import arc_sample
+
+    rows, cols = np.mgrid[0:80, 0:90].astype(np.float64)
+    a, b, c, cx, cy = 0.2, 0.013, -0.007, 41.3, 38.6
+    plane = a + b * cols + c * rows
+    for r, theta in [(5.0, 0.3), (12.5, 2.0), (20.0, -1.1)]:
+        shrink = (1 + 2 * np.cos(1 / r)) / 3
+        expected = a + b * cx + c * cy + r * shrink * (b * np.cos(theta) + c * np.sin(theta))
+        got = arc_sample(plane, cx, cy, r, np.cos(theta), np.sin(theta))
+        assert got == pytest.approx(expected, abs=1e-9)
+    assert arc_sample(plane, 2.0, 2.0, 5.0, -1.0, 0.0) == -1.0

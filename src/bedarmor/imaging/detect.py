@@ -6,8 +6,8 @@
    along its gradient (towards a grain's centre). Candidates are the peaks in (x, z, R): a pixel
    search, then a quadratic fit in log R.
 3. Sub-pixel centre and radius: from each candidate, rays find the edge where the grain map crosses
-   1/2 (linear interpolation between samples), and a circle is fitted to those edge points by least
-   squares, twice, dropping outlying rays (rays into a touching neighbour find no edge and are
+   1/2 (linear interpolation between samples, each the mean of three points 1 px apart along the
+   edge), and a circle is fitted to those edge points by least squares, twice, dropping outlying rays (rays into a touching neighbour find no edge and are
    skipped, so touching disks give one detection each).
 """
 
@@ -223,13 +223,29 @@ def ray_directions(n_rays):
 
 
 @numba.njit(cache=True)
+def arc_sample(grain, cx, cy, r, dx, dy):
+    """The grain map at radius r [px] from (cx, cy) along the ray (dx, dy): the mean of three points 1
+    px apart on the circle of radius r, the ray's and its neighbours at angles +-1/r (noise averaged
+    along the edge, not across it); -1 where any lies outside the image."""
+    centre = bilinear(grain, cx + r * dx, cy + r * dy)
+    if r < 1.0 or centre == -1.0:
+        return centre
+    c, s = np.cos(1.0 / r), np.sin(1.0 / r)
+    ahead = bilinear(grain, cx + r * (dx * c - dy * s), cy + r * (dx * s + dy * c))
+    behind = bilinear(grain, cx + r * (dx * c + dy * s), cy + r * (dy * c - dx * s))
+    if ahead == -1.0 or behind == -1.0:
+        return -1.0
+    return (centre + ahead + behind) / 3.0
+
+
+@numba.njit(cache=True)
 def _edge_points(grain, cx, cy, radius, directions, levels, start):
     """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
     along rays from (cx, cy) in `directions` (`ray_directions`), starting at start x radius (NaN if
     none), and whether each ray is open.
 
-    A ray marches in 1-px steps; the step that crosses the level is halved once and the crossing
-    interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
+    A ray marches in 1-px steps (each sample an `arc_sample`); the step that crosses the level is
+    halved once and the crossing interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
     edge, the map (3-sample mean, 1-px samples) falls below level - 1/4 and never climbs 0.3 above its
     minimum: it ends in fluid, not in a touching neighbour whose blur would pull the crossing outward.
     """
@@ -243,14 +259,14 @@ def _edge_points(grain, cx, cy, radius, directions, levels, start):
         r = start * radius
         edge = np.nan
         while r <= 1.5 * radius + 2:
-            value = bilinear(grain, cx + r * dx, cy + r * dy)
+            value = arc_sample(grain, cx, cy, r, dx, dy)
             if value == -1.0:
                 break
             if previous < 0:
                 if value < level:
                     break  # the ray does not start inside a grain
             elif value < level:
-                middle = bilinear(grain, cx + (r - 0.5) * dx, cy + (r - 0.5) * dy)
+                middle = arc_sample(grain, cx, cy, r - 0.5, dx, dy)
                 if middle < level:
                     edge = r - 1.0 + 0.5 * (previous - level) / (previous - middle)
                 else:
