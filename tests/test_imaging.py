@@ -619,3 +619,16 @@ def test_render_keeps_a_frame_with_no_grain_in_view_and_refuses_an_empty_view(tm
     assert set(pd.read_parquet(out / "truth.parquet")["frame"]) == {int(first["frame"].iloc[0])}
     with pytest.raises(InputError, match="no grain the sheet cuts lies inside the 2 x 3 px frame"):
         render(first, config.width_y / 2, CAL, (2, 3), look=Look.clean())
+
+
+def test_chunks_cover_the_record_in_order_with_sizes_that_differ_by_at_most_one():
+    from bedarmor.imaging.pipeline import balanced_chunks
+
+    assert [len(c) for c in balanced_chunks(120, 32)] == [30, 30, 30, 30]
+    assert [len(c) for c in balanced_chunks(65, 32)] == [22, 22, 21]
+    assert [len(c) for c in balanced_chunks(32, 32)] == [32]
+    assert balanced_chunks(0, 32) == []
+    for n, chunk in [(1, 32), (97, 10), (200, 7)]:
+        parts = balanced_chunks(n, chunk)
+        assert np.array_equal(np.concatenate(parts), np.arange(n))
+        assert max(map(len, parts)) <= chunk and max(map(len, parts)) - min(map(len, parts)) <= 1

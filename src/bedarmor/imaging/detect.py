@@ -6,9 +6,10 @@
    along its gradient (towards a grain's centre). Candidates are the peaks in (x, z, R): a pixel
    search, then a quadratic fit in log R.
 3. Sub-pixel centre and radius: from each candidate, rays find the edge where the grain map crosses
-   1/2 (linear interpolation between samples, each the mean of three points 1 px apart along the
-   edge), and a circle is fitted to those edge points by least squares, twice, dropping outlying rays (rays into a touching neighbour find no edge and are
-   skipped, so touching disks give one detection each).
+   1/2 (linear interpolation between samples; the measuring rays' samples each the mean of three
+   points 1 px apart along the edge), and a circle is fitted to those edge points by least squares,
+   twice, dropping outlying rays (rays into a touching neighbour find no edge and are skipped, so
+   touching disks give one detection each).
 """
 
 from dataclasses import dataclass
@@ -239,12 +240,12 @@ def arc_sample(grain, cx, cy, r, dx, dy):
 
 
 @numba.njit(cache=True)
-def _edge_points(grain, cx, cy, radius, directions, levels, start):
+def _edge_points(grain, cx, cy, radius, directions, levels, start, along=True):
     """Edge points (x, y) where the grain map first falls below its ray's level (levels: one per ray)
     along rays from (cx, cy) in `directions` (`ray_directions`), starting at start x radius (NaN if
     none), and whether each ray is open.
 
-    A ray marches in 1-px steps (each sample an `arc_sample`); the step that crosses the level is
+    A ray marches in 1-px steps (each sample an `arc_sample` where `along`, else one point); the step that crosses the level is
     halved once and the crossing interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
     edge, the map (3-sample mean, 1-px samples) falls below level - 1/4 and never climbs 0.3 above its
     minimum: it ends in fluid, not in a touching neighbour whose blur would pull the crossing outward.
@@ -259,14 +260,18 @@ def _edge_points(grain, cx, cy, radius, directions, levels, start):
         r = start * radius
         edge = np.nan
         while r <= 1.5 * radius + 2:
-            value = arc_sample(grain, cx, cy, r, dx, dy)
+            value = arc_sample(grain, cx, cy, r, dx, dy) if along else bilinear(grain, cx + r * dx, cy + r * dy)
             if value == -1.0:
                 break
             if previous < 0:
                 if value < level:
                     break  # the ray does not start inside a grain
             elif value < level:
-                middle = arc_sample(grain, cx, cy, r - 0.5, dx, dy)
+                middle = (
+                    arc_sample(grain, cx, cy, r - 0.5, dx, dy)
+                    if along
+                    else bilinear(grain, cx + (r - 0.5) * dx, cy + (r - 0.5) * dy)
+                )
                 if middle < level:
                     edge = r - 1.0 + 0.5 * (previous - level) / (previous - middle)
                 else:
@@ -424,8 +429,9 @@ def fit_circle(x, y):
 @numba.njit(cache=True)
 def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
     """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
-    failure. The first round (the `placing` rays, half of them, level 1/2, from 0.5 R) places the
-    circle; the second (the `measuring` rays, each at its local level, from 0.8 R) measures it."""
+    failure. The first round (the `placing` rays, half of them, level 1/2, from 0.5 R, one point a
+    sample) places the circle; the second (the `measuring` rays, each at its local level, from 0.8 R,
+    arc samples) measures it."""
     used, rms = 0, np.nan
     for attempt in range(2):
         if attempt == 0:
@@ -434,7 +440,7 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
         else:
             directions, start = measuring, 0.8
             levels = _local_levels(grain, cx, cy, radius, measuring, contrast)
-        points, is_open = _edge_points(grain, cx, cy, radius, directions, levels, start)
+        points, is_open = _edge_points(grain, cx, cy, radius, directions, levels, start, attempt == 1)
         ok = np.isfinite(points[:, 0])
         if is_open.sum() >= min_rays:
             ok = is_open

@@ -88,6 +88,13 @@ def record_optics(source, settings):
     return (edge if edge.grains else None), background
 
 
+def balanced_chunks(n_frames, chunk):
+    """Frame indices in ceil(n_frames / chunk) chunks of at most `chunk` frames whose sizes differ by at
+    most one (120 frames at 32: four of 30, not 32, 32, 32, 24, so two workers end together)."""
+    n_chunks = -(-n_frames // chunk)
+    return list(np.array_split(np.arange(n_frames), n_chunks)) if n_frames else []
+
+
 def process_chunk(paths, indices, times, calibration, settings, threshold, edge=None, background=None):
     """Detect in the frames `indices` of the source; returns (detections DataFrame, [(index, name,
     error)]). `edge` and `background` (the record's, `record_optics`) are the starting edge model and
@@ -224,7 +231,7 @@ def detect_record(
     work = output.with_suffix(".parts")
     key = chunk_key(source, times, calibration, settings, threshold, chunk, (d_small, d_large))
     keep_matching_chunks(work, key)
-    chunks = [np.arange(start, min(start + chunk, len(source))) for start in range(0, len(source), chunk)]
+    chunks = balanced_chunks(len(source), chunk)
     todo = [k for k in range(len(chunks)) if k not in _finished_chunks(work)]
     edge, background = record_optics(source, settings) if todo else (None, None)
     arguments = [
