@@ -76,3 +76,40 @@ def test_the_fft_correlator_matches_scipy_signal(shape, half):
     array, kernel = rng.random(shape), rng.random((2 * half + 1, 2 * half + 1))
     expected = signal.fftconvolve(array, kernel[::-1, ::-1], mode="same")
     np.testing.assert_allclose(bg.correlator(array, half)(kernel), expected, atol=1e-10)
+
+
+def residue_case(seed=0, shape=(300, 600), angle_deg=3.0, wavelength=40.0, contrast=0.5):
+    """A residue of B like the index-matched look's: stripes whose amplitude grows linearly with depth
+    (0.01 at the top row, 0.08 at the bottom), read through shot noise over a random 30 % of the pixels
+    as fluid and 40 % as whole grains' interiors (I / B = 1 - c there)."""
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]].astype(float)
+    a = np.deg2rad(angle_deg)
+    amplitude = 0.01 + 0.07 * rows / (shape[0] - 1)
+    truth = 1 + amplitude * np.sin(2 * np.pi * (cols * np.cos(a) + rows * np.sin(a)) / wavelength)
+    draw = rng.uniform(size=shape)
+    fluid, solid = draw < 0.3, (draw >= 0.3) & (draw < 0.7)
+    ratio = truth * np.where(solid, 1 - contrast, 1.0) * (1 + rng.normal(0, 0.1, shape))
+    direction = (np.cos(a), -np.sin(a))  # rows, columns: along the stripes
+    return truth, ratio, fluid, solid, contrast, direction
+
+
+def test_the_stripes_residue_is_read_at_one_pixel_across_them_from_fluid_and_interiors():
+    """Against a known residue (8 % deep down, 10 % shot noise a pixel) the factor comes within 0.8 %
+    RMS of it with the interiors, which read the same lighting through (1 - c), and 1 % from the
+    fluid alone (measured 0.78 %, 0.98 %; the residue itself: 3.5 %)."""
+    truth, ratio, fluid, solid, c, direction = residue_case()
+    both = bg.stripe_residue(ratio, fluid, solid, c, direction, band_px=60.0)
+    fluid_only = bg.stripe_residue(ratio, fluid, np.zeros_like(solid), c, direction, band_px=60.0)
+    assert np.sqrt(np.mean((truth - 1) ** 2)) > 0.03
+    assert np.sqrt(np.mean((both / truth - 1) ** 2)) < 0.008
+    assert np.sqrt(np.mean((fluid_only / truth - 1) ** 2)) < 0.01
+    assert both.shape == truth.shape and both.dtype == np.float32
+
+
+def test_no_samples_no_residue_and_a_right_b_is_left_alone():
+    truth, ratio, fluid, solid, c, direction = residue_case(seed=1)
+    nothing = np.zeros_like(fluid)
+    assert np.all(bg.stripe_residue(ratio, nothing, nothing, c, direction, band_px=60.0) == 1.0)
+    exact = np.where(solid, 1 - c, 1.0)  # B already right: I / B is 1 in the fluid, 1 - c inside grains
+    assert np.allclose(bg.stripe_residue(exact, fluid, solid, c, direction, band_px=60.0), 1.0, atol=1e-6)

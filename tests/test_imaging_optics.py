@@ -165,19 +165,20 @@ def index_matched_scores(bed, thickness):
 
 def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(bed):
     """Issue 34 part 7's targets (F1 >= 0.98, small-grain centre RMS <= 0.35 px, diameter RMS <= 0.5 px)
-    on the index-matched look with a thin sheet (measured 0.994, 0.330, 0.313 px)."""
+    on the index-matched look with a thin sheet (measured 0.997, 0.287, 0.313 px)."""
     s = index_matched_scores(bed, thickness=False)
     assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
 
 
 def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
-    """With the paper's d/10 sheet (faint polar cuts) F1 and diameters meet the targets on these frames
-    (0.988, 0.425 px; 0.983, 0.465 px before the measuring rays read three points along the edge;
-    0.981, 0.493 before faint cuts were measured at half a whole grain); the centres do not (0.408 px;
-    0.438 before): held to what was measured, so a loss shows."""
+    """With the paper's d/10 sheet (faint polar cuts) F1, diameters and centres meet the targets on
+    these frames (0.990, 0.415 px, 0.344 px; 0.988, 0.425 px, 0.408 px before B's residue across the
+    stripes was read at 1 px; 0.983, 0.465, 0.438 px before the measuring rays read three points along
+    the edge), though not on every set of frames (docs/imaging.md): held to what was measured, so a
+    loss shows."""
     s = index_matched_scores(bed, thickness=True)
     assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.45
-    assert s["small_centre_rms_px"] <= 0.42
+    assert s["small_centre_rms_px"] <= 0.35
 
 
 @pytest.mark.parametrize("inner, outer", [(1.0, 1.5), (3.5, 0.0), (-1.5, 0.0)])

@@ -179,7 +179,62 @@ def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
         dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > DARK, iterations=int(np.ceil(rim)))
         full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px, stripes=stripes)
         grain, contrast = darkness_and_contrast(image, full)
+    if stripes is not None:  # the block B's residue across the stripes, read at 1 px and folded into it
+        fluid = ~detected & (grain < RESIDUE_FLUID)
+        solid = (interior > 0) & (ndimage.uniform_filter(grain, 5) > RESIDUE_SOLID)
+        factor = stripe_residue(image / full, fluid, solid, contrast, stripes[0], grain_px)
+        if np.sqrt(np.mean((factor - 1.0) ** 2)) > RESIDUE_SIGNIFICANT:
+            blocks = blocks * block_mean(factor, 4)
+            full = upsampled(blocks, image.shape)
+            grain, contrast = darkness_and_contrast(image, full)
     return grain, blocks, contrast
+
+
+RESIDUE_FLUID = 0.3  # grain map under which a pixel outside every detection reads the fluid's I / B
+RESIDUE_SOLID = 0.7  # ... and over which (5-px mean) a detection's interior reads I / ((1 - c) B)
+RESIDUE_MIN_WEIGHT = 3.0  # pixels' weight a 1-px bin across the stripes needs in a band (else no change)
+RESIDUE_SIGNIFICANT = 0.02  # RMS of the residue's factor over which B takes it (the block fill's own
+# error is ~1 % where stripes are weak: 0.8-1.4 % found on looks with 15 % stripes, 3.4-5 % on deep ones)
+
+
+def stripe_residue(ratio, fluid, solid, contrast, direction, band_px):
+    """The factor (full grid) that B is off by across the stripes: the ratio I / B over the fluid and
+    I / ((1 - c) B) over whole grains' interiors (c: the contrast; weighted by (1 - c)^2, as an
+    interior's error in darkness enters its ratio divided by 1 - c), averaged in 1-px bins across the
+    stripes (direction: unit vector (rows, columns) along them) over bands of rows band_px apart
+    (triangular weights reaching the next band's centre), smoothed over 1 px across, each band's
+    profile divided by its mean (B's level stays the blocks'), and interpolated linearly between the
+    bands' centres and the bins; 1 where a bin holds little weight. The stripes of index mismatch
+    are straight and their profile changes slowly along them (their amplitude grows with depth), so
+    a band holds many samples of each 1-px line where the blocks' fill holds a few."""
+    rows, cols = ratio.shape
+    row, col = np.mgrid[0:rows, 0:cols]
+    u = col * direction[0] - row * direction[1]  # across the stripes [px]
+    u = u - u.min()
+    low = np.floor(u).astype(np.int64)
+    bins = int(low.max()) + 2
+    values = np.where(solid, ratio / max(1.0 - contrast, 1e-6), ratio)
+    used = fluid.astype(float) + solid * (1.0 - contrast) ** 2
+    centres = np.arange(0.5 * band_px, rows, band_px) if rows > band_px else np.array([0.5 * rows])
+    profiles = np.ones((centres.size, bins))
+    for k, centre in enumerate(centres):
+        weight = used * np.clip(1.0 - np.abs(row - centre) / band_px, 0.0, None)
+        total = ndimage.gaussian_filter1d(np.bincount(low.ravel(), (weight * values).ravel(), bins), 1.0)
+        count = ndimage.gaussian_filter1d(np.bincount(low.ravel(), weight.ravel(), bins), 1.0)
+        profiles[k] = np.where(count > RESIDUE_MIN_WEIGHT, total / np.maximum(count, 1e-12), 1.0)
+        good = count > RESIDUE_MIN_WEIGHT
+        if good.any():  # the structure across the stripes only: the band's level stays the blocks'
+            profiles[k][good] /= np.sum(profiles[k][good] * count[good]) / np.sum(count[good])
+    position = np.clip((row - centres[0]) / band_px, 0, centres.size - 1)
+    band_low = np.floor(position).astype(np.int64)
+    band_high = np.minimum(band_low + 1, centres.size - 1)
+    t, w = position - band_low, u - low
+    high = np.minimum(low + 1, bins - 1)
+
+    def across(band):
+        return (1 - w) * profiles[band, low] + w * profiles[band, high]
+
+    return ((1 - t) * across(band_low) + t * across(band_high)).astype(np.float32)
 
 
 @numba.njit(cache=True)
