@@ -218,9 +218,11 @@ def stripe_residue(ratio, fluid, solid, contrast, direction, band_px):
     centres = np.arange(0.5 * band_px, rows, band_px) if rows > band_px else np.array([0.5 * rows])
     profiles = np.ones((centres.size, bins))
     for k, centre in enumerate(centres):
-        weight = used * np.clip(1.0 - np.abs(row - centre) / band_px, 0.0, None)
-        total = ndimage.gaussian_filter1d(np.bincount(low.ravel(), (weight * values).ravel(), bins), 1.0)
-        count = ndimage.gaussian_filter1d(np.bincount(low.ravel(), weight.ravel(), bins), 1.0)
+        near = slice(max(int(centre - band_px), 0), min(int(np.ceil(centre + band_px)) + 1, rows))
+        weight = used[near] * np.clip(1.0 - np.abs(row[near] - centre) / band_px, 0.0, None)
+        where = low[near].ravel()
+        total = ndimage.gaussian_filter1d(np.bincount(where, (weight * values[near]).ravel(), bins), 1.0)
+        count = ndimage.gaussian_filter1d(np.bincount(where, weight.ravel(), bins), 1.0)
         profiles[k] = np.where(count > RESIDUE_MIN_WEIGHT, total / np.maximum(count, 1e-12), 1.0)
         good = count > RESIDUE_MIN_WEIGHT
         if good.any():  # the structure across the stripes only: the band's level stays the blocks'
