@@ -223,10 +223,10 @@ def stripe_residue(ratio, fluid, solid, contrast, direction, band_px):
         where = low[near].ravel()
         total = ndimage.gaussian_filter1d(np.bincount(where, (weight * values[near]).ravel(), bins), 1.0)
         count = ndimage.gaussian_filter1d(np.bincount(where, weight.ravel(), bins), 1.0)
-        profiles[k] = np.where(count > RESIDUE_MIN_WEIGHT, total / np.maximum(count, 1e-12), 1.0)
         good = count > RESIDUE_MIN_WEIGHT
         if good.any():  # the structure across the stripes only: the band's level stays the blocks'
-            profiles[k][good] /= np.sum(profiles[k][good] * count[good]) / np.sum(count[good])
+            profile = total[good] / count[good]
+            profiles[k, good] = profile / (np.sum(profile * count[good]) / np.sum(count[good]))
     position = np.clip((row - centres[0]) / band_px, 0, centres.size - 1)
     band_low = np.floor(position).astype(np.int64)
     band_high = np.minimum(band_low + 1, centres.size - 1)

@@ -245,10 +245,11 @@ def _edge_points(grain, cx, cy, radius, directions, levels, start, along=True):
     along rays from (cx, cy) in `directions` (`ray_directions`), starting at start x radius (NaN if
     none), and whether each ray is open.
 
-    A ray marches in 1-px steps (each sample an `arc_sample` where `along`, else one point); the step that crosses the level is
-    halved once and the crossing interpolated linearly in the half it lies in. A ray is open when, within OPEN_REACH px beyond its
-    edge, the map (3-sample mean, 1-px samples) falls below level - 1/4 and never climbs 0.3 above its
-    minimum: it ends in fluid, not in a touching neighbour whose blur would pull the crossing outward.
+    A ray marches in 1-px steps (each sample an `arc_sample` where `along`, else one point); the step
+    that crosses the level is halved once and the crossing interpolated linearly in the half it lies
+    in. A ray is open when, within OPEN_REACH px beyond its edge, the map (3-sample mean, 1-px samples)
+    falls below level - 1/4 and never climbs 0.3 above its minimum: it ends in fluid, not in a
+    touching neighbour whose blur would pull the crossing outward.
     """
     n_rays = directions.shape[0]
     points = np.full((n_rays, 2), np.nan)
@@ -260,7 +261,9 @@ def _edge_points(grain, cx, cy, radius, directions, levels, start, along=True):
         r = start * radius
         edge = np.nan
         while r <= 1.5 * radius + 2:
-            value = arc_sample(grain, cx, cy, r, dx, dy) if along else bilinear(grain, cx + r * dx, cy + r * dy)
+            value = (
+                arc_sample(grain, cx, cy, r, dx, dy) if along else bilinear(grain, cx + r * dx, cy + r * dy)
+            )
             if value == -1.0:
                 break
             if previous < 0:
