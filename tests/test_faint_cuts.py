@@ -46,3 +46,26 @@ def test_a_whole_section_is_measured_alike_either_way(b_error):
     with_contrast = measured_radius(grain, cx, cy, 11.0, CONTRAST)
     assert with_contrast == pytest.approx(measured_radius(grain, cx, cy, 11.0, 0.0), abs=1e-9)
     assert with_contrast == pytest.approx(12.0, abs=0.25)
+
+
+def test_a_faint_cuts_centre_is_read_at_its_own_half_darkness_where_its_edge_is_steepest():
+    """The same cut (blurred by 1.6 px): without noise both the sized circle (columns 0-1) and the
+    centre at its own half darkness (5-6) sit within 0.02 px of the truth; under pixel noise of 0.15
+    the latter scatters less (measured over 60 draws: 0.52 px against 0.69 px), so it is the centre."""
+    from scipy import ndimage
+
+    cx, cy = 40.2, 39.7
+    blurred = ndimage.gaussian_filter(cut_grain_map((80, 80), cx, cy, 12.0, 11.25, 3.0, 0.0), 1.6)
+    start = np.array([[cx + 0.4, cy - 0.3, 4.0]])
+    exact = refine_all(blurred, start, 48, 10, 2.0, 40.0, CONTRAST)[0]
+    assert np.hypot(exact[0] - cx, exact[1] - cy) < 0.02 and np.hypot(exact[5] - cx, exact[6] - cy) < 0.02
+    rng = np.random.default_rng(0)
+    sized, own = [], []
+    for _ in range(60):
+        noisy = blurred + rng.normal(0, 0.15, blurred.shape)
+        found = refine_all(noisy, start, 48, 10, 2.0, 40.0, CONTRAST)[0]
+        if found[3] > 0:
+            sized.append(np.hypot(found[0] - cx, found[1] - cy))
+            own.append(np.hypot(found[5] - cx, found[6] - cy))
+    assert len(own) >= 50
+    assert np.sqrt(np.mean(np.square(own))) < 0.85 * np.sqrt(np.mean(np.square(sized)))

@@ -172,7 +172,7 @@ def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(be
 
 def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
     """With the paper's d/10 sheet (faint polar cuts) F1, diameters and centres meet the targets on
-    these frames (0.990, 0.415 px, 0.344 px; 0.988, 0.425 px, 0.408 px before B's residue across the
+    these frames (0.992, 0.420 px, 0.347 px; 0.988, 0.425 px, 0.408 px before B's residue across the
     stripes was read at 1 px; 0.983, 0.465, 0.438 px before the measuring rays read three points along
     the edge), though not on every set of frames (docs/imaging.md): held to what was measured, so a
     loss shows."""

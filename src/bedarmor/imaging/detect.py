@@ -342,6 +342,7 @@ def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=
         if b != -1.0 and b < 0.5:
             outside[k] = b
     levels = np.full(n_rays, 0.5)
+    own = np.full(n_rays, 0.5)
     n_inside = n_low = 0  # faint: over half the interior samples under FAINT (their median, unsorted)
     for k in range(n_rays):
         if np.isfinite(inside[k]):
@@ -364,12 +365,13 @@ def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=
             if np.isfinite(outside[q]):
                 window_out[n_out] = outside[q]
                 n_out += 1
-        if n_out == 0 or (n_in == 0 and not faint):
+        if n_out == 0:
             continue
         out = _median_in_place(window_out, n_out)
-        level = 0.5 + (1 - 0.5 * contrast) * out if faint else 0.5 * (_median_in_place(window_in, n_in) + out)
-        levels[k] = min(max(level, 0.3), 0.7)
-    return levels
+        if n_in > 0:
+            own[k] = min(max(0.5 * (_median_in_place(window_in, n_in) + out), 0.3), 0.7)
+        levels[k] = min(max(0.5 + (1 - 0.5 * contrast) * out, 0.3), 0.7) if faint else own[k]
+    return levels, own, faint
 
 
 @numba.njit(cache=True)
@@ -430,51 +432,67 @@ def fit_circle(x, y):
 
 
 @numba.njit(cache=True)
-def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
-    """Two rounds of edge rays + circle fit with 3-MAD outlier rejection; (cx, cy, R, rays, rms), rays = 0 on
-    failure. The first round (the `placing` rays, half of them, level 1/2, from 0.5 R, one point a
-    sample) places the circle; the second (the `measuring` rays, each at its local level, from 0.8 R,
-    arc samples) measures it."""
-    used, rms = 0, np.nan
-    for attempt in range(2):
-        if attempt == 0:
-            directions, start = placing, 0.5
-            levels = np.full(placing.shape[0], 0.5)
-        else:
-            directions, start = measuring, 0.8
-            levels = _local_levels(grain, cx, cy, radius, measuring, contrast)
-        points, is_open = _edge_points(grain, cx, cy, radius, directions, levels, start, attempt == 1)
-        ok = np.isfinite(points[:, 0])
-        if is_open.sum() >= min_rays:
-            ok = is_open
-        if ok.sum() < min_rays:
-            return cx, cy, radius, 0, np.nan
-        x, y = points[ok, 0], points[ok, 1]
-        cx, cy, radius, rms = fit_circle(x, y)
-        distance = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - radius
-        spread = 1.4826 * np.median(np.abs(distance - np.median(distance))) + 0.05
-        keep = np.abs(distance) < 3 * spread
-        used = int(keep.sum())
-        if min_rays <= used < x.size:
-            cx, cy, radius, rms = fit_circle(x[keep], y[keep])
-        elif used < min_rays:
-            used = x.size
+def _fitted_edge(points, is_open, min_rays):
+    """Circle fit with 3-MAD outlier rejection to a round of edge points (`_edge_points`), the open
+    rays' where there are enough: (cx, cy, R, rays used, rms); rays = 0 where too few."""
+    ok = np.isfinite(points[:, 0])
+    if is_open.sum() >= min_rays:
+        ok = is_open
+    if ok.sum() < min_rays:
+        return np.nan, np.nan, np.nan, 0, np.nan
+    x, y = points[ok, 0], points[ok, 1]
+    cx, cy, radius, rms = fit_circle(x, y)
+    distance = np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - radius
+    spread = 1.4826 * np.median(np.abs(distance - np.median(distance))) + 0.05
+    keep = np.abs(distance) < 3 * spread
+    used = int(keep.sum())
+    if min_rays <= used < x.size:
+        cx, cy, radius, rms = fit_circle(x[keep], y[keep])
+    elif used < min_rays:
+        used = x.size
     return cx, cy, radius, used, rms
+
+
+@numba.njit(cache=True)
+def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
+    """Edge rays + circle fits (`_fitted_edge`); (cx, cy, R, rays, rms, centre x, centre y), rays = 0
+    on failure. The placing round (the `placing` rays, half of them, level 1/2, from 0.5 R, one point
+    a sample) places the circle; the measuring round (the `measuring` rays, each at its local level,
+    from 0.8 R, arc samples) measures it. A faint cut's centre comes from a third round at its own
+    half darkness (where its edge is steepest), its circle (and the edge model) from the second."""
+    px, py, pr, used, rms = _fitted_edge(
+        *_edge_points(grain, cx, cy, radius, placing, np.full(placing.shape[0], 0.5), 0.5, False), min_rays
+    )
+    if used == 0:
+        return cx, cy, radius, 0, np.nan, cx, cy
+    levels, own, faint = _local_levels(grain, px, py, pr, measuring, contrast)
+    cx, cy, radius, used, rms = _fitted_edge(
+        *_edge_points(grain, px, py, pr, measuring, levels, 0.8, True), min_rays
+    )
+    if used == 0:
+        return px, py, pr, 0, np.nan, px, py
+    ox, oy = cx, cy
+    if faint:
+        centred = _fitted_edge(*_edge_points(grain, px, py, pr, measuring, own, 0.8, True), min_rays)
+        if centred[3] > 0 and np.hypot(centred[0] - cx, centred[1] - cy) < 0.5 * radius:
+            ox, oy = centred[0], centred[1]
+    return cx, cy, radius, used, rms, ox, oy
 
 
 @numba.njit(cache=True)
 def refine_all(grain, found, n_rays, min_rays, r_low, r_high, contrast):
     """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected.
     contrast: the frame's (0: unknown; see `_local_levels`)."""
-    out = np.zeros((found.shape[0], 5))
+    out = np.zeros((found.shape[0], 7))
     placing, measuring = ray_directions(max(n_rays // 2, min_rays + 2)), ray_directions(n_rays)
     for k in range(found.shape[0]):
-        cx, cy, radius, used, rms = _refine(
+        cx, cy, radius, used, rms, ox, oy = _refine(
             grain, found[k, 0], found[k, 1], found[k, 2], placing, measuring, min_rays, contrast
         )
         if not (r_low <= radius <= r_high) or not np.isfinite(cx):
             used = 0
         out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = cx, cy, radius, used, rms
+        out[k, 5], out[k, 6] = ox, oy
     return out
 
 
@@ -536,7 +554,8 @@ def _detections(grain, settings, edge=None, contrast=0.0):
     if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
-    return refined, edge
+    refined[:, :2] = refined[:, 5:7]  # faint cuts' centres at their own half darkness
+    return refined[:, :5], edge
 
 
 def well_fitted(found, factor=4.0, relative=0.08):
