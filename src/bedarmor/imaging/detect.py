@@ -481,8 +481,9 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
 
 @numba.njit(cache=True)
 def refine_all(grain, found, n_rays, min_rays, r_low, r_high, contrast):
-    """Refine candidates (n, 3) of (column, row, radius); returns (n, 5) with rays = 0 where rejected.
-    contrast: the frame's (0: unknown; see `_local_levels`)."""
+    """Refine candidates (n, 3) of (column, row, radius); returns (n, 7): column, row, radius, rays, rms
+    and the centre to report (column, row: a faint cut's at its own half darkness, `_refine`), with
+    rays = 0 where rejected. contrast: the frame's (0: unknown; see `_local_levels`)."""
     out = np.zeros((found.shape[0], 7))
     placing, measuring = ray_directions(max(n_rays // 2, min_rays + 2)), ray_directions(n_rays)
     for k in range(found.shape[0]):
