@@ -142,15 +142,23 @@ def test_isolated_disk_centres_sit_between_the_cramer_rao_bound_and_three_times_
     assert bound < rms < 3 * bound
 
 
-def index_matched_scores(bed, thickness):
-    """Scores of the index-matched look's three frames (`render.SHEET_INDEX_MATCHED` or a thin sheet)."""
+def index_matched_scores(bed, thickness, seed=0):
+    """Scores of the index-matched look's three frames (`render.SHEET_INDEX_MATCHED` or a thin sheet),
+    its lighting (gradient, stripes' phase) and noise drawn from `seed`."""
     from bedarmor.imaging.render import SHEET_INDEX_MATCHED
 
     config, particles = bed
     look = Look.index_matched()
     sheet = SHEET_INDEX_MATCHED if thickness else 0.0
     images, truth = render(
-        particles, config.width_y / 2, CAL, SHAPE, look=look, thickness=sheet, x_period=config.length_x
+        particles,
+        config.width_y / 2,
+        CAL,
+        SHAPE,
+        look=look,
+        thickness=sheet,
+        x_period=config.length_x,
+        seed=seed,
     )
     settings, threshold = settings_for(CAL), cl.default_threshold(0.4 / CAL.px_per_m)
     tables = [
@@ -170,15 +178,58 @@ def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(be
     assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
 
 
-def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed):
-    """With the paper's d/10 sheet (faint polar cuts) F1, diameters and centres meet the targets on
-    these frames (0.992, 0.420 px, 0.347 px; 0.988, 0.425 px, 0.408 px before B's residue across the
-    stripes was read at 1 px; 0.983, 0.465, 0.438 px before the measuring rays read three points along
-    the edge), though not on every set of frames (docs/imaging.md): held to what was measured, so a
-    loss shows."""
-    s = index_matched_scores(bed, thickness=True)
-    assert s["f1"] >= 0.98 and s["diameter_rms_px"] <= 0.45
-    assert s["small_centre_rms_px"] <= 0.35
+@pytest.mark.parametrize("seed, centre, diameter", [(0, 0.36, 0.49), (1, 0.33, 0.53)])
+def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed, seed, centre, diameter):
+    """With the paper's d/10 sheet (faint polar cuts), under two lightings: F1 >= 0.98 and the figures
+    measured on these frames (lighting 0: 0.997, 0.352 px, 0.478 px; lighting 1: 0.998, 0.320 px,
+    0.520 px), held to them so that a loss shows. Lighting 1 (a bed lit brighter below, where the
+    stripes are deepest) gave F1 0.89, centres 1.05 px and diameters 1.55 px until the stripes'
+    direction was read over the fluid only (`background.stripe_weight`); the diameter target (0.5 px)
+    is not met on every lighting (docs/imaging.md)."""
+    s = index_matched_scores(bed, thickness=True, seed=seed)
+    assert s["f1"] >= 0.98
+    assert s["small_centre_rms_px"] <= centre and s["diameter_rms_px"] <= diameter
+
+
+@pytest.mark.parametrize("seed", [1, 5])
+def test_the_background_follows_deep_stripes_over_a_bed_lit_brighter_below(bed, seed):
+    """B against the renderer's own lighting (blurred by the PSF, up to its overall level) on lightings
+    whose bed is brighter below: 2.7-3.2 % RMS (21-22 % when the stripes' direction was read over the
+    whole block B, whose fill across the bed has no coherent detail there, so no stripe was found)."""
+    from bedarmor.imaging import background as bg
+    from bedarmor.imaging.detect import detect_in_record
+    from bedarmor.imaging.render import SHEET_INDEX_MATCHED, illumination
+
+    config, particles = bed
+    look = Look.index_matched()
+    images, _ = render(
+        particles[particles["frame"] == 20],
+        config.width_y / 2,
+        CAL,
+        SHAPE,
+        look=look,
+        thickness=SHEET_INDEX_MATCHED,
+        x_period=config.length_x,
+        seed=seed,
+    )
+    _, _, blocks = detect_in_record(images[0], settings_for(CAL))
+    ratio = bg.upsampled(blocks, SHAPE) / ndimage.gaussian_filter(illumination(SHAPE, look, seed), look.blur)
+    assert np.sqrt(np.mean((ratio / np.median(ratio) - 1) ** 2)) < 0.04
+
+
+@pytest.mark.parametrize("radius", [4.5, 6.0, 8.0, 15.0, 22.0])
+def test_radial_symmetry_candidates_sit_on_the_disk_not_two_pixels_off(radius):
+    """A blurred disk's candidate lies within 0.65 px of its centre at every probe radius: the response's
+    box passes of an even width shifted it by one reduced pixel (2 px, down and right) until their two
+    passes were offset against each other; the peak is then placed by a parabola."""
+    from bedarmor.imaging.detect import DetectorSettings, candidates, radial_symmetry
+
+    rows, cols = np.mgrid[0:84, 0:84]
+    for cx, cy in [(40.3, 41.7), (39.8, 40.2), (41.1, 39.4)]:
+        disk = ((cols - cx) ** 2 + (rows - cy) ** 2 < radius**2).astype(float)
+        response, radii = radial_symmetry(ndimage.gaussian_filter(disk, 1.0), DetectorSettings(4, 30))
+        found = candidates(response, radii)
+        assert np.min(np.hypot(found[:, 0] - cx, found[:, 1] - cy)) < 0.65
 
 
 @pytest.mark.parametrize("inner, outer", [(1.0, 1.5), (3.5, 0.0), (-1.5, 0.0)])

@@ -17,7 +17,7 @@ from skimage.filters import threshold_otsu
 LIGHTING_CHANGE = 0.02  # median relative change of B between frames that restarts its estimate
 EROSION = 2  # blocks of fluid given up beside every grain edge
 FINE_SCALE = 0.8  # blocks: sigma of the fine normalized convolution (follows stripes down to ~30 px)
-STRIPE_COHERENCE = 0.3  # coherence of B's detail above which its stripes set an oriented fill window
+STRIPE_COHERENCE = 0.5  # coherence of B's detail over the fluid above which its stripes orient the fill
 STRIPE_REACH = 0.5  # grain diameters: sigma of the oriented window along the stripes
 STRIPE_WIDTH = 0.8  # blocks: its sigma across them
 
@@ -100,7 +100,7 @@ def fluid_brightness(image, grain_px, factor=4, previous=None):
     carried = brightness is not None
     if brightness is None:
         first = fill_pass(small, fill_pass(small, envelope(small, coarse), coarse), coarse)
-        stripes = stripe_direction(first, grain_px, factor)
+        stripes = stripe_direction(first, grain_px, factor, stripe_weight(small, first))
         brightness = first if stripes is None else fill_pass(small, first, coarse, stripes)
     return upsampled(brightness, image.shape, factor), brightness, carried
 
@@ -174,7 +174,10 @@ def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
     rim = FLUID_RIM_SIGMAS * max(sigma, 1.0) + 1
     detected = paint_labels(image.shape, circles, rim) > 0
     interior = paint_labels(image.shape, circles, -rim)
-    stripes = None if background is None else stripe_direction(background, grain_px)
+    stripes = None
+    if background is not None:
+        weight = stripe_weight(block_mean(image, 4).astype(float), background)
+        stripes = stripe_direction(background, grain_px, weight=weight)
     for _ in range(2):
         dark = ndimage.binary_dilation(ndimage.uniform_filter(grain, 5) > DARK, iterations=int(np.ceil(rim)))
         full, blocks = masked_brightness(image, ~detected & ~dark, interior, grain_px, stripes=stripes)
@@ -406,20 +409,32 @@ def correlator(array, half):
     return correlate
 
 
-def stripe_direction(blocks, grain_px, factor=4):
+def stripe_direction(blocks, grain_px, factor=4, weight=None):
     """(direction, reach) of the stripes in a block B: the unit vector (rows, columns) along them, from
     the structure tensor of B's detail (B less its Gaussian mean over a grain diameter), and the
     oriented window's length STRIPE_REACH x grain_px [blocks]; None where that detail has no
-    dominant orientation (coherence under STRIPE_COHERENCE: no stripes, or only noise)."""
+    dominant orientation (coherence under STRIPE_COHERENCE: no stripes, or only noise).
+
+    weight (blocks' shape): where the tensor is read, e.g. the fluid blocks (`stripe_weight`): B is
+    measured there and interpolated across the grains, where its detail can be anything (a bed lit
+    brighter below, where the stripes are deepest, left its fill incoherent there)."""
     detail = blocks - ndimage.gaussian_filter(blocks, grain_px / factor, mode="nearest")
     gy, gx = np.gradient(detail)
-    jxx, jxy, jyy = float(np.mean(gx * gx)), float(np.mean(gx * gy)), float(np.mean(gy * gy))
+    w = np.ones_like(detail) if weight is None else weight
+    jxx, jxy, jyy = float(np.sum(w * gx * gx)), float(np.sum(w * gx * gy)), float(np.sum(w * gy * gy))
     total = jxx + jyy
     if total <= 0 or np.hypot(jxx - jyy, 2 * jxy) / total < STRIPE_COHERENCE:
         return None
     across = 0.5 * np.arctan2(2 * jxy, jxx - jyy)  # the gradient's direction (x: columns, y: rows)
     direction = (np.cos(across), -np.sin(across))  # rows, columns: perpendicular to it
     return direction, max(STRIPE_REACH * grain_px / factor, FINE_SCALE)
+
+
+def stripe_weight(small, blocks):
+    """The weight `stripe_direction` reads B's detail with: 1 on the fluid blocks of a frame's block
+    means `small` against its block B (`fluid_blocks`), 0 elsewhere; all 1 where none is fluid."""
+    fluid = fluid_blocks(small / np.maximum(blocks, 1e-12))
+    return fluid.astype(float) if fluid.any() else np.ones_like(small)
 
 
 def plane_value(m):

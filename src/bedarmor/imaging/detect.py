@@ -4,7 +4,7 @@
 2. Multi-scale fast radial symmetry (Loy & Zelinsky 2003) on the grain map at half resolution, over
    radii sampled linearly in log-radius: each strong-gradient pixel votes at the point one radius
    along its gradient (towards a grain's centre). Candidates are the peaks in (x, z, R): a pixel
-   search, then a quadratic fit in log R.
+   search, then quadratic fits in log R and, at the best radius, in x and z.
 3. Sub-pixel centre and radius: from each candidate, rays find the edge where the grain map crosses
    1/2 (linear interpolation between samples; the measuring rays' samples each the mean of three
    points 1 px apart along the edge), and a circle is fitted to those edge points by least squares,
@@ -88,10 +88,11 @@ def box_width(sigma):
 
 
 @numba.njit(cache=True)
-def _box_rows(image, width, out):
-    """out = running mean of `width` samples along each row (axis 1), centred, clamped at the ends."""
+def _box_rows(image, width, out, half):
+    """out = running mean of `width` samples along each row (axis 1), samples k - half .. k - half +
+    width - 1 (centred for an odd width; an even width's two passes take half = width // 2 and
+    (width - 1) // 2, so that their half-pixel shifts cancel), clamped at the ends."""
     rows, cols = image.shape
-    half = width // 2
     scale = 1.0 / width
     for i in range(rows):
         line = image[i]
@@ -112,10 +113,10 @@ def _box_rows(image, width, out):
 
 
 @numba.njit(cache=True)
-def _box_columns(image, width, out, total):
-    """out = running mean of `width` samples down each column (axis 0), whole rows at a time."""
+def _box_columns(image, width, out, total, half):
+    """out = running mean of `width` samples down each column (axis 0), whole rows at a time (half: as
+    in `_box_rows`)."""
     rows, cols = image.shape
-    half = width // 2
     scale = 1.0 / width
     total[:] = 0.0
     for k in range(-half, width - half):
@@ -146,10 +147,11 @@ def _response(O, M, radii, widths, alpha):
                 strictness = min(O[k, i, j], kn) / kn
                 a[i, j] = M[k, i, j] / kn * (strictness * strictness if alpha == 2 else strictness**alpha)
         if widths[k] > 1:
-            _box_rows(a, widths[k], b)
-            _box_rows(b, widths[k], a)
-            _box_columns(a, widths[k], b, total)
-            _box_columns(b, widths[k], a, total)
+            ahead, behind = widths[k] // 2, (widths[k] - 1) // 2  # even widths: shifts that cancel
+            _box_rows(a, widths[k], b, ahead)
+            _box_rows(b, widths[k], a, behind)
+            _box_columns(a, widths[k], b, total, ahead)
+            _box_columns(b, widths[k], a, total, behind)
         for i in range(rows):
             for j in range(cols):
                 response[k, i, j] = a[i, j] * radii[k]
@@ -176,10 +178,32 @@ def candidates(response, radii, scale=2):
     fit = inner & (curvature < 0)
     step = np.log(radii[1] / radii[0]) if radii.size > 1 else 0.0
     log_r[fit] += 0.5 * (a[fit] - c[fit]) / curvature[fit] * step
+    di, dj = peak_offsets(response[k], i, j, along=0), peak_offsets(response[k], i, j, along=1)
     out = np.column_stack(
-        [(j + 0.5) * scale - 0.5, (i + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]]
+        [(j + dj + 0.5) * scale - 0.5, (i + di + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]]
     )
     return merge_candidates(out.reshape(-1, 4))
+
+
+def peak_offsets(surfaces, i, j, along):
+    """Sub-pixel offsets (in [-1/2, 1/2] px) of peaks (i, j) of surfaces[n] (one surface per peak n),
+    from a parabola through the peak and its two neighbours along axis `along` (0: rows, 1: columns);
+    0 at the map's border or where the three do not curve down."""
+    size = surfaces.shape[1 + along]
+    at = (i, j)[along]
+    inside = (at > 0) & (at < size - 1)
+    lower, upper = np.clip(at - 1, 0, size - 1), np.clip(at + 1, 0, size - 1)
+    n = np.arange(len(i))
+    a, b, c = (
+        (surfaces[n, lower, j], surfaces[n, i, j], surfaces[n, upper, j])
+        if along == 0
+        else (surfaces[n, i, lower], surfaces[n, i, j], surfaces[n, i, upper])
+    )
+    curvature = a - 2 * b + c
+    offset = np.zeros(len(i))
+    ok = inside & (curvature < 0)
+    offset[ok] = np.clip(0.5 * (a[ok] - c[ok]) / curvature[ok], -0.5, 0.5)
+    return offset
 
 
 def merge_candidates(found):
