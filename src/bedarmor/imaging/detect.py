@@ -178,27 +178,25 @@ def candidates(response, radii, scale=2):
     fit = inner & (curvature < 0)
     step = np.log(radii[1] / radii[0]) if radii.size > 1 else 0.0
     log_r[fit] += 0.5 * (a[fit] - c[fit]) / curvature[fit] * step
-    di, dj = peak_offsets(response[k], i, j, along=0), peak_offsets(response[k], i, j, along=1)
+    di, dj = peak_offsets(response, k, i, j, along=0), peak_offsets(response, k, i, j, along=1)
     out = np.column_stack(
         [(j + dj + 0.5) * scale - 0.5, (i + di + 0.5) * scale - 0.5, np.exp(log_r) * scale, best[i, j]]
     )
     return merge_candidates(out.reshape(-1, 4))
 
 
-def peak_offsets(surfaces, i, j, along):
-    """Sub-pixel offsets (in [-1/2, 1/2] px) of peaks (i, j) of surfaces[n] (one surface per peak n),
-    from a parabola through the peak and its two neighbours along axis `along` (0: rows, 1: columns);
-    0 at the map's border or where the three do not curve down."""
-    size = surfaces.shape[1 + along]
+def peak_offsets(response, k, i, j, along):
+    """Sub-pixel offsets (in [-1/2, 1/2] px) of peaks (i, j) of response[k] (k: each peak's best probe
+    radius), from a parabola through the peak and its two neighbours along axis `along` (0: rows, 1:
+    columns); 0 at the map's border or where the three do not curve down."""
+    size = response.shape[1 + along]
     at = (i, j)[along]
     inside = (at > 0) & (at < size - 1)
     lower, upper = np.clip(at - 1, 0, size - 1), np.clip(at + 1, 0, size - 1)
-    n = np.arange(len(i))
-    a, b, c = (
-        (surfaces[n, lower, j], surfaces[n, i, j], surfaces[n, upper, j])
-        if along == 0
-        else (surfaces[n, i, lower], surfaces[n, i, j], surfaces[n, i, upper])
-    )
+    if along == 0:
+        a, b, c = response[k, lower, j], response[k, i, j], response[k, upper, j]
+    else:
+        a, b, c = response[k, i, lower], response[k, i, j], response[k, i, upper]
     curvature = a - 2 * b + c
     offset = np.zeros(len(i))
     ok = inside & (curvature < 0)
