@@ -30,6 +30,36 @@ def test_no_stripes_no_direction():
     assert bg.stripe_direction(noisy, grain_px=60.0) is None
 
 
+def test_the_stripes_are_read_where_the_fluid_is():
+    """Stripes at 4 degrees over the upper third of a B whose lower two thirds (a bed, B interpolated
+    there) are isotropic noise three times their amplitude: over the whole B they are lost (coherence
+    under STRIPE_COHERENCE), over the fluid blocks (those `stripe_weight` gives: EROSION blocks short of
+    the bed) found along their true direction."""
+    rng = np.random.default_rng(4)
+    blocks = striped(4.0, amplitude=0.1)
+    bed = np.zeros(blocks.shape, dtype=bool)
+    bed[30:] = True
+    blocks[bed] = 1 + 0.3 * rng.normal(size=bed.sum())
+    assert bg.stripe_direction(blocks, grain_px=60.0) is None
+    fluid = np.zeros(blocks.shape)
+    fluid[: 30 - bg.EROSION] = 1.0
+    direction, _ = bg.stripe_direction(blocks, grain_px=60.0, weight=fluid)
+    a = np.deg2rad(4.0)
+    assert abs(np.dot(direction, [np.cos(a), -np.sin(a)])) == pytest.approx(1.0, abs=2e-3)
+
+
+def test_the_fluid_weight_marks_the_blocks_brighter_than_the_grains():
+    """`stripe_weight`: 1 on blocks at B's brightness (fluid, less EROSION blocks at each edge), 0 on
+    blocks at half of it (grains), and 0 on EROSION blocks at every edge; all ones where nothing is fluid."""
+    B = np.ones((40, 60))
+    small = B.copy()
+    small[20:] = 0.5
+    weight = bg.stripe_weight(small, B)
+    e = bg.EROSION
+    assert weight[e : 20 - e, e:-e].min() == 1.0 and weight[20 - e :].max() == 0.0 and weight[:e].max() == 0.0
+    assert np.all(bg.stripe_weight(np.full((40, 60), 0.5), B) == 1.0)
+
+
 @pytest.mark.parametrize("angle", [0.0, 17.0])
 def test_the_oriented_plane_fill_reproduces_a_plane_through_gaps(angle):
     """A plane is reproduced exactly from half its blocks, whatever the window's direction."""
