@@ -36,6 +36,22 @@ def test_armor_top_is_the_first_crossing_of_0_9_below_the_surface():
     assert armor_interface(profile[None], z, [expected])[0] == pytest.approx(0.6, abs=1e-3)
 
 
+def test_an_armor_that_reaches_the_fields_floor_has_its_interface_there():
+    """Large grains only in the lowest sample (phi_l 1, then 0): z_sa is the 0.9 crossing 0.1 of the way
+    up to the next sample, no pair of samples lies below it, so z_i is the lowest sample and the
+    thickness z_sa - z[0] (a lower bound), finite (it was NaN: found by the fuzzed-field test)."""
+    import xarray as xr
+
+    z = np.array([0.0025, 0.0075, 0.0125, 0.0175])
+    phi = np.array([[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    field = xr.Dataset({"phi_l": (("t", "z"), phi)}, coords={"t": [0.0, 1.0], "z": z})
+    metrics = armor_metrics(field, z_s=0.02)
+    assert metrics["z_sa"].iloc[1] == pytest.approx(0.003)
+    assert metrics["z_i"].iloc[1] == pytest.approx(0.0025)
+    assert metrics["thickness"].iloc[1] == pytest.approx(0.0005)
+    assert metrics["thickness"].iloc[0] == 0.0 and np.isnan(metrics["z_i"].iloc[0])
+
+
 def test_no_armor_means_zero_thickness_and_undefined_top():
     z = np.linspace(0, 1, 50)
     metrics = armor_metrics(field(np.full((3, 50), 1 / 3), np.arange(3.0), z, 1.0))

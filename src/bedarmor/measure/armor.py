@@ -3,7 +3,9 @@
 - z_sa: top of the armor, the first elevation below the surface z_s where phi_l reaches 0.9
   (z_s itself when phi_l >= 0.9 already at the top sample); NaN while no armor exists.
 - z_i: the armor's interface with the bed, the steepest decline of phi_l with depth below z_sa
-  (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values).
+  (largest d phi_l / dz, refined to sub-sample by a parabola through three gradient values); the
+  field's lowest sample where the armor reaches it (no pair of samples below z_sa: the thickness is
+  then a lower bound, as z_sa is clamped to z_s at the top).
 - thickness = z_sa - z_i (0 while no armor exists); thickness_solid = the integral of phi_l C / C_sat
   from z_i to z_sa, the armor's large grains at the bed's saturated packing C_sat (a dilated armor
   cannot hide in it; for the model, one packing, C / C_sat = 1). With smoothing, z_sa and z_i are
@@ -47,7 +49,8 @@ def armor_top(phi, z, z_s, level=ARMOR_LEVEL):
 
 
 def armor_interface(phi, z, z_top):
-    """z_i per profile: the steepest decline of phi with depth below z_top (NaN where z_top is NaN)."""
+    """z_i per profile: the steepest decline of phi with depth below z_top (NaN where z_top is NaN; the
+    lowest sample z[0] where no pair of samples lies below z_top: the armor reaches the field's floor)."""
     phi = np.atleast_2d(np.asarray(phi, dtype=float))
     z = np.asarray(z, dtype=float)
     gradient = np.diff(phi, axis=1) / np.diff(z)
@@ -65,8 +68,8 @@ def armor_interface(phi, z, z_top):
         interior = (left < k) & (right > k) & np.isfinite(g0) & np.isfinite(g2) & (curvature < 0)
         shift = np.where(interior, 0.5 * (g0 - g2) / curvature, 0.0)
     spacing = np.gradient(z_mid)[k]
-    z_i = z_mid[k] + shift * spacing
-    return np.where(np.isfinite(z_top) & below.any(axis=1), z_i, np.nan)
+    z_i = np.where(below.any(axis=1), z_mid[k] + shift * spacing, z[0])
+    return np.where(np.isfinite(z_top), z_i, np.nan)
 
 
 def running_mean(values, t, window):
