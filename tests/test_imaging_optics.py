@@ -142,24 +142,28 @@ def test_isolated_disk_centres_sit_between_the_cramer_rao_bound_and_three_times_
     assert bound < rms < 3 * bound
 
 
+def render_index_matched(bed, sheet, seed):
+    """(images, truth) of the bed's frames in the index-matched look, a sheet `sheet` [m] thick, its
+    lighting and noise drawn from `seed`."""
+    config, particles = bed
+    return render(
+        particles,
+        config.width_y / 2,
+        CAL,
+        SHAPE,
+        look=Look.index_matched(),
+        thickness=sheet,
+        x_period=config.length_x,
+        seed=seed,
+    )
+
+
 def index_matched_scores(bed, thickness, seed=0):
     """Scores of the index-matched look's three frames (`render.SHEET_INDEX_MATCHED` or a thin sheet),
     its lighting (gradient, stripes' phase) and noise drawn from `seed`."""
     from bedarmor.imaging.render import SHEET_INDEX_MATCHED
 
-    config, particles = bed
-    look = Look.index_matched()
-    sheet = SHEET_INDEX_MATCHED if thickness else 0.0
-    images, truth = render(
-        particles,
-        config.width_y / 2,
-        CAL,
-        SHAPE,
-        look=look,
-        thickness=sheet,
-        x_period=config.length_x,
-        seed=seed,
-    )
+    images, truth = render_index_matched(bed, SHEET_INDEX_MATCHED if thickness else 0.0, seed)
     settings, threshold = settings_for(CAL), cl.default_threshold(0.4 / CAL.px_per_m)
     tables = [
         detections_table(detect_frame(image, settings), int(n), float(n), CAL, threshold)
@@ -194,24 +198,16 @@ def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures
 @pytest.mark.parametrize("seed", [1, 5])
 def test_the_background_follows_deep_stripes_over_a_bed_lit_brighter_below(bed, seed):
     """B against the renderer's own lighting (blurred by the PSF, up to its overall level) on lightings
-    whose bed is brighter below: 2.7-3.2 % RMS (21-22 % when the stripes' direction was read over the
-    whole block B, whose fill across the bed has no coherent detail there, so no stripe was found)."""
+    whose bed is brighter below: 2.8 and 2.9 % RMS on this frame (21 % under lighting 1 when the stripes'
+    direction was read over the whole block B, whose fill across the bed has no coherent detail there,
+    so no stripe was found)."""
     from bedarmor.imaging import background as bg
     from bedarmor.imaging.detect import detect_in_record
     from bedarmor.imaging.render import SHEET_INDEX_MATCHED, illumination
 
     config, particles = bed
     look = Look.index_matched()
-    images, _ = render(
-        particles[particles["frame"] == 20],
-        config.width_y / 2,
-        CAL,
-        SHAPE,
-        look=look,
-        thickness=SHEET_INDEX_MATCHED,
-        x_period=config.length_x,
-        seed=seed,
-    )
+    images, _ = render_index_matched((config, particles[particles["frame"] == 20]), SHEET_INDEX_MATCHED, seed)
     _, _, blocks = detect_in_record(images[0], settings_for(CAL))
     ratio = bg.upsampled(blocks, SHAPE) / ndimage.gaussian_filter(illumination(SHAPE, look, seed), look.blur)
     assert np.sqrt(np.mean((ratio / np.median(ratio) - 1) ** 2)) < 0.04
