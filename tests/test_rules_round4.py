@@ -186,3 +186,16 @@ def test_the_stage_test_does_not_depend_on_the_thickness_unit(form):
         assert other.p_value == pytest.approx(base.p_value, abs=1e-12)
         assert other.power == pytest.approx(base.power, abs=1e-12)
         assert other.rapid == pytest.approx(k * base.rapid, rel=1e-6)
+
+
+def test_a_skill_bound_never_passes_a_perfect_prediction():
+    """Skill is 1 - MSE/MSE_ref <= 1; the interval's upper bound is held there, its lower one is not."""
+    from bedarmor.measure.score import skill
+
+    rng = np.random.default_rng(3)
+    measured = np.cumsum(rng.normal(0, 1, 200))
+    reference = measured + rng.normal(0, 1, 200)
+    perfect = skill(measured, measured, reference)
+    assert perfect["skill"] == 1.0 and perfect["upper"] == 1.0 and perfect["lower"] < 1.0
+    noisy = skill(measured + rng.normal(0, 3, 200), measured, reference)
+    assert noisy["lower"] < noisy["skill"] < noisy["upper"] <= 1.0 and noisy["skill"] < 0

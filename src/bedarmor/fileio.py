@@ -81,6 +81,26 @@ def write_csv_atomic(table, path, **options):
     return path
 
 
+OTHER_DELIMITERS = (";", "\t")  # what spreadsheets in many locales write instead of commas
+
+
+def read_csv_table(path, what, **options):
+    """A user's CSV table as a DataFrame: comma-separated, or semicolon- or tab-separated where its
+    header line holds no comma; blanks after a delimiter and around column names are ignored.
+    InputError in one sentence (naming `what`) when it cannot be read."""
+    import pandas as pd
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            header = next((line for line in handle if line.strip()), "")
+        separator = next((d for d in (",", *OTHER_DELIMITERS) if d in header), ",")
+        table = pd.read_csv(path, sep=separator, skipinitialspace=True, **options)
+    except (OSError, ValueError, UnicodeDecodeError) as err:  # pandas' parser errors are ValueErrors
+        raise InputError(f"{what} could not be read ({brief(err)}).") from None
+    table.columns = [str(name).strip() for name in table.columns]
+    return table
+
+
 def read_json(path, kind=dict, what="a bedarmor record"):
     """The JSON value in path, which must be a `kind` (dict or list); InputError in one sentence
     when it is missing, torn, or of another shape."""

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from bedarmor.errors import InputError
 from bedarmor.fileio import one_writer
+from bedarmor.physics import D_SMALL
 
 
 def _keys_help(sections=None):
@@ -138,7 +139,8 @@ def cmd_model_score(args):
     print(
         f"score: {score['verdict']}{' (' + score['why'] + ')' if score['why'] else ''}; "
         f"RMS {score['rms']:.3g}, "
-        f"end gap {score['end_gap']:+.3g} (units of {args.unit:g}); skill against {skills}"
+        f"end gap {score['end_gap']:+.3g} (in units of {args.unit:g}"
+        f"{', d_s in m' if args.unit == D_SMALL else ''}); skill against {skills}"
     )
     if args.output:
         write_json({k: v for k, v in score.items() if k != "simulated"}, args.output)

@@ -157,7 +157,7 @@ def build_parser():
         "score",
         help="a predicted armor series against the measured one: RMS, skill against trivial references",
         description="skill = 1 - MSE(prediction) / MSE(reference) against no armor, straight growth to the "
-        "measured end and every --reference, with one-sided 95 %% bounds (Diebold-Mariano, Newey-West); "
+        "measured end and every --reference, with one-sided 95 % bounds (Diebold-Mariano, Newey-West); "
         "the verdict (docs/parameters.md, round 4) is yes, NO or not judged.",
     )
     p.add_argument("predicted", type=Path, help="CSV with columns t and the thickness (the prediction)")

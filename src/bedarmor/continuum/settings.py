@@ -10,7 +10,7 @@ import numpy as np
 
 from bedarmor.continuum.keys import ALIASES, MODEL_KEYS, SCALES_KEYS, SECTIONS, SOLVER_KEYS  # noqa: F401
 from bedarmor.continuum.profiles import bedload_ratio, check_beta, diffusivity_from_ratio
-from bedarmor.errors import InputError, brief
+from bedarmor.errors import InputError
 from bedarmor.settings import Key, check_section, check_value, read_toml
 
 
@@ -223,11 +223,10 @@ def read_profile(path, name, bounds, what):
     """A DepthProfile from a CSV file with header z_hat,<name>."""
     import pandas as pd  # only where a profile file is given: `model run` starts faster without it
 
+    from bedarmor.fileio import read_csv_table
+
     what = f"{what} {str(path)!r}"
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise InputError(f"{what} could not be read ({brief(err)}).") from None
+    table = read_csv_table(path, what)
     if list(table.columns) != ["z_hat", name]:
         raise InputError(f"{what} must have the header line 'z_hat,{name}'.")
     z_hat = pd.to_numeric(table["z_hat"], errors="coerce").to_numpy()

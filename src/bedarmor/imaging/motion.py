@@ -17,7 +17,8 @@ import trackpy
 from scipy import fft
 from skimage.draw import disk
 
-from bedarmor.errors import InputError, brief
+from bedarmor.errors import InputError
+from bedarmor.fileio import read_csv_table
 from bedarmor.imaging.calibration import Calibration
 from bedarmor.physics import D_LARGE
 
@@ -192,15 +193,12 @@ def track(
 
 def read_profile(path):
     """A u_x(z) profile CSV (columns z [m], u_x [m/s], as `images velocity` writes it)."""
-    try:
-        profile = pd.read_csv(path, index_col="z")
-    except (OSError, ValueError, pd.errors.ParserError, UnicodeDecodeError) as err:
-        raise InputError(f"velocity profile {str(path)!r} could not be read ({brief(err)}).") from None
-    if "u_x" not in profile:
+    profile = read_csv_table(path, f"velocity profile {str(path)!r}")
+    if "z" not in profile or "u_x" not in profile:
         raise InputError(
             f"velocity profile {str(path)!r} needs columns 'z' and 'u_x' (the output of `images velocity`)."
         )
-    return profile
+    return profile.set_index("z")
 
 
 def track_detections(

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.errors import InputError, brief
+from bedarmor.fileio import read_csv_table
 
 REQUIRED = ("frame", "t", "x", "z", "d", "species")
 OPTIONAL = ("y", "particle", "vx", "vz", "driven")
@@ -180,10 +181,14 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
         The ParticleTable (`particle_table`).
     """
     path = Path(path)
-    try:
-        data = pd.read_csv(path) if path.suffix.lower() == ".csv" else pd.read_parquet(path)
-    except (OSError, ValueError) as err:
-        raise InputError(f"particle file {str(path)!r} could not be read ({brief(err)}).") from None
+    what = f"particle file {str(path)!r}"
+    if path.suffix.lower() == ".csv":
+        data = read_csv_table(path, what)
+    else:
+        try:
+            data = pd.read_parquet(path)
+        except (OSError, ValueError) as err:
+            raise InputError(f"{what} could not be read ({brief(err)}).") from None
     return particle_table(data, threshold=threshold, name=f"particle file {str(path)!r}")
 
 

@@ -61,8 +61,9 @@ def on_times(series, t, name):
 
 
 def skill(predicted, measured, reference):
-    """{skill, lower, upper (one-sided 95 %), mse, mse_reference} of a prediction against a reference
-    on the same samples (arrays); skill NaN where the reference is exact (MSE 0)."""
+    """{skill, lower, upper (one-sided 95 %; at most 1, a perfect prediction's skill), mse,
+    mse_reference} of a prediction against a reference on the same samples (arrays); skill NaN where
+    the reference is exact (MSE 0)."""
     predicted, measured, reference = (np.asarray(v, float) for v in (predicted, measured, reference))
     loss_p, loss_r = (predicted - measured) ** 2, (reference - measured) ** 2
     mse_p, mse_r = float(loss_p.mean()), float(loss_r.mean())
@@ -74,7 +75,7 @@ def skill(predicted, measured, reference):
     return {
         "skill": value,
         "lower": value - Z_ONE_SIDED * se / mse_r,
-        "upper": value + Z_ONE_SIDED * se / mse_r,
+        "upper": min(value + Z_ONE_SIDED * se / mse_r, 1.0),
         "mse": mse_p,
         "mse_reference": mse_r,
     }

@@ -411,13 +411,10 @@ def read_armor_series(path, column="thickness"):
     columns, holds text or non-finite times, or whose times do not increase."""
     import pandas as pd
 
-    from bedarmor.errors import brief
+    from bedarmor.fileio import read_csv_table
 
     where = f"series file {str(path)!r}"
-    try:
-        table = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise InputError(f"{where} could not be read ({brief(err)}).") from None
+    table = read_csv_table(path, where)
     if "t" not in table or column not in table:
         raise InputError(f"{where} needs columns 't' and {column!r} (it has {', '.join(map(str, table))}).")
     values = {}
