@@ -76,6 +76,22 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     errors = capsys.readouterr().err.splitlines()
     assert len(errors) == 4 and "already has legs" in errors[0] and "not a run's kept folder" in errors[1]
     assert "seed 3, which is not in the study" in errors[2] and "restart_interval" in errors[3]
+    # carried on past its end: a longer shear_time goes on from the kept restart; a shorter is refused
+    longer = tmp_path / "longer.toml"
+    longer.write_text(SPEC + "shear_time = 0.8\n")
+    carried = tmp_path / "carried"
+    assert main(["dem", "study", str(longer), "--out", str(carried), "--adopt", str(kept), "--quiet"]) == 0
+    assert "2 legs, t = 0.60 of 0.8 s" in capsys.readouterr().out  # adopted, not yet carried on
+    assert main(["dem", "study", str(longer), "--out", str(carried), "--quiet"]) == 0
+    legs_on = json.loads((carried / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text())
+    assert legs_on[:2] == legs and len(legs_on) == 3 and legs_on[2]["t0"] > legs[1]["t1"]
+    assert legs_on[2]["t1"] == pytest.approx(0.8) and legs_on[2]["first_frame"] == legs[1]["last_frame"] + 1
+    joined = pd.read_csv(carried / "runs" / "u_top_0.08-seed_3" / "joined" / "armor.csv", index_col="t")
+    assert joined.index.max() == pytest.approx(0.8) and joined.index.is_monotonic_increasing
+    shorter = tmp_path / "shorter.toml"
+    shorter.write_text(SPEC + "shear_time = 0.4\n")
+    assert main(["dem", "study", str(shorter), "--out", str(tmp_path / "s"), "--adopt", str(kept)]) == 2
+    assert "never cut shorter" in capsys.readouterr().err
 
 
 def test_a_study_folder_refuses_another_spec(tmp_path):

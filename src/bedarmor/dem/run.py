@@ -360,18 +360,21 @@ def provenance_of(lmp, config, out, saved):
 def check_same_config(out_dir, config):
     """Refuse to continue or reuse a run in out_dir that was started with other settings, or with
     other LAMMPS commands (another contact law, deposition or drive: provenance.json records the
-    deck's fingerprint). A newer bedarmor with the same deck may continue it."""
+    deck's fingerprint). A newer bedarmor with the same deck may continue it, and a longer shear_time
+    carries the run on past its end (its shear so far is the same)."""
     saved = Path(out_dir) / "config.toml"
     if not saved.exists():
         return
     old, new = load_dem_config(saved).to_dict()["dem"], config.to_dict()["dem"]
     engines = {"contact_engine"}  # which style computes the law; the fingerprint below checks the law
-    changed = [k for k in sorted((set(old) | set(new)) - engines) if old.get(k) != new.get(k)]
+    longer = {"shear_time"} if new["shear_time"] >= old["shear_time"] else set()
+    changed = [k for k in sorted((set(old) | set(new)) - engines - longer) if old.get(k) != new.get(k)]
     if changed:
         key = changed[0]
+        hint = " (a run may be carried on for longer, never cut shorter)" if key == "shear_time" else ""
         raise InputError(
             f"{str(out_dir)!r} holds a DEM run with other settings ({key}: {old.get(key)!r} -> "
-            f"{new.get(key)!r}); choose another folder or remove it."
+            f"{new.get(key)!r}){hint}; choose another folder or remove it."
         )
     provenance = Path(out_dir) / "provenance.json"
     made = read_json(provenance, what=PROVENANCE) if provenance.exists() else {}

@@ -21,7 +21,8 @@ DIR/claims_seed_SEED.csv  a seed's pair (both of the paper's speeds) judged alon
                           DIR/thickness_calibrated_seed_SEED.png
 
 Runs sheared elsewhere (another study, the committed column) join a study with `--adopt FOLDER...`:
-a seed is sheared once and counted in every ensemble it belongs to.
+a seed is sheared once and counted in every ensemble it belongs to. Adopted into a study whose
+[dem] shear_time is longer, an ended run is carried on from its last restart (its legs so far kept).
 
 For a cluster job array, give each task one run: `bedarmor dem study SPEC --out DIR --only NAME`
 (the names are printed by `--list`), then `bedarmor dem study SPEC --out DIR --join` once all end.
