@@ -233,6 +233,8 @@ MAX_ROUNDS = 4  # detections and the B read around them, at most this many times
 SETTLED = 0.005  # ... until B moves by less than this (median relative change of its blocks)
 PEAK_FRACTION = 0.04  # candidates: local maxima of the response above this share of the strongest
 OPEN_REACH = 4.0  # px beyond an edge that a ray must show fluid in, to count as open
+FLUID_SAMPLES = int(OPEN_REACH) + 3  # 1-px samples beyond an edge read for it (`fluid_floor`)
+CLIMB = 0.3  # a ray's grain map rising this far above its lowest beyond an edge meets a neighbour
 
 
 @numba.njit(cache=True)
@@ -305,24 +307,28 @@ def _edge_points(grain, cx, cy, radius, directions, levels, start, along=True):
                 break
             previous = value
             r += 1.0
-        if not np.isfinite(edge):
-            continue
-        lowest, a, b = np.inf, np.nan, np.nan
-        ok = True
-        for m in range(int(OPEN_REACH) + 3):
-            value = bilinear(grain, cx + (edge + m) * dx, cy + (edge + m) * dy)
-            if value == -1.0:
-                ok = False
-                break
-            if m >= 2:
-                mean = (a + b + value) / 3
-                lowest = min(lowest, mean)
-                if mean > lowest + 0.3:
-                    ok = False
-                    break
-            a, b = b, value
-        is_open[k] = ok and lowest < level - 0.25
+        if np.isfinite(edge):
+            is_open[k] = fluid_floor(grain, cx, cy, edge, dx, dy, FLUID_SAMPLES) < level - 0.25
     return points, is_open
+
+
+@numba.njit(cache=True)
+def fluid_floor(grain, cx, cy, start, dx, dy, samples):
+    """The lowest 3-sample mean of the grain map along the ray (dx, dy) over `samples` 1-px samples
+    from `start` px out, or NaN where the map climbs CLIMB above it (the ray runs into a neighbour or
+    its blur instead of ending in fluid) or a sample lies outside the image."""
+    lowest, a, b = np.inf, np.nan, np.nan
+    for m in range(samples):
+        value = bilinear(grain, cx + (start + m) * dx, cy + (start + m) * dy)
+        if value == -1.0:
+            return np.nan
+        if m >= 2:
+            mean = (a + b + value) / 3
+            lowest = min(lowest, mean)
+            if mean > lowest + CLIMB:
+                return np.nan
+        a, b = b, value
+    return lowest
 
 
 @numba.njit(cache=True)
@@ -341,7 +347,9 @@ def _median_in_place(values, n):
 @numba.njit(cache=True)
 def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=3):
     """Per ray, the level half-way between this grain's interior and the fluid around it: the grain map
-    `inset` px inside and outside the circle (outside samples darker than 1/2, neighbours, left out),
+    `inset` px inside and outside the circle (outside samples darker than 1/2, neighbours, left out,
+    and those of rays that run into a neighbour's blur, `fluid_floor`: in a dense bed they read the
+    fluid too dark and moved edges inward by 0.1-0.2 px, docs/imaging.md),
     each the median over the ray and its `reach` neighbours on either side. It cancels the error of
     the background estimate, including its variation around the grain (stripes). 0.5 where a ray's
     neighbourhood has no sample on one side.
@@ -355,13 +363,14 @@ def _local_levels(grain, cx, cy, radius, directions, contrast, inset=4.0, reach=
     inside = np.full(n_rays, np.nan)
     outside = np.full(n_rays, np.nan)
     depth = min(inset, 0.5 * radius)
+    reach_out = int(inset) + 4  # from the circle to 3 px beyond the outside sample (its 3-sample mean)
     for k in range(n_rays):
         dx, dy = directions[k, 0], directions[k, 1]
         a = bilinear(grain, cx + (radius - depth) * dx, cy + (radius - depth) * dy)
         b = bilinear(grain, cx + (radius + inset) * dx, cy + (radius + inset) * dy)
         if a != -1.0:
             inside[k] = a
-        if b != -1.0 and b < 0.5:
+        if b != -1.0 and b < 0.5 and np.isfinite(fluid_floor(grain, cx, cy, radius, dx, dy, reach_out)):
             outside[k] = b
     levels = np.full(n_rays, 0.5)
     own = np.full(n_rays, 0.5)
