@@ -177,20 +177,21 @@ def index_matched_scores(bed, thickness, seed=0):
 
 def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(bed):
     """Issue 34 part 7's targets (F1 >= 0.98, small-grain centre RMS <= 0.35 px, diameter RMS <= 0.5 px)
-    on the index-matched look with a thin sheet (measured 0.999, 0.274, 0.283 px)."""
+    on the index-matched look with a thin sheet (measured 1.000, 0.279, 0.286 px)."""
     s = index_matched_scores(bed, thickness=False)
     assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
 
 
-@pytest.mark.parametrize("seed, centre, diameter", [(0, 0.345, 0.46), (1, 0.325, 0.49)])
+@pytest.mark.parametrize("seed, centre, diameter", [(0, 0.34, 0.45), (1, 0.30, 0.45)])
 def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed, seed, centre, diameter):
     """With the paper's d/10 sheet (faint polar cuts), under two lightings: the issue's targets (F1 >= 0.98,
-    centres <= 0.35 px, diameters <= 0.5 px) and the figures measured on these frames (lighting 0: 0.994,
-    0.337 px, 0.440 px; lighting 1: 0.998, 0.316 px, 0.472 px), held to them so that a loss shows.
+    centres <= 0.35 px, diameters <= 0.5 px) and the figures measured on these frames (lighting 0: 0.995,
+    0.335 px, 0.438 px; lighting 1: 0.998, 0.295 px, 0.442 px), held to them so that a loss shows.
     Lighting 1 (a bed lit brighter below, where the stripes are deepest) gave F1 0.89, centres 1.05 px
     and diameters 1.55 px until the stripes' direction was read over the fluid only
     (`background.stripe_weight`); its diameters were 0.520 px until the fluid level of a grain's edge
-    was read only on rays that end in fluid (`detect.fluid_floor`, tests/test_crowded_edges.py)."""
+    was read only on rays that end in fluid (`detect.fluid_floor`, tests/test_crowded_edges.py), and
+    its centres 0.316 px until the placing and measuring rounds' centres were averaged."""
     s = index_matched_scores(bed, thickness=True, seed=seed)
     assert s["f1"] >= 0.98
     assert s["small_centre_rms_px"] <= centre and s["diameter_rms_px"] <= diameter

@@ -489,8 +489,11 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
     """Edge rays + circle fits (`_fitted_edge`); (cx, cy, R, rays, rms, centre x, centre y), rays = 0
     on failure. The placing round (the `placing` rays, half of them, level 1/2, from 0.5 R, one point
     a sample) places the circle; the measuring round (the `measuring` rays, each at its local level,
-    from 0.8 R, arc samples) measures it. A faint cut's centre comes from a third round at its own
-    half darkness (where its edge is steepest), its circle (and the edge model) from the second."""
+    from 0.8 R, arc samples) measures it. The centre reported is the mean of the placing round's and
+    the measuring round's: two estimates from other samples and levels, whose errors are partly
+    independent (small-grain centre RMS 0.357 -> 0.327 px on the index-matched small bed). A faint
+    cut's measuring centre comes from a third round at its own half darkness (where its edge is
+    steepest), its circle (and the edge model) from the second."""
     px, py, pr, used, rms = _fitted_edge(
         *_edge_points(grain, cx, cy, radius, placing, np.full(placing.shape[0], 0.5), 0.5, False), min_rays
     )
@@ -502,18 +505,18 @@ def _refine(grain, cx, cy, radius, placing, measuring, min_rays, contrast):
     )
     if used == 0:
         return px, py, pr, 0, np.nan, px, py
-    ox, oy = cx, cy
+    ox, oy = 0.5 * (cx + px), 0.5 * (cy + py)
     if faint:
         centred = _fitted_edge(*_edge_points(grain, px, py, pr, measuring, own, 0.8, True), min_rays)
         if centred[3] > 0 and np.hypot(centred[0] - cx, centred[1] - cy) < 0.5 * radius:
-            ox, oy = centred[0], centred[1]
+            ox, oy = 0.5 * (centred[0] + px), 0.5 * (centred[1] + py)
     return cx, cy, radius, used, rms, ox, oy
 
 
 @numba.njit(cache=True)
 def refine_all(grain, found, n_rays, min_rays, r_low, r_high, contrast):
     """Refine candidates (n, 3) of (column, row, radius); returns (n, 7): column, row, radius, rays, rms
-    and the centre to report (column, row: a faint cut's at its own half darkness, `_refine`), with
+    and the centre to report (column, row: two rounds' mean, `_refine`), with
     rays = 0 where rejected. contrast: the frame's (0: unknown; see `_local_levels`)."""
     out = np.zeros((found.shape[0], 7))
     placing, measuring = ray_directions(max(n_rays // 2, min_rays + 2)), ray_directions(n_rays)
@@ -560,7 +563,8 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
         refined, measured = _detections(grain, settings, edge, contrast)
         settled = float(np.median(np.abs(blocks / np.maximum(background, 1e-12) - 1))) < SETTLED
         background, rounds = blocks, rounds + 1
-    refined = deduplicate(refined)
+    refined[:, :2] = refined[:, 5:7]  # the centres to report (`_refine`); B's rounds read the circles
+    refined = deduplicate(refined[:, :5])
     if settings.centre_fit and len(refined):
         refined[:, :2] = fitted_centres(grain, refined, measured.sigma)
     table = pd.DataFrame(refined, columns=["column", "row", "radius", "rays", "rms"])
@@ -586,8 +590,7 @@ def _detections(grain, settings, edge=None, contrast=0.0):
     if edge is None:
         edge = measure_edge(grain, refined, settings.n_rays)
     refined[:, 2] = edge.corrected_radius(refined[:, 2])
-    refined[:, :2] = refined[:, 5:7]  # faint cuts' centres at their own half darkness
-    return refined[:, :5], edge
+    return refined, edge
 
 
 def well_fitted(found, factor=4.0, relative=0.08):
