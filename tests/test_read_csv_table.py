@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from bedarmor.errors import InputError
@@ -53,3 +54,28 @@ def test_the_stage_test_reads_a_semicolon_series(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("two stages:")
+
+
+def test_a_field_as_a_long_csv_table_is_the_same_field_in_any_row_order(tmp_path):
+    """`analyze armor` on a CSV of (t, z, phi_l) rows, shuffled, gives the metrics of the same field
+    as NetCDF; a repeated (t, z) or a missing phi_l column is one sentence."""
+    from bedarmor.measure.armor import armor_metrics
+    from bedarmor.measure.field import make_field, read_field
+
+    t, z = np.linspace(0, 30, 16), np.linspace(0, 0.03, 41)
+    top = 0.025 - 0.004 * (1 - np.exp(-t[:, None] / 8))
+    phi = np.where(z[None, :] < 0.025, 0.5 + 0.5 * np.tanh((z[None, :] - top) / 5e-4), 0.0)
+    field = make_field(phi, t, z)
+    rows = field.to_dataframe().reset_index().sample(frac=1, random_state=2)
+    rows.to_csv(tmp_path / "field.csv", index=False)
+    field.to_netcdf(tmp_path / "field.nc")
+    from_csv, from_nc = read_field(tmp_path / "field.csv"), read_field(tmp_path / "field.nc")
+    np.testing.assert_array_equal(from_csv["phi_l"].values, from_nc["phi_l"].values)
+    np.testing.assert_allclose(armor_metrics(from_csv)["thickness"], armor_metrics(from_nc)["thickness"])
+    assert armor_metrics(from_csv)["thickness"].iloc[-1] > 0.003
+    pd.concat([rows, rows.iloc[:1]]).to_csv(tmp_path / "twice.csv", index=False)
+    with pytest.raises(InputError, match="more than once"):
+        read_field(tmp_path / "twice.csv")
+    rows.drop(columns="phi_l").to_csv(tmp_path / "bare.csv", index=False)
+    with pytest.raises(InputError, match="columns t, z, phi_l"):
+        read_field(tmp_path / "bare.csv")

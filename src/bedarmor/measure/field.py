@@ -138,6 +138,8 @@ def read_field(path) -> "xr.Dataset":
 
     if Path(path).is_dir():
         raise InputError(f"concentration field {str(path)!r} is a folder, not a NetCDF file.")
+    if Path(path).suffix.lower() in (".csv", ".txt"):
+        return field_from_table(path)
     try:
         field = xr.load_dataset(path)
     except (OSError, ValueError) as err:
@@ -145,3 +147,29 @@ def read_field(path) -> "xr.Dataset":
             f"concentration field {str(path)!r} could not be read as NetCDF ({brief(err)})."
         ) from None
     return check_field(field, f"concentration field {str(path)!r}")
+
+
+def field_from_table(path):
+    """A ConcentrationField from a long CSV table: one row per (t, z) with columns t [s], z [m], phi_l
+    and optionally packing; (t, z) pairs missing from the table are NaN, a repeated pair is refused.
+    It carries no z_s (the readers then find the surface themselves)."""
+    import pandas as pd
+
+    from bedarmor.fileio import read_csv_table
+
+    name = f"concentration field {str(path)!r}"
+    table = read_csv_table(path, name)
+    needed = ["t", "z", "phi_l"]
+    if not set(needed) <= set(table.columns):
+        raise InputError(
+            f"{name} needs a NetCDF file or a CSV with columns t, z, phi_l (one row per time and "
+            f"elevation); it has {', '.join(map(str, table.columns)) or 'no columns'}."
+        )
+    columns = needed + (["packing"] if "packing" in table else [])
+    numbers = table[columns].apply(pd.to_numeric, errors="coerce")
+    if numbers[table[columns].notna()].isna().any().any():
+        raise InputError(f"{name} holds a value in columns {', '.join(columns)} that is not a number.")
+    if numbers.duplicated(["t", "z"]).any():
+        raise InputError(f"{name} gives one (t, z) more than once.")
+    grid = numbers.set_index(["t", "z"]).to_xarray()
+    return check_field(grid, name)
