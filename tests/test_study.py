@@ -62,6 +62,8 @@ def test_a_study_goes_in_legs_resumes_from_its_carry_and_joins(tmp_path, capsys)
     assert main([*adopt, str(kept)]) == 0
     assert json.loads((other / "runs" / "u_top_0.08-seed_3" / "legs.json").read_text()) == legs
     assert not (other / "runs" / "u_top_0.08-seed_3" / "joined").exists()
+    assert not (other / "runs" / "u_top_0.08-seed_3" / ".bedarmor.lock").exists()  # another study's lock
+    assert (kept / ".bedarmor.lock").exists()
     status = capsys.readouterr().out
     assert f"adopted {kept} as the study's run u_top_0.08-seed_3" in status
     assert "2 legs, t = 0.60 of 0.6 s" in status and not (other / "scratch").exists()

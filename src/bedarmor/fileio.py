@@ -44,6 +44,9 @@ def launcher_size():
     return 1
 
 
+LOCK_NAME = ".bedarmor.lock"  # the file one_writer locks in a folder
+
+
 @contextlib.contextmanager
 def one_writer(folder):
     """Hold the folder's lock while a command writes into it: a second bedarmor process that asks
@@ -56,7 +59,7 @@ def one_writer(folder):
         return
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    handle = open(folder / ".bedarmor.lock", "a")
+    handle = open(folder / LOCK_NAME, "a")
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

@@ -198,7 +198,9 @@ def build_parser():
         "analyze", help="measurements on any source: concentration, armor, kinematics"
     ).add_subparsers(dest="action", required=True)
     p = analyze.add_parser("armor", help="armor top, interface, thickness, J/A and J/J(0) of a field")
-    p.add_argument("field", type=Path, help="NetCDF ConcentrationField with phi_l(t, z), or a CSV with columns t, z, phi_l")
+    p.add_argument(
+        "field", type=Path, help="NetCDF ConcentrationField phi_l(t, z), or a CSV with columns t, z, phi_l"
+    )
     p.add_argument("-o", "--output", type=output_file, required=True, help="CSV of the metrics")
     p.add_argument("--z-s", type=positive, help="surface elevation (units of z); default: the field's z_s")
     p.add_argument("--smooth", type=positive, help="running-mean window on z_sa and z_i (units of t)")

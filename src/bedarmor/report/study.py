@@ -48,7 +48,7 @@ from bedarmor.dem.legs import legs_of, measure_leg, restore
 from bedarmor.dem.measurement import MSD_SPAN
 from bedarmor.dem.settings import PRESETS, dem_config
 from bedarmor.errors import InputError
-from bedarmor.fileio import launcher_size, one_writer, write_csv_atomic, write_text_atomic
+from bedarmor.fileio import LOCK_NAME, launcher_size, one_writer, write_csv_atomic, write_text_atomic
 from bedarmor.report.ensemble import (
     ensemble_claims,
     ensemble_table,
@@ -382,7 +382,8 @@ def adopt_runs(spec: StudySpec, out, folders) -> dict:
             raise InputError(
                 f"the study's run {name} already has legs in {str(target)!r}; it is not replaced."
             )
-        shutil.copytree(folder, target, dirs_exist_ok=True, ignore=shutil.ignore_patterns("joined"))
+        skip = shutil.ignore_patterns("joined", LOCK_NAME)  # the other study's outputs and lock
+        shutil.copytree(folder, target, dirs_exist_ok=True, ignore=skip)
         adopted[name] = folder
     return adopted
 
