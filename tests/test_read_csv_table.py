@@ -79,3 +79,29 @@ def test_a_field_as_a_long_csv_table_is_the_same_field_in_any_row_order(tmp_path
     rows.drop(columns="phi_l").to_csv(tmp_path / "bare.csv", index=False)
     with pytest.raises(InputError, match="columns t, z, phi_l"):
         read_field(tmp_path / "bare.csv")
+
+
+def test_a_particle_table_in_millimetres_at_the_default_bin_height_is_one_sentence(tmp_path):
+    """A table in mm binned at the default dz in m (1/6000 of a grain) is refused; in one unit it runs."""
+    from bedarmor.measure.concentration import concentration_field
+    from bedarmor.measure.particles import read_particles
+
+    rng = np.random.default_rng(0)
+    n = 400
+    large = rng.random(n) < 0.4
+    table = pd.DataFrame(
+        {
+            "frame": np.repeat([0, 1], n // 2),
+            "t": np.repeat([0.0, 0.1], n // 2),
+            "x": rng.uniform(0, 50, n),
+            "z": rng.uniform(0, 20, n),
+            "d": np.where(large, 3.0, 1.5),
+            "species": np.where(large, "large", "small"),
+        }
+    )
+    table.to_csv(tmp_path / "mm.csv", index=False)
+    particles = read_particles(tmp_path / "mm.csv")
+    with pytest.raises(InputError, match="median diameter 1.5"):
+        concentration_field(particles, 2.5e-4)
+    field = concentration_field(particles, 0.25)
+    assert field.sizes["z"] > 50 and float(field["phi_l"].mean()) > 0

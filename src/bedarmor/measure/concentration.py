@@ -33,6 +33,7 @@ def _part_below(h, r, solid):
 
 
 MAX_BINS = 100_000  # bins of a field: d_s / 2 bins of a 1-m deep bed are 1,333
+FINEST_BIN = 0.01  # dz below this share of the grains' median diameter: other units than the table's
 
 
 @numba.njit(cache=True)
@@ -153,6 +154,12 @@ def concentration_field(
         raise InputError(
             f"bin height dz = {dz:g} gives {n_bins:.3g} bins over {z_max - z_min:.3g} (units of z); give "
             f"dz >= {(z_max - z_min) / MAX_BINS:.3g} (at most {MAX_BINS} bins)."
+        )
+    grain = float(np.median(table["d"]))
+    if dz < grain * FINEST_BIN:  # a table in mm binned at the default dz in m, most often
+        raise InputError(
+            f"bin height dz = {dz:g} is 1/{grain / dz:.3g} of the grains' median diameter {grain:.3g} "
+            f"(units of z); give the table and dz in the same units (metres: the default dz is d_s / 6)."
         )
     if n_bins < 2:  # a profile needs two bins
         raise InputError(
