@@ -574,9 +574,9 @@ def detect_in_record(image, settings, edge=None, background=None, grain=None):
 
 
 def _detections(grain, settings, edge=None, contrast=0.0):
-    """(refined detections (n, 5) with corrected radii, edge model) of a grain map; the edge model is
-    measured on it unless given. contrast: the frame's (darkness of a whole grain; 0: unknown), which
-    sets the edge level of faint polar cuts (`_local_levels`)."""
+    """(refined detections (n, 7) as `refine_all` gives them, radii corrected, edge model) of a grain
+    map; the edge model is measured on it unless given. contrast: the frame's (darkness of a whole
+    grain; 0: unknown), which sets the edge level of faint polar cuts (`_local_levels`)."""
     response, radii = radial_symmetry(grain, settings, settings.scale)
     grain = grain.astype(np.float64)
     refined = refine_all(
