@@ -40,7 +40,7 @@ def layer_of(module):
         return "sources", top
     if top in ("measure", "report"):
         return top, None
-    if top == "cli":
+    if top in ("cli", "__main__"):  # __main__: `python -m bedarmor`
         return "cli", None
     if top in ("_version", "errors", "fileio", "physics", "settings", "data"):
         return "base", None
