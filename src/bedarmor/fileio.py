@@ -87,7 +87,7 @@ def write_csv_atomic(table, path, **options):
 OTHER_DELIMITERS = (";", "\t")  # what spreadsheets in many locales write instead of commas
 
 
-def read_csv_table(path, what, **options):
+def read_csv_table(path, what):
     """A user's CSV table as a DataFrame: comma-separated, or semicolon- or tab-separated where its
     header line holds no comma; blanks after a delimiter and around column names are ignored.
     InputError in one sentence (naming `what`) when it cannot be read."""
@@ -97,8 +97,8 @@ def read_csv_table(path, what, **options):
         with open(path, encoding="utf-8") as handle:
             header = next((line for line in handle if line.strip()), "")
         separator = next((d for d in (",", *OTHER_DELIMITERS) if d in header), ",")
-        table = pd.read_csv(path, sep=separator, skipinitialspace=True, **options)
-    except (OSError, ValueError, UnicodeDecodeError) as err:  # pandas' parser errors are ValueErrors
+        table = pd.read_csv(path, sep=separator, skipinitialspace=True)
+    except (OSError, ValueError) as err:  # pandas' parser errors and UnicodeDecodeError are ValueErrors
         raise InputError(f"{what} could not be read ({brief(err)}).") from None
     table.columns = [str(name).strip() for name in table.columns]
     return table

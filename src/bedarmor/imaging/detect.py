@@ -255,8 +255,8 @@ def arc_sample(grain, cx, cy, r, dx, dy):
     centre = bilinear(grain, cx + r * dx, cy + r * dy)
     if r < 1.0 or centre == -1.0:
         return centre
-    a = 1.0 / r  # the neighbours' angle [rad], r >= 1: the series place them within 2e-4 px (faster
-    a2 = a * a  # than np.cos and np.sin, which cost 14 % of `refine_all`)
+    a = 1.0 / r  # the neighbours' angle [rad], r >= 1: the series place them within 2e-4 px (refine_all
+    a2 = a * a  # 5-10 % faster than with np.cos and np.sin, interleaved runs)
     c, s = 1.0 - a2 / 2 * (1.0 - a2 / 12 * (1.0 - a2 / 30)), a * (1.0 - a2 / 6 * (1.0 - a2 / 20))
     ahead = bilinear(grain, cx + r * (dx * c - dy * s), cy + r * (dx * s + dy * c))
     behind = bilinear(grain, cx + r * (dx * c + dy * s), cy + r * (dy * c - dx * s))

@@ -189,7 +189,7 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
             data = pd.read_parquet(path)
         except (OSError, ValueError) as err:
             raise InputError(f"{what} could not be read ({brief(err)}).") from None
-    return particle_table(data, threshold=threshold, name=f"particle file {str(path)!r}")
+    return particle_table(data, threshold=threshold, name=what)
 
 
 SIZE_FACTOR = 3.0  # a species' median table diameter may differ from the size given by this factor at most
