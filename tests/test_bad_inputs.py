@@ -893,3 +893,19 @@ def test_an_empty_output_folder_name_is_refused(tmp_path, monkeypatch, argv):
     code, err = run(argv)
     assert code == 2 and "an empty name" in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("value", ["inf", "-inf"])
+def test_an_infinite_prediction_is_one_sentence_not_a_yes(tmp_path, value):
+    """An infinite thickness in a prediction gave RMS inf and verdict yes (the skill's sums skipped it)."""
+    t = np.arange(0, 20.0, 0.5)
+    growth = 1e-4 * t
+    measured, predicted = tmp_path / "m.csv", tmp_path / "p.csv"
+    measured.write_text("t,thickness\n" + "".join(f"{a},{b}\n" for a, b in zip(t, growth)))
+    cells = [str(b) for b in growth]
+    cells[10] = value
+    predicted.write_text("t,thickness\n" + "".join(f"{a},{b}\n" for a, b in zip(t, cells)))
+    for argv in (["model", "score", predicted, measured], ["analyze", "stages", predicted]):
+        code, err = run(argv)
+        assert_one_sentence(code, err)
+        assert "infinite value in column 'thickness'" in err

@@ -199,3 +199,29 @@ def test_a_skill_bound_never_passes_a_perfect_prediction():
     assert perfect["skill"] == 1.0 and perfect["upper"] == 1.0 and perfect["lower"] < 1.0
     noisy = skill(measured + rng.normal(0, 3, 200), measured, reference)
     assert noisy["lower"] < noisy["skill"] < noisy["upper"] <= 1.0 and noisy["skill"] < 0
+
+
+def test_a_noise_free_flat_source_is_not_judged_and_equals_straight_growth():
+    """A constant measured series (no rise, no noise) was judged NO through a straight-growth skill of
+    -1e32 (a reference equal to it to round-off); it does not rise, so it is not judged."""
+    measured = series(np.full_like(T, 1e-3))
+    score = score_prediction(series(1e-3 * CURVED), measured)
+    assert score["verdict"] == "not judged" and "noise" in score["why"]
+    assert np.isnan(score["skill"]["straight growth"]["skill"])
+
+
+def test_the_noise_of_a_source_that_never_rises_is_measured_over_the_whole_series():
+    """Pure noise fits an onset at its last bins: the noise after that onset was 0 (no samples), its
+    SNR infinite and the power NaN; now the whole series' SD is its noise, and it is not judged."""
+    measured = series(np.random.default_rng(4).normal(0.0, 0.05, T.size))
+    score = score_prediction(series(CURVED), measured)
+    assert 0.005 < score["noise_sd"] < 0.05  # binned 20 samples a bin: 0.05 / sqrt(20) = 0.011
+    assert score["verdict"] == "not judged" and "above its noise" in score["why"]
+
+
+def test_a_prediction_over_part_of_the_measured_span_says_which_part():
+    long = np.linspace(0.0, 120.0, 2401)
+    truth = stages.curve("two stages", (0.0, ONSET, 0.1, 25.0, 0.01), long)
+    measured = series(noisy(truth, 0.03, 0.9, 8, long), long)
+    score = score_prediction(series(CURVED), measured)
+    assert score["span"] == [0.0, 60.0] and score["measured_span"] == [0.0, 120.0]

@@ -124,6 +124,13 @@ def cmd_analyze_stages(args):
         print(f"wrote {args.output}")
 
 
+def partial_span(score):
+    """'; scored over t = a-b s of the measured c-d s' where the prediction covers only part of the
+    measured series, else ''."""
+    (a, b), (c, d) = score["span"], score["measured_span"]
+    return "" if (a, b) == (c, d) else f"; scored over t = {a:g}-{b:g} s of the measured {c:g}-{d:g} s"
+
+
 def cmd_model_score(args):
     from bedarmor.measure.score import score_prediction
     from bedarmor.measure.stages import read_armor_series
@@ -140,7 +147,7 @@ def cmd_model_score(args):
         f"score: {score['verdict']}{' (' + score['why'] + ')' if score['why'] else ''}; "
         f"RMS {score['rms']:.3g}, "
         f"end gap {score['end_gap']:+.3g} (in units of {args.unit:g}"
-        f"{', d_s in m' if args.unit == D_SMALL else ''}); skill against {skills}"
+        f"{', d_s in m' if args.unit == D_SMALL else ''}); skill against {skills}{partial_span(score)}"
     )
     if args.output:
         write_json({k: v for k, v in score.items() if k != "simulated"}, args.output)

@@ -24,7 +24,7 @@ import numpy as np
 from bedarmor.errors import InputError
 from bedarmor.measure.intervals import MIN_SEEDS, interval_text, mean_interval
 from bedarmor.measure.kinematics import long_run_sum_variance
-from bedarmor.measure.stages import POWER, binned, curve, fit_forms, residual_noise, simulate
+from bedarmor.measure.stages import POWER, ROUND_OFF, binned, curve, fit_forms, residual_noise, simulate
 
 MIN_SNR = 3.0  # the armor's rise at least this many noise SDs before a prediction of it is judged
 Z_ONE_SIDED = 1.645  # 95 % one-sided
@@ -63,11 +63,11 @@ def on_times(series, t, name):
 def skill(predicted, measured, reference):
     """{skill, lower, upper (one-sided 95 %; at most 1, a perfect prediction's skill), mse,
     mse_reference} of a prediction against a reference on the same samples (arrays); skill NaN where
-    the reference is exact (MSE 0)."""
+    the reference is exact (MSE 0 to round-off)."""
     predicted, measured, reference = (np.asarray(v, float) for v in (predicted, measured, reference))
     loss_p, loss_r = (predicted - measured) ** 2, (reference - measured) ** 2
     mse_p, mse_r = float(loss_p.mean()), float(loss_r.mean())
-    if not mse_r > 0:
+    if not mse_r > (ROUND_OFF * np.max(np.abs(measured), initial=0.0)) ** 2:
         return {"skill": np.nan, "lower": np.nan, "upper": np.nan, "mse": mse_p, "mse_reference": mse_r}
     d = loss_r - loss_p
     se = np.sqrt(long_run_sum_variance(d - d.mean())) / d.size
@@ -140,6 +140,7 @@ def score_prediction(predicted, measured, references=None, *, scale=1.0, seed=0)
     Returns
     -------
     dict
+        span (the scored times [s], where the prediction covers the measured series), measured_span,
         samples, bins, rms, end_gap, rise, noise_sd, noise_rho, snr, power, skill {name: {skill,
         lower, upper, mse, mse_reference}}, verdict ("yes", "NO", "not judged"), why.
     """
@@ -149,9 +150,14 @@ def score_prediction(predicted, measured, references=None, *, scale=1.0, seed=0)
     pred_b = binned(t, pred)[1]
     fixed_b = {name: binned(t, values)[1] for name, values in fixed.items()}
     rise, sd, rho, smooth = noise_of(bins, meas_b)
-    snr = rise / sd if sd > 0 else (np.inf if rise > 0 else 0.0)
+    round_off = ROUND_OFF * max(float(np.max(np.abs(meas_b))), np.finfo(float).tiny)
+    sd = sd if sd > round_off else 0.0
+    snr = rise / sd if sd > 0 else (np.inf if rise > round_off else 0.0)
     end = max(2, t.size // 20)
+    span = measured.dropna().index
     out = {
+        "span": [float(t[0]), float(t[-1])],
+        "measured_span": [float(span[0]), float(span[-1])],
         "samples": int(t.size),
         "bins": int(bins.size),
         "rms": float(np.sqrt(np.mean((pred - meas) ** 2)) / scale),
@@ -163,7 +169,7 @@ def score_prediction(predicted, measured, references=None, *, scale=1.0, seed=0)
         "skill": skills(pred_b, meas_b, fixed_b),
     }
     simulated = perfect_skills(bins, smooth, fixed_b, sd, rho, seed) if sd > 0 else []
-    out["power"] = perfect_power(simulated) if simulated else np.nan
+    out["power"] = perfect_power(simulated) if simulated else 1.0  # noise-free: a perfect one is seen
     out["simulated"] = {name: [s[name]["skill"] for s in simulated] for name in out["skill"]}
     out["verdict"], out["why"] = skill_verdict(out["skill"], snr, out["power"])
     return out

@@ -214,9 +214,12 @@ def residual_noise(fit, form):
 
     Residuals understate both (the fit absorbs some noise): the SD is taken on n - k degrees of
     freedom (k the form's parameters) and the correlation is corrected by Kendall's bias of the
-    lag-1 estimate, (1 + 3 rho) / n."""
+    lag-1 estimate, (1 + 3 rho) / n. Where the onset leaves too few samples to measure it (a series
+    that never rises, its onset fitted to a last-bin spike), the noise is that of the whole series."""
     params = fit.params[form]
-    residual = (fit.h - curve(form, params, fit.t))[fit.t >= params[1]]
+    residual = fit.h - curve(form, params, fit.t)
+    if np.count_nonzero(fit.t >= params[1]) > PARAMETERS[form] + 1:
+        residual = residual[fit.t >= params[1]]
     n = residual.size
     if n <= PARAMETERS[form] + 1:
         return 0.0, 0.0
@@ -408,7 +411,8 @@ def decision_text(decide):
 def read_armor_series(path, column="thickness"):
     """An armor series from a CSV with a column t (as `bedarmor analyze armor` writes it) as a pandas
     Series indexed by t; InputError in one sentence for a file that is unreadable, lacks the
-    columns, holds text or non-finite times, or whose times do not increase."""
+    columns, holds text, an infinite value or non-finite times, or whose times do not increase
+    (a blank value is a missing sample)."""
     import pandas as pd
 
     from bedarmor.fileio import read_csv_table
@@ -422,6 +426,8 @@ def read_armor_series(path, column="thickness"):
         numbers = pd.to_numeric(table[name], errors="coerce")
         if numbers[table[name].notna()].isna().any():
             raise InputError(f"{where} holds a value in column {name!r} that is not a number.")
+        if np.isinf(numbers).any():
+            raise InputError(f"{where} holds an infinite value in column {name!r}.")
         values[name] = numbers.to_numpy(float)
     t = values["t"]
     if t.size == 0 or not np.all(np.isfinite(t)):
