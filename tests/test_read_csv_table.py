@@ -79,6 +79,12 @@ def test_a_field_as_a_long_csv_table_is_the_same_field_in_any_row_order(tmp_path
     rows.drop(columns="phi_l").to_csv(tmp_path / "bare.csv", index=False)
     with pytest.raises(InputError, match="columns t, z, phi_l"):
         read_field(tmp_path / "bare.csv")
+    blank = rows.copy()
+    blank.loc[(blank["z"] > 0.025) & (blank["t"] == t[3]), "phi_l"] = np.nan  # blanks above the bed
+    blank.to_csv(tmp_path / "blank.csv", index=False)
+    np.testing.assert_array_equal(  # a blank is a missing value, as NaN is in NetCDF, not text
+        np.isnan(read_field(tmp_path / "blank.csv")["phi_l"].sel(t=t[3]).values), z > 0.025
+    )
 
 
 def test_a_particle_table_in_millimetres_at_the_default_bin_height_is_one_sentence(tmp_path):

@@ -167,7 +167,7 @@ def field_from_table(path):
         )
     columns = needed + (["packing"] if "packing" in table else [])
     numbers = table[columns].apply(pd.to_numeric, errors="coerce")
-    if numbers[table[columns].notna()].isna().any().any():
+    if (numbers.isna() & table[columns].notna()).any().any():  # a blank cell is a missing value
         raise InputError(f"{name} holds a value in columns {', '.join(columns)} that is not a number.")
     if numbers.duplicated(["t", "z"]).any():
         raise InputError(f"{name} gives one (t, z) more than once.")
