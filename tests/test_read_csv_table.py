@@ -111,3 +111,23 @@ def test_a_particle_table_in_millimetres_at_the_default_bin_height_is_one_senten
         concentration_field(particles, 2.5e-4)
     field = concentration_field(particles, 0.25)
     assert field.sizes["z"] > 50 and float(field["phi_l"].mean()) > 0
+
+
+def test_tables_are_told_by_their_content_not_their_name(tmp_path):
+    """A tab-separated ParticleTable named .txt, a Parquet one named .pq and a NetCDF field named .bin
+    read as what they are (the readers went by suffix: a .txt table was read as Parquet)."""
+    from bedarmor.measure.field import make_field, read_field
+    from bedarmor.measure.particles import read_particles
+
+    rng = np.random.default_rng(1)
+    table = pd.DataFrame(
+        {"frame": [0] * 6, "t": 0.0, "x": rng.uniform(0, 0.01, 6), "z": rng.uniform(0, 0.01, 6), "d": 1e-3}
+    )
+    table["species"] = "small"
+    table.to_csv(tmp_path / "grains.txt", sep="\t", index=False)
+    table.to_parquet(tmp_path / "grains.pq")
+    for name in ("grains.txt", "grains.pq"):
+        np.testing.assert_allclose(read_particles(tmp_path / name)["z"], table["z"])
+    field = make_field(np.full((2, 5), 0.5), np.array([0.0, 1.0]), np.linspace(0, 0.01, 5))
+    field.to_netcdf(tmp_path / "field.bin")
+    np.testing.assert_array_equal(read_field(tmp_path / "field.bin")["phi_l"].values, 0.5)

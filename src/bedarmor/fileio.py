@@ -84,6 +84,21 @@ def write_csv_atomic(table, path, **options):
     return path
 
 
+BINARY_MAGIC = (b"PAR1", b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")  # Parquet, NetCDF 3, HDF5
+
+
+def is_text_table(path):
+    """Whether a file is a text table (CSV) rather than Parquet or NetCDF, by its first bytes, whatever
+    its name ends with (.csv, .txt, .tsv, .dat, none); a file that cannot be opened is judged by its
+    suffix, so that the reader of its kind names the error."""
+    try:
+        with open(path, "rb") as handle:
+            start = handle.read(8)
+    except OSError:
+        return Path(path).suffix.lower() in (".csv", ".txt", ".tsv", ".dat")
+    return bool(start) and not start.startswith(BINARY_MAGIC)
+
+
 OTHER_DELIMITERS = (";", "\t")  # what spreadsheets in many locales write instead of commas
 
 

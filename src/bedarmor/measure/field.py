@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from bedarmor.errors import InputError, brief
+from bedarmor.fileio import is_text_table
 
 if TYPE_CHECKING:  # xarray is imported where a Dataset is made or read (slow to import)
     import xarray as xr
@@ -127,7 +128,7 @@ def read_field(path) -> "xr.Dataset":
     Parameters
     ----------
     path : path
-        NetCDF file with phi_l(t, z).
+        NetCDF file with phi_l(t, z), or a CSV table of (t, z, phi_l) rows (told by its content).
 
     Returns
     -------
@@ -138,7 +139,7 @@ def read_field(path) -> "xr.Dataset":
 
     if Path(path).is_dir():
         raise InputError(f"concentration field {str(path)!r} is a folder, not a NetCDF file.")
-    if Path(path).suffix.lower() in (".csv", ".txt"):
+    if is_text_table(path):
         return field_from_table(path)
     try:
         field = xr.load_dataset(path)

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from bedarmor.errors import InputError, brief
-from bedarmor.fileio import read_csv_table
+from bedarmor.fileio import is_text_table, read_csv_table
 
 REQUIRED = ("frame", "t", "x", "z", "d", "species")
 OPTIONAL = ("y", "particle", "vx", "vz", "driven")
@@ -171,7 +171,7 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
     Parameters
     ----------
     path : path
-        Parquet or CSV file (by suffix).
+        Parquet or CSV file (told by its content, whatever its name).
     threshold : float, optional
         Assign species from d [m] instead of the species column.
 
@@ -182,7 +182,7 @@ def read_particles(path, threshold: float | None = None) -> pd.DataFrame:
     """
     path = Path(path)
     what = f"particle file {str(path)!r}"
-    if path.suffix.lower() == ".csv":
+    if is_text_table(path):
         data = read_csv_table(path, what)
     else:
         try:
