@@ -131,3 +131,14 @@ def test_tables_are_told_by_their_content_not_their_name(tmp_path):
     field = make_field(np.full((2, 5), 0.5), np.array([0.0, 1.0]), np.linspace(0, 0.01, 5))
     field.to_netcdf(tmp_path / "field.bin")
     np.testing.assert_array_equal(read_field(tmp_path / "field.bin")["phi_l"].values, 0.5)
+
+
+def test_species_names_are_read_whatever_their_case_and_padding():
+    from bedarmor.measure.particles import particle_table
+
+    table = pd.DataFrame({"frame": 0, "t": 0.0, "x": [0.0, 1e-3, 2e-3], "z": 0.0, "d": 1e-3})
+    table["species"] = [" Small", "LARGE ", "small"]
+    assert particle_table(table)["species"].tolist() == ["small", "large", "small"]
+    table["species"] = ["small", "medium", "large"]
+    with pytest.raises(InputError, match="unknown species 'medium'"):
+        particle_table(table)

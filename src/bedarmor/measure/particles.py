@@ -141,7 +141,7 @@ def _species(column, name):
     values = pd.Categorical(column)
     if (values.codes < 0).any():
         raise InputError(f"{name}: column 'species' has {(values.codes < 0).sum()} missing values.")
-    names = [str(c).lower() for c in values.categories]
+    names = [str(c).strip().lower() for c in values.categories]
     unknown = sorted(set(names) - set(SPECIES.categories))
     if unknown:
         raise InputError(
