@@ -1,8 +1,9 @@
 """Detection on the optics of a real index-matched bed (issue 34 part 7) beside the project's own looks.
 
-    python benchmarks/imaging_optics.py [--frames 20 24 28] [--image docs/imaging_index_matched.png]
+    python benchmarks/imaging_optics.py [--frames 10 13 ... 30] [--image docs/imaging_index_matched.png]
 
-Three frames of the `tiny` DEM bed (pair granular, run once and cached under benchmarks/_state/)
+Ten frames of the `tiny` DEM bed (about 2,400 grains a look: on three, one or two bad fits moved the
+diameter RMS by 0.06-0.12 px) (pair granular, run once and cached under benchmarks/_state/)
 rendered at 20 px/mm into 340 x 1200 frames with the clean, hard, noisy and index-matched looks
 (`Look.index_matched`, with the paper's sheet of d_s / 10 so that polar cuts are faint; and without
 the sheet, to separate the partial cuts from the rest; with and without `--centre-fit`), detected
@@ -76,7 +77,13 @@ def main():
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--frames", type=int, nargs="+", default=[20, 24, 28], help="frames of the tiny run")
+    parser.add_argument(
+        "--frames",
+        type=int,
+        nargs="+",
+        default=[10, 13, 16, 19, 20, 22, 24, 26, 28, 30],
+        help="frames of the tiny run",
+    )
     parser.add_argument("--image", type=Path, help="write the index-matched look's first frame (PNG) here")
     args = parser.parse_args()
     config, particles = bed(args.frames)

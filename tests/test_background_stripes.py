@@ -143,3 +143,45 @@ def test_no_samples_no_residue_and_a_right_b_is_left_alone():
     assert np.all(bg.stripe_residue(ratio, nothing, nothing, c, direction, band_px=60.0) == 1.0)
     exact = np.where(solid, 1 - c, 1.0)  # B already right: I / B is 1 in the fluid, 1 - c inside grains
     assert np.allclose(bg.stripe_residue(exact, fluid, solid, c, direction, band_px=60.0), 1.0, atol=1e-6)
+
+
+def stripes_between_disks(seed=0, shape=(300, 600), angle_deg=3.0, wavelength=40.0, amplitude=0.3):
+    """A deep stripes' residue (30 %) read only in the fluid between random disks of 8-14 px that cover
+    86 % of the frame (a packed bed's lower half), through 5 % noise a pixel."""
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0 : shape[0], 0 : shape[1]].astype(float)
+    a = np.deg2rad(angle_deg)
+    truth = 1 + amplitude * np.sin(2 * np.pi * (cols * np.cos(a) + rows * np.sin(a)) / wavelength)
+    covered = np.zeros(shape, bool)
+    for _ in range(900):
+        r0, c0, radius = rng.uniform(0, shape[0]), rng.uniform(0, shape[1]), rng.uniform(8, 14)
+        covered |= (rows - r0) ** 2 + (cols - c0) ** 2 < radius**2
+    ratio = (truth * (1 + rng.normal(0, 0.05, shape))).astype(np.float32)
+    return truth, ratio, ~covered, (np.cos(a), -np.sin(a))
+
+
+def test_the_stripes_residue_is_placed_at_its_bins_centres():
+    """Noise-free and read everywhere, the residue comes back to 0.4 % (measured 0.38 %); with each
+    1-px bin's mean placed at the bin's edge, not its centre, it was 1.8 % (a half-pixel shift)."""
+    truth, _, fluid, direction = stripes_between_disks()
+    everywhere = np.ones_like(fluid)
+    factor = bg.stripe_residue(truth.astype(np.float32), everywhere, ~everywhere, 0.5, direction, 60.0)
+    assert np.sqrt(np.mean((factor / truth - 1) ** 2)) < 0.006
+
+
+def test_the_stripes_residue_is_bridged_between_the_disks():
+    """Between disks a 1-px bin across the stripes often holds under 3 pixels' weight in a band; such
+    bins were left uncorrected, so 12 % of the 21 % residue stayed. Read at one pixel's weight and
+    bridged across gaps up to 8 px, 7.1 % stays (measured)."""
+    truth, ratio, fluid, direction = stripes_between_disks()
+    factor = bg.stripe_residue(ratio, fluid, np.zeros_like(fluid), 0.5, direction, 60.0)
+    assert np.sqrt(np.mean((truth - 1) ** 2)) > 0.2
+    assert np.sqrt(np.mean((factor / truth - 1) ** 2)) < 0.085
+
+
+def test_a_profile_is_bridged_across_short_gaps_only():
+    good = np.array([True, False, False, True] + [False] * 12 + [True, False])
+    values = np.array([1.0, 1.6, 0.8])
+    profile = bg.bridged(good, values, gap=8)
+    np.testing.assert_allclose(profile[:4], [1.0, 1.2, 1.4, 1.6])  # linear across a 3-bin gap
+    assert np.all(profile[4:16] == 1.0) and profile[16] == 0.8 and profile[17] == 1.0  # wide gap, end

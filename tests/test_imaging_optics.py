@@ -182,17 +182,41 @@ def test_the_index_matched_look_without_partial_cuts_meets_the_issues_targets(be
     assert s["f1"] >= 0.98 and s["small_centre_rms_px"] <= 0.35 and s["diameter_rms_px"] <= 0.5
 
 
-@pytest.mark.parametrize("seed, centre, diameter", [(0, 0.34, 0.45), (1, 0.30, 0.45)])
-def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(bed, seed, centre, diameter):
-    """With the paper's d/10 sheet (faint polar cuts), under two lightings: the issue's targets (F1 >= 0.98,
-    centres <= 0.35 px, diameters <= 0.5 px) and the figures measured on these frames (lighting 0: 0.995,
-    0.335 px, 0.438 px; lighting 1: 0.998, 0.295 px, 0.442 px), held to them so that a loss shows.
-    Lighting 1 (a bed lit brighter below, where the stripes are deepest) gave F1 0.89, centres 1.05 px
-    and diameters 1.55 px until the stripes' direction was read over the fluid only
+TEN_FRAMES = [
+    10,
+    13,
+    16,
+    19,
+    20,
+    22,
+    24,
+    26,
+    28,
+    30,
+]  # about 2,400 grains: an RMS that one bad fit does not move
+
+
+@pytest.fixture(scope="module")
+def ten_frames(tiny_dem):
+    config, _, frames = tiny_dem
+    return config, frames[~frames["driven"] & frames["frame"].isin(TEN_FRAMES)]
+
+
+@pytest.mark.parametrize("seed, centre, diameter", [(0, 0.335, 0.46), (1, 0.295, 0.46), (3, 0.34, 0.45)])
+def test_the_index_matched_look_with_the_papers_sheet_holds_its_measured_figures(
+    ten_frames, seed, centre, diameter
+):
+    """With the paper's d/10 sheet (faint polar cuts), on ten frames under three lightings: the issue's
+    targets (F1 >= 0.98, centres <= 0.35 px, diameters <= 0.5 px) and the figures measured (lighting 0:
+    0.995, 0.326 px, 0.442 px; lighting 1: 0.996, 0.285, 0.449; lighting 3, the deepest stripes at the
+    bottom: 0.996, 0.331, 0.438), held to them so that a loss shows. Lighting 3's centres were 0.366 px
+    until the stripes' residue bridged the 1-px bins that hold little fluid (`background.bridged`).
+    Three frames, as this test had before, are too few: one or two bad fits moved their diameter RMS
+    by 0.06-0.12 px between versions that ten frames rank the other way. Lighting 1 (a bed lit brighter
+    below) gave F1 0.89 and centres 1.05 px until the stripes' direction was read over the fluid only
     (`background.stripe_weight`); its diameters were 0.520 px until the fluid level of a grain's edge
-    was read only on rays that end in fluid (`detect.fluid_floor`, tests/test_crowded_edges.py), and
-    its centres 0.316 px until the placing and measuring rounds' centres were averaged."""
-    s = index_matched_scores(bed, thickness=True, seed=seed)
+    was read only on rays that end in fluid (`detect.fluid_floor`, tests/test_crowded_edges.py)."""
+    s = index_matched_scores(ten_frames, thickness=True, seed=seed)
     assert s["f1"] >= 0.98
     assert s["small_centre_rms_px"] <= centre and s["diameter_rms_px"] <= diameter
 

@@ -195,7 +195,8 @@ def grain_map_around(image, circles, sigma, grain, grain_px, background=None):
 
 RESIDUE_FLUID = 0.3  # grain map under which a pixel outside every detection reads the fluid's I / B
 RESIDUE_SOLID = 0.7  # ... and over which (5-px mean) a detection's interior reads I / ((1 - c) B)
-RESIDUE_MIN_WEIGHT = 3.0  # pixels' weight a 1-px bin across the stripes needs in a band (else no change)
+RESIDUE_MIN_WEIGHT = 1.0  # pixels' weight a 1-px bin across the stripes needs in a band to be read
+RESIDUE_GAP = 8  # px: bins between read ones at most this far apart are interpolated, wider gaps left 1
 RESIDUE_SIGNIFICANT = 0.02  # RMS of the residue's factor over which B takes it (the block fill's own
 # error is ~1 % where stripes are weak: 0.8-1.4 % found on looks with 15 % stripes, 3.4-5 % on deep ones)
 
@@ -229,17 +230,34 @@ def stripe_residue(ratio, fluid, solid, contrast, direction, band_px):
         good = count > RESIDUE_MIN_WEIGHT
         if good.any():  # the structure across the stripes only: the band's level stays the blocks'
             profile = total[good] / count[good]
-            profiles[k, good] = profile / (np.sum(profile * count[good]) / np.sum(count[good]))
+            profiles[k] = bridged(good, profile / (np.sum(profile * count[good]) / np.sum(count[good])))
     position = np.clip((row - centres[0]) / band_px, 0, centres.size - 1)
     band_low = np.floor(position).astype(np.int64)
     band_high = np.minimum(band_low + 1, centres.size - 1)
-    t, w = position - band_low, u - low
+    at = np.maximum(u - 0.5, 0.0)  # bin b holds u in [b, b + 1): its value is at u = b + 1/2
+    low = np.floor(at).astype(np.int64)
+    t, w = position - band_low, at - low
     high = np.minimum(low + 1, bins - 1)
 
     def across(band):
         return (1 - w) * profiles[band, low] + w * profiles[band, high]
 
     return ((1 - t) * across(band_low) + t * across(band_high)).astype(np.float32)
+
+
+def bridged(good, values, gap=RESIDUE_GAP):
+    """A band's profile on every bin from its values on the `good` bins (a boolean mask): linear
+    between good bins at most `gap` bins apart, 1 (no correction) across wider gaps and beyond the
+    ends. Leaving each unread bin at 1 halved the stripes' correction where grains leave the fluid
+    sparse (the profile's regression on the true one was 0.46-0.67 in a deep-striped frame's lower
+    half); interpolating across wider gaps, or taking their bins from the bands above and below,
+    gave worse centres and diameters (docs/imaging.md, tenth step)."""
+    axis = np.arange(good.size)
+    read = np.flatnonzero(good)
+    following = np.clip(np.searchsorted(read, axis), 0, read.size - 1)
+    before, after = read[np.clip(following - 1, 0, read.size - 1)], read[following]
+    inside = (axis >= read[0]) & (axis <= read[-1]) & (after - before <= gap)
+    return np.where(good | inside, np.interp(axis, read, values), 1.0)
 
 
 @numba.njit(cache=True)
