@@ -24,7 +24,7 @@ import numpy as np
 from bedarmor.errors import InputError
 from bedarmor.measure.intervals import MIN_SEEDS, interval_text, mean_interval
 from bedarmor.measure.kinematics import long_run_sum_variance
-from bedarmor.measure.stages import POWER, ROUND_OFF, binned, curve, fit_forms, residual_noise, simulate
+from bedarmor.measure.stages import POWER, binned, curve, fit_forms, residual_noise, round_off, simulate
 
 MIN_SNR = 3.0  # the armor's rise at least this many noise SDs before a prediction of it is judged
 Z_ONE_SIDED = 1.645  # 95 % one-sided
@@ -67,7 +67,7 @@ def skill(predicted, measured, reference):
     predicted, measured, reference = (np.asarray(v, float) for v in (predicted, measured, reference))
     loss_p, loss_r = (predicted - measured) ** 2, (reference - measured) ** 2
     mse_p, mse_r = float(loss_p.mean()), float(loss_r.mean())
-    if not mse_r > (ROUND_OFF * np.max(np.abs(measured), initial=0.0)) ** 2:
+    if not mse_r > round_off(measured) ** 2:
         return {"skill": np.nan, "lower": np.nan, "upper": np.nan, "mse": mse_p, "mse_reference": mse_r}
     d = loss_r - loss_p
     se = np.sqrt(long_run_sum_variance(d - d.mean())) / d.size
@@ -150,9 +150,9 @@ def score_prediction(predicted, measured, references=None, *, scale=1.0, seed=0)
     pred_b = binned(t, pred)[1]
     fixed_b = {name: binned(t, values)[1] for name, values in fixed.items()}
     rise, sd, rho, smooth = noise_of(bins, meas_b)
-    round_off = ROUND_OFF * max(float(np.max(np.abs(meas_b))), np.finfo(float).tiny)
-    sd = sd if sd > round_off else 0.0
-    snr = rise / sd if sd > 0 else (np.inf if rise > round_off else 0.0)
+    tiny = round_off(meas_b)
+    sd = sd if sd > tiny else 0.0
+    snr = rise / sd if sd > 0 else (np.inf if rise > tiny else 0.0)
     end = max(2, t.size // 20)
     span = measured.dropna().index
     out = {

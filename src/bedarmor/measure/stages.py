@@ -217,9 +217,9 @@ def residual_noise(fit, form):
     lag-1 estimate, (1 + 3 rho) / n. Where the onset leaves too few samples to measure it (a series
     that never rises, its onset fitted to a last-bin spike), the noise is that of the whole series."""
     params = fit.params[form]
-    residual = fit.h - curve(form, params, fit.t)
-    if np.count_nonzero(fit.t >= params[1]) > PARAMETERS[form] + 1:
-        residual = residual[fit.t >= params[1]]
+    residual, after_onset = fit.h - curve(form, params, fit.t), fit.t >= params[1]
+    if np.count_nonzero(after_onset) > PARAMETERS[form] + 1:
+        residual = residual[after_onset]
     n = residual.size
     if n <= PARAMETERS[form] + 1:
         return 0.0, 0.0
@@ -327,6 +327,11 @@ def what_would_decide(fit, sd, rho, floor, rng, n_sim=N_SIMULATIONS // 2):
 ROUND_OFF = 1e-9  # residual SD under this share of the series' largest value is round-off, not noise
 
 
+def round_off(values):
+    """The size [units of values] under which a spread of the values is round-off, not noise."""
+    return ROUND_OFF * max(float(np.nanmax(np.abs(values), initial=0.0)), np.finfo(float).tiny)
+
+
 def stage_test(t, h, *, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True, seeds=1) -> StageResult:
     """The two-stage rule on one armor series h(t), with its p-value and power at its own noise.
 
@@ -361,7 +366,7 @@ def stage_test(t, h, *, seed=0, n_sim=N_SIMULATIONS, n_bins=N_BINS, decide=True,
         onset=onset, rapid=rapid, slow=slow, t_break=t_break, ratio=ratio, statistic=fit.statistic,
         noise_sd=sd, noise_rho=rho, bins=int(times.size), one_stage=one_stage,
     )  # fmt: skip
-    if not sd > ROUND_OFF * max(float(np.nanmax(np.abs(values))), np.finfo(float).tiny):
+    if not sd > round_off(values):
         return StageResult(
             "not judged",
             "the series has no noise to test against (none beyond round-off)",
